@@ -1,0 +1,84 @@
+"""The local grid shared by perception, sub-goal selection and every planner.
+
+Pure numpy; no transport imports. Conventions (docs/conventions.md):
+
+* World frame: x forward-east, y left-north, yaw counter-clockwise from +x, radians.
+* ``cells[row, col]``: ``col`` grows along +x, ``row`` along +y (row 0 has the lowest y).
+* Cell ``(r, c)`` has its centre at ``(origin_x + c * resolution, origin_y + r * resolution)``.
+* The grid is axis-aligned with the world and snapped to a global lattice of pitch
+  ``resolution``, so consecutive grids agree cell for cell.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+# Cell codes (int8). Only FREE cells are traversable; a planner may leave a
+# start cell that is EXPANDED (a robot that drifted into the safety margin must
+# be able to get out), never one that is OCCUPIED.
+FREE = 0
+OCCUPIED = 1
+EXPANDED = 2
+UNKNOWN = 3
+
+CELL_NAMES = {FREE: "free", OCCUPIED: "occupied", EXPANDED: "expanded", UNKNOWN: "unknown"}
+
+# 8-connected moves as (drow, dcol), in counter-clockwise order starting east.
+MOVES = np.array(
+    [(0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1)], dtype=np.int64
+)
+
+
+@dataclass(frozen=True)
+class LocalGrid:
+    """A square grid centred on the robot's cell."""
+
+    cells: np.ndarray  # (n, n) int8 of the codes above
+    resolution: float  # metres per cell
+    origin_x: float  # world x of the centre of cell (0, 0)
+    origin_y: float  # world y of the centre of cell (0, 0)
+    robot_row: int
+    robot_col: int
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.cells.shape  # type: ignore[return-value]
+
+    def cell_center(self, row, col):
+        """World coordinates of cell centres (scalars or arrays)."""
+        return (
+            self.origin_x + np.asarray(col) * self.resolution,
+            self.origin_y + np.asarray(row) * self.resolution,
+        )
+
+    def world_to_cell(self, x, y):
+        """Nearest cell (row, col) of a world point; may lie outside the grid."""
+        col = np.rint((np.asarray(x) - self.origin_x) / self.resolution).astype(np.int64)
+        row = np.rint((np.asarray(y) - self.origin_y) / self.resolution).astype(np.int64)
+        return row, col
+
+    def inside(self, row, col) -> bool:
+        n_rows, n_cols = self.cells.shape
+        return 0 <= row < n_rows and 0 <= col < n_cols
+
+    def passable(self) -> np.ndarray:
+        return self.cells == FREE
+
+
+def path_length(cells: np.ndarray, resolution: float = 1.0) -> float:
+    """Length of a cell path (k, 2) in metres: 1 per straight move, sqrt 2 per diagonal."""
+    cells = np.asarray(cells)
+    if len(cells) < 2:
+        return 0.0
+    d = np.abs(np.diff(cells, axis=0))
+    return float(np.sum(np.where((d[:, 0] > 0) & (d[:, 1] > 0), np.sqrt(2.0), 1.0)) * resolution)
+
+
+def count_corners(cells: np.ndarray) -> int:
+    """Number of heading changes along a cell path (the paper's T_k)."""
+    cells = np.asarray(cells)
+    if len(cells) < 3:
+        return 0
+    d = np.diff(cells, axis=0)
+    return int(np.sum(np.any(d[1:] != d[:-1], axis=1)))
