@@ -1,0 +1,34 @@
+"""antnav's message contract: versioned msgpack dataclasses, their JSON Schemas and key expressions."""
+from .codec import MAX_PAYLOAD_BYTES, Message, MessageError, peek_type
+from .keys import alive_key, param_key, robot_wildcard, split_key, status_key, topic_key
+from .types import (
+    ALL_TYPES,
+    BY_NAME,
+    BY_TOPIC,
+    CmdVel,
+    Event,
+    Goal,
+    Grid,
+    Health,
+    Odometry,
+    Path,
+    Scan,
+    SubGoal,
+    WheelTicks,
+)
+
+
+def decode_any(payload: bytes):
+    """Decode a payload of any known type (by its `_type` tag)."""
+    name = peek_type(payload)
+    cls = BY_NAME.get(name)
+    if cls is None:
+        raise MessageError("wrong_type", f"unknown message type {name!r}")
+    return cls.decode(payload)
+
+
+__all__ = [
+    "ALL_TYPES", "BY_NAME", "BY_TOPIC", "CmdVel", "Event", "Goal", "Grid", "Health", "MAX_PAYLOAD_BYTES",
+    "Message", "MessageError", "Odometry", "Path", "Scan", "SubGoal", "WheelTicks", "alive_key", "decode_any",
+    "param_key", "peek_type", "robot_wildcard", "split_key", "status_key", "topic_key",
+]

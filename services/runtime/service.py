@@ -1,0 +1,336 @@
+"""The shell every antnav service runs in.
+
+A service subclasses `Service`, declares its inputs in `setup()` with `subscribe(...)`,
+publishes with `publish(...)`, and may add periodic work with `every(...)`. The shell
+owns the rest: the loop, decoding with counted and rate-limited errors, refusal of
+stale inputs, timing, the liveliness token, the status (Health) and parameter
+queryables, and a clean stop on SIGINT/SIGTERM.
+
+Zenoh callbacks only enqueue the raw payload; decoding and the algorithm run on the
+service's own loop thread (DESIGN.md: keep callbacks short).
+"""
+from __future__ import annotations
+
+import logging
+import os
+import queue
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+import msgpack
+
+from messages import Event, Health, Message, MessageError
+from messages.keys import alive_key, param_key, status_key, topic_key
+
+from .config import ServiceConfig, parse_service_args
+from .transport import MemoryTransport, Transport, ZenohTransport
+
+log = logging.getLogger("antnav")
+
+
+class RateLimitedLog:
+    """At most one line per key per period; the lines held back are counted and reported with the next."""
+
+    def __init__(self, logger: logging.Logger, period_s: float, clock: Callable[[], float] = time.monotonic):
+        self.logger, self.period_s, self.clock = logger, period_s, clock
+        self._last: dict[str, float] = {}
+        self._held: dict[str, int] = {}
+
+    def __call__(self, level: int, key: str, text: str) -> bool:
+        now = self.clock()
+        last = self._last.get(key)
+        if last is not None and now - last < self.period_s:
+            self._held[key] = self._held.get(key, 0) + 1
+            return False
+        held = self._held.pop(key, 0)
+        self._last[key] = now
+        suffix = f" (+{held} like it held back)" if held else ""
+        self.logger.log(level, "%s%s", text, suffix)
+        return True
+
+
+@dataclass
+class _Input:
+    topic: str
+    msg_type: type[Message]
+    handler: Callable[[Any], None]
+    check_age: bool
+    latest_only: bool
+
+
+class Service:
+    """Base class of every antnav service. Subclasses set `name` and implement `setup()`."""
+
+    name: str = "service"
+    description: str = ""
+
+    def __init__(self, config: ServiceConfig, transport: Transport, clock: Callable[[], int] | None = None):
+        self.config = config
+        self.transport = transport
+        self._wall = clock or time.time_ns
+        self._inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self._latest: dict[str, tuple[bytes, int]] = {}
+        self._latest_lock = threading.Lock()
+        self._inputs: dict[str, _Input] = {}
+        self._timers: list[list] = []  # [period_s, next_due_monotonic, fn]
+        self._stop = threading.Event()
+        self._newest_stamp = 0
+        self._started_mono = time.monotonic()
+        self.msgs_in: dict[str, int] = {}
+        self.msgs_out: dict[str, int] = {}
+        self.decode_errors = 0
+        self.stale_drops = 0
+        self.superseded = 0
+        self.handler_errors = 0
+        self.last_proc_ms = 0.0
+        self.max_proc_ms = 0.0
+        self.state = "ok"
+        self.logger = logging.getLogger(f"antnav.{self.name}")
+        self.log = RateLimitedLog(self.logger, config.log_period_s)
+
+    # ------------------------------------------------------------------ API for subclasses
+    def setup(self) -> None:
+        """Declare inputs and timers. Called once before the loop starts."""
+
+    def teardown(self) -> None:
+        """Release devices. Called once after the loop ends, before the session closes."""
+
+    def health_extra(self) -> dict:
+        """Service-specific counters for the Health report."""
+        return {}
+
+    def key(self, topic: str) -> str:
+        return topic_key(self.config.robot, topic)
+
+    def subscribe(self, topic: str, msg_type: type[Message], handler: Callable[[Any], None],
+                  check_age: bool = True, latest_only: bool = False) -> None:
+        """Deliver decoded `msg_type` messages of `topic` to `handler` on the loop thread.
+
+        check_age: refuse messages whose stamp is older than --max-age (counted as stale drops).
+        latest_only: when inputs queue up, keep only the newest (older ones counted as superseded).
+        """
+        self._inputs[topic] = _Input(topic, msg_type, handler, check_age, latest_only)
+        self.msgs_in.setdefault(topic, 0)
+
+        def on_sample(_key: str, payload: bytes, topic=topic, latest=latest_only):
+            recv = self._wall()
+            if latest:
+                with self._latest_lock:
+                    had = topic in self._latest
+                    self._latest[topic] = (payload, recv)
+                if had:
+                    self.superseded += 1
+                    return
+                self._inbox.put(("latest", topic, None, recv))
+            else:
+                self._inbox.put(("msg", topic, payload, recv))
+
+        self.transport.subscribe(self.key(topic), on_sample)
+
+    def publish(self, topic: str, msg: Message) -> None:
+        self.transport.publish(self.key(topic), msg.encode())
+        self.msgs_out[topic] = self.msgs_out.get(topic, 0) + 1
+
+    def event(self, kind: str, severity: str = "info", text: str = "", **data) -> None:
+        self.publish("event", Event(stamp=self.now_ns(), source=self.name, kind=kind, severity=severity,
+                                    text=text, data=data))
+
+    def every(self, period_s: float, fn: Callable[[], None]) -> None:
+        """Call `fn` on the loop thread every `period_s` seconds (wall time)."""
+        self._timers.append([period_s, time.monotonic() + period_s, fn])
+
+    def post(self, fn: Callable[[], None]) -> None:
+        """Run `fn` on the loop thread (thread-safe; for device reader threads)."""
+        self._inbox.put(("call", "", fn, 0))
+
+    def now_ns(self) -> int:
+        """Now: the wall clock, or with --clock stamps the newest input stamp seen."""
+        if self.config.clock == "stamps":
+            return self._newest_stamp
+        return self._wall()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._inbox.put(("wake", "", None, 0))
+
+    @property
+    def stopping(self) -> bool:
+        return self._stop.is_set()
+
+    # ------------------------------------------------------------------ the shell
+    def health(self) -> Health:
+        return Health(
+            stamp=self._wall(), service=self.name, robot=self.config.robot, pid=os.getpid(),
+            uptime_s=time.monotonic() - self._started_mono, msgs_in=dict(self.msgs_in),
+            msgs_out=dict(self.msgs_out), decode_errors=self.decode_errors, stale_drops=self.stale_drops,
+            last_proc_ms=self.last_proc_ms, max_proc_ms=self.max_proc_ms, state=self.state,
+            extra={"superseded": self.superseded, "handler_errors": self.handler_errors, **self.health_extra()},
+        )
+
+    def _declare_shell(self) -> None:
+        robot, name = self.config.robot, self.name
+        self.transport.queryable(status_key(robot, name), lambda _k: self.health().encode())
+        self.transport.queryable(
+            param_key(robot, name),
+            lambda _k: msgpack.packb({"service": name, "params": _plain(self.config.params)}, use_bin_type=True),
+        )
+        self.transport.liveliness_token(alive_key(robot, name))
+
+    def _dispatch(self, topic: str, payload: bytes, recv_ns: int) -> None:
+        inp = self._inputs[topic]
+        try:
+            msg = inp.msg_type.decode(payload)
+        except MessageError as exc:
+            self.decode_errors += 1
+            self.log(logging.WARNING, f"decode:{topic}", f"{self.name}: dropped a bad {topic} message: {exc}")
+            return
+        self.msgs_in[topic] = self.msgs_in.get(topic, 0) + 1
+        stamp = getattr(msg, "stamp", 0)
+        if stamp > self._newest_stamp:
+            self._newest_stamp = stamp
+        if inp.check_age and self.config.max_age_s > 0:
+            age_s = (self.now_ns() - stamp) / 1e9
+            if age_s > self.config.max_age_s:
+                self.stale_drops += 1
+                self.log(logging.WARNING, f"stale:{topic}",
+                         f"{self.name}: refused a {topic} message {age_s:.3f} s old (max {self.config.max_age_s} s)")
+                return
+        t0 = time.perf_counter()
+        try:
+            inp.handler(msg)
+        except Exception as exc:  # one bad input must not stop the robot's pipeline
+            self.handler_errors += 1
+            self.state = "degraded"
+            self.log(logging.ERROR, f"handler:{topic}", f"{self.name}: {topic} handler failed: {exc!r}")
+        ms = (time.perf_counter() - t0) * 1e3
+        self.last_proc_ms = ms
+        self.max_proc_ms = max(self.max_proc_ms, ms)
+
+    def _run_timers(self) -> float:
+        """Run due timers; return the seconds until the next one is due."""
+        now = time.monotonic()
+        wait = 0.1
+        for timer in self._timers:
+            period, due, fn = timer
+            if now >= due:
+                try:
+                    fn()
+                except Exception as exc:
+                    self.handler_errors += 1
+                    self.log(logging.ERROR, f"timer:{getattr(fn, '__name__', fn)}", f"{self.name}: timer failed: {exc!r}")
+                timer[1] = max(due + period, now)
+            wait = min(wait, max(0.0, timer[1] - now))
+        return wait
+
+    def run(self, duration_s: float | None = None) -> None:
+        """Set up, then process inputs until stop() (or for `duration_s`), then tear down."""
+        self.setup()
+        self._declare_shell()
+        deadline = None if duration_s is None else time.monotonic() + duration_s
+        try:
+            while not self._stop.is_set():
+                wait = self._run_timers()
+                if deadline is not None:
+                    left = deadline - time.monotonic()
+                    if left <= 0:
+                        break
+                    wait = min(wait, left)
+                try:
+                    kind, topic, payload, recv = self._inbox.get(timeout=max(wait, 0.0005))
+                except queue.Empty:
+                    continue
+                if kind == "msg":
+                    self._dispatch(topic, payload, recv)
+                elif kind == "latest":
+                    with self._latest_lock:
+                        payload, recv = self._latest.pop(topic)
+                    self._dispatch(topic, payload, recv)
+                elif kind == "call":
+                    payload()
+        finally:
+            self.teardown()
+
+    def drain(self, max_items: int = 100000) -> int:
+        """Process what is queued now, without blocking (for tests over the in-memory transport)."""
+        done = 0
+        while done < max_items:
+            try:
+                kind, topic, payload, recv = self._inbox.get_nowait()
+            except queue.Empty:
+                break
+            if kind == "msg":
+                self._dispatch(topic, payload, recv)
+            elif kind == "latest":
+                with self._latest_lock:
+                    payload, recv = self._latest.pop(topic)
+                self._dispatch(topic, payload, recv)
+            elif kind == "call":
+                payload()
+            done += 1
+        return done
+
+    def start_in_memory(self) -> "Service":
+        """Declare everything without starting the loop; feed with the transport, then call drain()."""
+        self.setup()
+        self._declare_shell()
+        return self
+
+    # ------------------------------------------------------------------ entry points
+    @classmethod
+    def main(cls, config: ServiceConfig, transport: Transport, duration_s: float | None = None, **kwargs) -> "Service":
+        """Run the service on a given transport until stopped (STYLE.md 7: callable by a test)."""
+        svc = cls(config, transport, **kwargs)
+        svc.run(duration_s=duration_s)
+        return svc
+
+    @classmethod
+    def add_arguments(cls, parser) -> None:
+        """Service-specific flags beyond the common ones."""
+
+    @classmethod
+    def from_args(cls, config: ServiceConfig, args, transport: Transport) -> "Service":
+        return cls(config, transport)
+
+    @classmethod
+    def cli(cls, argv: Sequence[str] | None = None) -> int:
+        """Program entry: parse flags, open Zenoh, run until SIGINT/SIGTERM, always close the session."""
+        logging.basicConfig(level=os.environ.get("ANTNAV_LOG", "INFO"),
+                            format="%(asctime)s %(name)s %(levelname)s %(message)s", stream=sys.stderr)
+        config, args = parse_service_args(cls.name, argv, cls.description, cls.add_arguments)
+        with ZenohTransport(config) as transport:
+            svc = cls.from_args(config, args, transport)
+
+            def on_signal(_sig, _frame):
+                svc.stop()
+
+            signal.signal(signal.SIGINT, on_signal)
+            signal.signal(signal.SIGTERM, on_signal)
+            try:
+                svc.run()
+            except Exception as exc:
+                svc.logger.error("%s stopped on an error: %r", cls.name, exc)
+                return 1
+        return 0
+
+
+def _plain(value):
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, (int, float, str, bool)) or value is None:
+        return value
+    return str(value)
+
+
+def memory_service(cls, bus, service_config: ServiceConfig | None = None, **kwargs) -> tuple[Service, MemoryTransport]:
+    """A service of class `cls` on an in-memory bus, declared but not looping (for tests)."""
+    transport = bus.transport()
+    cfg = service_config or ServiceConfig(service=cls.name)
+    svc = cls(cfg, transport, **kwargs)
+    svc.start_in_memory()
+    return svc, transport
