@@ -230,6 +230,7 @@ class Service:
         """Set up, then process inputs until stop() (or for `duration_s`), then tear down."""
         self.setup()
         self._declare_shell()
+        self._watch_parent()
         deadline = None if duration_s is None else time.monotonic() + duration_s
         try:
             while not self._stop.is_set():
@@ -253,6 +254,20 @@ class Service:
                     payload()
         finally:
             self.teardown()
+
+    def _watch_parent(self) -> None:
+        """Stop when the launcher that started this process is gone, so no service is orphaned."""
+        parent = os.environ.get("ANTNAV_PARENT_PID")
+        if not parent or not parent.isdigit():
+            return
+        parent_pid = int(parent)
+
+        def check() -> None:
+            if os.getppid() != parent_pid:
+                self.logger.warning("%s: launcher %d is gone; stopping", self.name, parent_pid)
+                self.stop()
+
+        self.every(0.5, check)
 
     def drain(self, max_items: int = 100000) -> int:
         """Process what is queued now, without blocking (for tests over the in-memory transport)."""

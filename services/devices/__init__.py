@@ -1,0 +1,1 @@
+"""Device emulators on pseudo-terminals: an RPLIDAR and a ROSArduinoBridge motor controller."""

@@ -1,0 +1,355 @@
+"""An RPLIDAR on a pseudo-terminal: answers the host's requests and streams scans in real time.
+
+Commands answered: stop, reset, scan, force scan, express scan, get-info,
+get-health, get-sample-rate, set motor PWM. While scanning, it streams one
+revolution per ``1 / scan_rate_hz`` seconds, spread evenly over that period, from
+a ``range_source() -> (angles_ccw_rad, ranges_m)`` (the simulated world plugs in
+here; the default is :func:`synthetic_room`). Standard scans send the source's
+beams as they are (converted to clockwise degrees, sorted along the sweep);
+express scans resample the source onto ``express_samples`` uniform angles (nearest
+beam) because a capsule's samples are evenly spread between capsule start angles.
+
+Faults on command, for testing a driver's robustness: :meth:`inject_garbage`,
+:meth:`corrupt_next` (a wrong express checksum, or failed check bits of a
+standard node), :meth:`send_partial` (the next packet cut in half), and
+:meth:`unplug` (the pty disappears, and comes back after ``down_s``). A device
+that was unplugged lost power: it comes back idle, not scanning.
+
+Run as a program: ``python -m services.devices.rplidar_emulator --link /tmp/rplidar``.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import queue
+import threading
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from services.devices.pty_port import PtyPort
+from services.lidar import rplidar as rp
+
+RangeSource = Callable[[], tuple[np.ndarray, np.ndarray]]
+
+
+@dataclass(frozen=True)
+class RplidarEmulatorParams:
+    """What the emulated device reports and how fast it scans."""
+
+    scan_rate_hz: float = 10.0
+    express_samples: int = 640  # samples per revolution in express mode (a multiple of 32)
+    model: int = 0x18  # an A1M8
+    firmware: tuple[int, int] = (1, 29)
+    hardware: int = 7
+    serial_number: bytes = bytes(range(16))
+    health_status: int = rp.HEALTH_OK
+    health_error_code: int = 0
+    quality: int = 47
+    max_pending: int = 1 << 16  # output bytes held for a host that does not read
+
+    def __post_init__(self) -> None:
+        if self.scan_rate_hz <= 0:
+            raise ValueError(f"scan_rate_hz must be positive, got {self.scan_rate_hz}")
+        if self.express_samples < 64 or self.express_samples % rp.SAMPLES_PER_CAPSULE:
+            raise ValueError(
+                f"express_samples must be a multiple of {rp.SAMPLES_PER_CAPSULE} and >= 64, "
+                f"got {self.express_samples}"
+            )
+        if len(self.serial_number) != 16:
+            raise ValueError("serial_number must be 16 bytes")
+        if self.health_status not in (rp.HEALTH_OK, rp.HEALTH_WARNING, rp.HEALTH_ERROR):
+            raise ValueError(f"health_status must be 0, 1 or 2, got {self.health_status}")
+        if not 0 <= self.quality <= 63:
+            raise ValueError(f"quality must be in 0..63, got {self.quality}")
+
+
+def synthetic_room(
+    n_beams: int = 360,
+    size: tuple[float, float] = (6.0, 4.0),
+    sensor_xy: tuple[float, float] = (-1.0, 0.5),
+    pillar: tuple[float, float, float] = (1.0, -0.5, 0.3),
+    max_range_m: float = 12.0,
+) -> RangeSource:
+    """A fixed room: a rectangle centred on the origin with one round pillar, seen from ``sensor_xy``.
+
+    Returns ranges to the nearest wall or pillar along ``n_beams`` CCW beams from
+    -pi (exclusive) to pi; beyond ``max_range_m`` is no return (inf).
+    """
+    angles = -np.pi + (np.arange(n_beams) + 1) * (2.0 * np.pi / n_beams)
+    dx, dy = np.cos(angles), np.sin(angles)
+    sx, sy = sensor_xy
+    hx, hy = size[0] / 2.0, size[1] / 2.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tx = np.where(dx > 0, (hx - sx) / dx, np.where(dx < 0, (-hx - sx) / dx, np.inf))
+        ty = np.where(dy > 0, (hy - sy) / dy, np.where(dy < 0, (-hy - sy) / dy, np.inf))
+    r = np.minimum(tx, ty)
+    cx, cy, rad = pillar
+    # Ray-circle: |s + t d - c|^2 = rad^2, nearest positive root.
+    ox, oy = sx - cx, sy - cy
+    b = ox * dx + oy * dy
+    disc = b * b - (ox * ox + oy * oy - rad * rad)
+    t_hit = np.where(disc >= 0, -b - np.sqrt(np.maximum(disc, 0.0)), np.inf)
+    r = np.where((t_hit > 0) & (t_hit < r), t_hit, r)
+    r = np.where(r > max_range_m, np.inf, r).astype(np.float32)
+    angles = angles.astype(np.float32)
+
+    def source() -> tuple[np.ndarray, np.ndarray]:
+        return angles, r
+
+    return source
+
+
+def to_device_units(angles_ccw: np.ndarray, ranges_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """CCW radians and metres -> clockwise degrees in [0, 360) sorted along the sweep, and mm (0 = none)."""
+    cw = np.mod(-np.rad2deg(np.asarray(angles_ccw, dtype=np.float64)), 360.0)
+    r = np.asarray(ranges_m, dtype=np.float64)
+    mm = np.where(np.isfinite(r) & (r > 0), r * 1000.0, 0.0)
+    order = np.argsort(cw, kind="stable")
+    return cw[order], mm[order]
+
+
+def resample_nearest(angle_deg: np.ndarray, distance_mm: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Resample a sorted revolution onto ``n`` uniform clockwise angles ``k * 360 / n`` (nearest beam)."""
+    target = np.arange(n) * (360.0 / n)
+    a = np.asarray(angle_deg, dtype=np.float64)
+    # Circular nearest neighbour: search in the source extended by one turn on both sides.
+    ext_a = np.concatenate([a - 360.0, a, a + 360.0])
+    ext_d = np.concatenate([distance_mm] * 3)
+    j = np.clip(np.searchsorted(ext_a, target), 1, len(ext_a) - 1)
+    left_closer = (target - ext_a[j - 1]) <= (ext_a[j] - target)
+    pick = np.where(left_closer, j - 1, j)
+    return target, np.asarray(ext_d)[pick]
+
+
+class RplidarEmulator:
+    """The emulated device; :meth:`start` runs it in a daemon thread, :meth:`stop` ends it."""
+
+    def __init__(
+        self,
+        params: RplidarEmulatorParams = RplidarEmulatorParams(),
+        range_source: RangeSource | None = None,
+        link: str | None = None,
+        clock: Callable[[], int] = time.monotonic_ns,
+    ) -> None:
+        self.params = params
+        self.range_source = range_source or synthetic_room()
+        self.port = PtyPort(link, max_pending=params.max_pending)
+        self._clock = clock
+        self._requests = rp.RequestParser()
+        self._actions: queue.Queue = queue.Queue()
+        self._thread: threading.Thread | None = None
+        self._running = threading.Event()
+        self._mode: str | None = None  # None (idle), "standard" or "express"
+        self._packets: list[bytes] = []
+        self._packet_times: list[int] = []
+        self._next_packet = 0
+        self._first_capsule = False
+        self._corrupt = 0
+        self._partial = 0
+        self._replug_at: int | None = None
+        self.motor_pwm = 0
+        self.revolutions_sent = 0
+        self.commands: list[int] = []  # command bytes received, in order
+
+    @property
+    def path(self) -> str:
+        return self.port.path
+
+    @property
+    def scanning(self) -> str | None:
+        return self._mode
+
+    # -- control from other threads -----------------------------------------------------
+    def start(self) -> "RplidarEmulator":
+        self._running.set()
+        self._thread = threading.Thread(target=self._run, name="rplidar-emulator", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._running.clear()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        self.port.close()
+
+    def __enter__(self) -> "RplidarEmulator":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    def inject_garbage(self, data: bytes) -> None:
+        """Write these bytes into the stream between two packets."""
+        self._actions.put(("garbage", bytes(data)))
+
+    def corrupt_next(self, count: int = 1) -> None:
+        """Damage the next ``count`` packets (express: checksum; standard: check bits)."""
+        self._actions.put(("corrupt", count))
+
+    def send_partial(self, count: int = 1) -> None:
+        """Send only the first half of each of the next ``count`` packets."""
+        self._actions.put(("partial", count))
+
+    def unplug(self, down_s: float = 0.5) -> None:
+        """Pull the cable: the pty disappears now and a new one appears after ``down_s`` seconds."""
+        self._actions.put(("unplug", down_s))
+
+    # -- device loop --------------------------------------------------------------------
+    def _run(self) -> None:
+        while self._running.is_set():
+            self._apply_actions()
+            now = self._clock()
+            if self._replug_at is not None:
+                if now >= self._replug_at:
+                    self._replug_at = None
+                    self.port.plug()
+                else:
+                    time.sleep(0.005)
+                    continue
+            wait = 0.005
+            if self._mode is not None and self._next_packet < len(self._packet_times):
+                wait = min(wait, max(0.0, (self._packet_times[self._next_packet] - now) / 1e9))
+            if self.port.wait_readable(wait):
+                data = self.port.read()
+                for cmd, payload in self._requests.feed(data):
+                    self._handle(cmd, payload)
+            self._stream(self._clock())
+            self.port.flush()
+
+    def _apply_actions(self) -> None:
+        while True:
+            try:
+                kind, arg = self._actions.get_nowait()
+            except queue.Empty:
+                return
+            if kind == "garbage":
+                self.port.write(arg)
+            elif kind == "corrupt":
+                self._corrupt += arg
+            elif kind == "partial":
+                self._partial += arg
+            elif kind == "unplug":
+                self.port.unplug()
+                self._mode = None
+                self._requests = rp.RequestParser()
+                self._replug_at = self._clock() + int(arg * 1e9)
+
+    def _handle(self, cmd: int, payload: bytes) -> None:
+        self.commands.append(cmd)
+        p = self.params
+        if cmd == rp.CMD_STOP:
+            self._mode = None
+        elif cmd == rp.CMD_RESET:
+            self._mode = None
+            self.port.write(b"RP LIDAR System.\r\nFirmware Ver %d.%02d - rtm, HW Ver %d\r\n" % (
+                p.firmware[0], p.firmware[1], p.hardware))
+        elif cmd in (rp.CMD_SCAN, rp.CMD_FORCE_SCAN):
+            self.port.write(rp.SCAN_DESCRIPTOR.encode())
+            self._begin("standard")
+        elif cmd == rp.CMD_EXPRESS_SCAN:
+            self.port.write(rp.EXPRESS_DESCRIPTOR.encode())
+            self._begin("express")
+        elif cmd == rp.CMD_GET_INFO:
+            info = rp.DeviceInfo(p.model, p.firmware[0], p.firmware[1], p.hardware, p.serial_number)
+            self.port.write(rp.INFO_DESCRIPTOR.encode() + info.encode())
+        elif cmd == rp.CMD_GET_HEALTH:
+            health = rp.Health(p.health_status, p.health_error_code)
+            self.port.write(rp.HEALTH_DESCRIPTOR.encode() + health.encode())
+        elif cmd == rp.CMD_GET_SAMPLERATE:
+            us = int(1e6 / (p.scan_rate_hz * p.express_samples))
+            desc = rp.Descriptor(4, rp.SEND_MODE_SINGLE, rp.RESP_SAMPLERATE)
+            self.port.write(desc.encode() + bytes([us & 0xFF, us >> 8, us & 0xFF, us >> 8]))
+        elif cmd == rp.CMD_SET_MOTOR_PWM and len(payload) == 2:
+            self.motor_pwm = payload[0] | (payload[1] << 8)
+
+    def _begin(self, mode: str) -> None:
+        self._mode = mode
+        self._first_capsule = mode == "express"
+        self._packets = []
+        self._packet_times = []
+        self._next_packet = 0
+        self._t_rev = self._clock()
+
+    def _next_revolution(self) -> None:
+        """Encode the source's next revolution into packets with their send times."""
+        angles, ranges = self.range_source()
+        deg, mm = to_device_units(angles, ranges)
+        p = self.params
+        if self._mode == "express":
+            deg, mm = resample_nearest(deg, mm, p.express_samples)
+            mm = np.clip(mm, 0, rp.MAX_DISTANCE_MM_EXPRESS)
+            packets = []
+            for k in range(0, p.express_samples, rp.SAMPLES_PER_CAPSULE):
+                packets.append(rp.encode_capsule(deg[k], self._first_capsule, mm[k : k + rp.SAMPLES_PER_CAPSULE]))
+                self._first_capsule = False
+        else:
+            mm = np.clip(mm, 0, rp.MAX_DISTANCE_MM_STANDARD)
+            packets = [rp.encode_node(k == 0, p.quality, deg[k], mm[k]) for k in range(len(deg))]
+        period = int(1e9 / p.scan_rate_hz)
+        n = len(packets)
+        self._packets = packets
+        self._packet_times = [self._t_rev + (k * period) // n for k in range(n)]
+        self._t_rev += period
+        self._next_packet = 0
+        self.revolutions_sent += 1
+
+    def _stream(self, now: int) -> None:
+        if self._mode is None or not self.port.plugged:
+            return
+        while True:
+            if self._next_packet >= len(self._packets):
+                self._next_revolution()
+            if self._packet_times[self._next_packet] > now:
+                return
+            pkt = self._packets[self._next_packet]
+            self._next_packet += 1
+            if self._corrupt > 0:
+                self._corrupt -= 1
+                pkt = bytearray(pkt)
+                if self._mode == "express":
+                    pkt[10] ^= 0x5A  # payload change without a matching checksum
+                else:
+                    pkt[1] &= 0xFE  # clear the angle check bit
+                pkt = bytes(pkt)
+            if self._partial > 0:
+                self._partial -= 1
+                pkt = pkt[: len(pkt) // 2]
+            self.port.write(pkt)
+
+
+def _load_source(spec: str) -> RangeSource:
+    """``room`` or ``package.module:factory`` (a callable returning a range source)."""
+    if spec == "room":
+        return synthetic_room()
+    module, _, name = spec.partition(":")
+    if not name:
+        raise SystemExit(f"--range-source must be 'room' or 'module:factory', got {spec!r}")
+    return getattr(importlib.import_module(module), name)()
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description="RPLIDAR emulator on a pseudo-terminal")
+    ap.add_argument("--link", default="/tmp/antnav-rplidar", help="path of the port's symlink")
+    ap.add_argument("--range-source", default="room", help="'room' or 'module:factory'")
+    ap.add_argument("--rate", type=float, default=10.0, help="revolutions per second")
+    ap.add_argument("--express-samples", type=int, default=640)
+    args = ap.parse_args(argv)
+    params = RplidarEmulatorParams(scan_rate_hz=args.rate, express_samples=args.express_samples)
+    emu = RplidarEmulator(params, _load_source(args.range_source), link=args.link)
+    emu.start()
+    print(f"RPLIDAR emulator on {emu.path}", flush=True)
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        emu.stop()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

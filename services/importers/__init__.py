@@ -1,0 +1,1 @@
+"""Importers of third-party logs (CARMEN)."""

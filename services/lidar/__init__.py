@@ -1,0 +1,1 @@
+"""LiDAR drivers: the RPLIDAR and YDLIDAR serial protocols and their backends."""

@@ -1,0 +1,118 @@
+"""RPLIDAR backend over pyserial: get-info, get-health, motor start, standard or express scan.
+
+Implements :class:`services.lidar.backends.LidarBackend`. Reconnection and the
+request/reply helpers live in :mod:`services.lidar.serial_link`.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import serial
+
+from services.lidar import rplidar as rp
+from services.lidar.backends import LidarDeviceError, RawScan, raw_scan_from_device
+from services.lidar.serial_link import LINK_ERRORS, SerialFactory, SerialLidarLink, SerialParams
+
+MOTOR_CONTROLS = ("dtr", "pwm", "none")
+
+
+@dataclass(frozen=True)
+class RplidarParams:
+    """RPLIDAR options. ``motor``: ``dtr`` (A1: motor on while DTR is cleared), ``pwm``
+    (A2/A3 accessory board, ``motor_pwm`` duty 0..1023) or ``none`` (always spinning)."""
+
+    serial: SerialParams
+    scan_mode: str = "standard"  # "standard" (5-byte nodes) or "express" (84-byte capsules)
+    motor: str = "dtr"
+    motor_pwm: int = 660  # the SDK's default duty for the A2
+    fail_on_warning: bool = False  # health "warning" is reported in health; only "error" stops
+
+    def __post_init__(self) -> None:
+        if self.scan_mode not in ("standard", "express"):
+            raise ValueError(f"scan_mode must be 'standard' or 'express', got {self.scan_mode!r}")
+        if self.motor not in MOTOR_CONTROLS:
+            raise ValueError(f"motor must be one of {MOTOR_CONTROLS}, got {self.motor!r}")
+        if not 0 <= self.motor_pwm <= 1023:
+            raise ValueError(f"motor_pwm must be in 0..1023, got {self.motor_pwm}")
+
+
+class RplidarBackend(SerialLidarLink):
+    """Slamtec RPLIDAR (A1, A2, A3, C1) as a LidarBackend."""
+
+    def __init__(
+        self,
+        params: RplidarParams,
+        clock: Callable[[], int] = time.monotonic_ns,
+        sleep: Callable[[float], None] = time.sleep,
+        serial_factory: SerialFactory = serial.serial_for_url,
+    ) -> None:
+        super().__init__(params.serial, clock=clock, sleep=sleep, serial_factory=serial_factory)
+        self.rp_params = params
+        self._parser = rp.ScanParser(params.scan_mode)
+        self._counted = dict.fromkeys(("bytes_discarded", "checksum_errors", "resyncs", "false_starts"), 0)
+        self.info: rp.DeviceInfo | None = None
+        self.device_health: rp.Health | None = None
+        self.health.update({"health_warnings": 0, "motor_control_unsupported": 0, "false_starts": 0})
+
+    # -- device start / stop --------------------------------------------------------
+    def _request(self, cmd: int, descriptor: rp.Descriptor, what: str) -> bytes:
+        self._write(rp.encode_request(cmd))
+        self._expect(descriptor.encode(), what)
+        deadline = self._clock() + int(self.params.reply_timeout_s * 1e9)
+        return self._read_exact(descriptor.length, deadline, what)
+
+    def _set_motor(self, on: bool) -> None:
+        mode = self.rp_params.motor
+        try:
+            if mode == "dtr":
+                self._ser.dtr = not on  # the A1's motor runs while DTR is cleared
+            elif mode == "pwm":
+                self._write(rp.motor_pwm_request(self.rp_params.motor_pwm if on else 0))
+        except OSError:
+            # A pseudo-terminal or a USB adapter without modem lines refuses DTR.
+            self.health["motor_control_unsupported"] += 1
+
+    def _start_device(self) -> None:
+        self._write(rp.encode_request(rp.CMD_STOP))
+        self._drain()
+        self.info = rp.DeviceInfo.decode(self._request(rp.CMD_GET_INFO, rp.INFO_DESCRIPTOR, "get-info"))
+        self.device_health = rp.Health.decode(
+            self._request(rp.CMD_GET_HEALTH, rp.HEALTH_DESCRIPTOR, "get-health")
+        )
+        status = self.device_health.status
+        if status == rp.HEALTH_ERROR or (status == rp.HEALTH_WARNING and self.rp_params.fail_on_warning):
+            raise LidarDeviceError(
+                f"RPLIDAR reports health status {status}, error code 0x{self.device_health.error_code:04X}"
+                " (reset or power-cycle the device)"
+            )
+        if status == rp.HEALTH_WARNING:
+            self.health["health_warnings"] += 1
+        self._set_motor(True)
+        self._parser.reset()
+        if self.rp_params.scan_mode == "express":
+            self._write(rp.express_scan_request())
+            self._expect(rp.EXPRESS_DESCRIPTOR.encode(), "express-scan")
+        else:
+            self._write(rp.encode_request(rp.CMD_SCAN))
+            self._expect(rp.SCAN_DESCRIPTOR.encode(), "scan")
+
+    def _stop_device(self) -> None:
+        self._write(rp.encode_request(rp.CMD_STOP))
+        self._set_motor(False)
+
+    # -- parsing --------------------------------------------------------------------
+    def _parse(self, data: bytes, stamp_ns: int) -> list[RawScan]:
+        revs = self._parser.feed(data, stamp_ns)
+        for key in self._counted:
+            now = self._parser.counters[key]
+            self.health[key] += now - self._counted[key]
+            self._counted[key] = now
+        return [
+            raw_scan_from_device(r.angle_deg, r.distance_mm, r.quality, r.t_start_ns, r.t_end_ns)
+            for r in revs
+        ]
+
+
+__all__ = ["RplidarBackend", "RplidarParams", "SerialParams", "LINK_ERRORS"]

@@ -1,0 +1,1 @@
+"""Motor controller bridge: the ROSArduinoBridge protocol, its backend and the safety stop."""

@@ -1,0 +1,1 @@
+"""Wheel odometry: differential-drive integration of encoder ticks."""

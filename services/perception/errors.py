@@ -1,0 +1,12 @@
+"""The typed error of the perception modules.
+
+Every malformed input to perception (a ranges array that is not 1-D, angle arrays of the
+wrong length, a non-finite pose, a bad scan or parameter value) raises ``PerceptionError``.
+It subclasses ``ValueError`` so that callers that only know the standard library still
+catch it; a service counts it and drops the scan instead of crashing.
+"""
+from __future__ import annotations
+
+
+class PerceptionError(ValueError):
+    """A scan, pose or parameter that perception cannot use."""

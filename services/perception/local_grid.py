@@ -1,0 +1,233 @@
+"""The paper's local grid (section 3.1): the largest square inside the scan circle, in cells.
+
+Geometry. The scan circle has radius R (``range_max``, or a smaller configured radius). Its
+largest inscribed square has side ``R * sqrt(2)``; it is divided into ``n x n`` cells of side
+``resolution`` with ``n`` the largest odd number such that ``n * resolution <= side`` (at
+least 3), unless ``n`` is configured explicitly. The square is axis-aligned with the world and
+snapped to the global lattice (docs/conventions.md): the robot's cell is
+``(round(x_r / res), round(y_r / res))`` on the lattice, it sits at ``(n // 2, n // 2)`` in the
+grid, and ``origin_x = (round(x_r / res) - n // 2) * res`` (likewise y). Consecutive grids
+therefore agree cell for cell.
+
+Cell states from one scan:
+
+* ``OCCUPIED``: the cell contains a valid return.
+* ``FREE``: a valid beam passes through the cell before its return (or anywhere along it, up to
+  R, for a no-return beam); the robot's own cell, unless a return lies in it.
+* ``UNKNOWN``: everything else, in particular cells hidden behind an obstacle, cells only
+  reached by invalid beams, and cells beyond R.
+
+Traversal. Each beam is walked exactly with the Amanatides-Woo grid traversal (every cell the
+segment touches, not samples of it), in a numba kernel. A beam ends in the cell of its return,
+which is not marked free (it is occupied).
+
+Gaps between beams. Far from the robot, adjacent beams can be more than a cell apart, so a cell
+in the middle of free space may be touched by no beam. A second pass looks at every cell still
+unknown, finds the two beams whose angles bracket the bearing of its centre, and marks it free
+when both are valid, both travel at least half a cell diagonal beyond the cell centre, and their
+arc at that distance is at most ``gap_fill_cells`` cells. Cells in the shadow of a return stay
+unknown because the beam that hit has a free range shorter than the cell's distance. The
+second pass never touches a cell a beam has already classified.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from services.common.grid import FREE, OCCUPIED, UNKNOWN
+from services.perception.errors import PerceptionError
+
+# A cell centre plus half its diagonal bounds every point of the cell.
+_HALF_DIAGONAL = math.sqrt(2.0) / 2.0
+# Slack for the float rounding of n * resolution against the side of the square.
+_SIZE_SLACK = 1e-9
+
+
+def grid_size(radius: float, resolution: float, grid_cells: int | None = None) -> int:
+    """Number of cells per side: explicit ``grid_cells``, else the largest odd fit in ``R sqrt 2``."""
+    if grid_cells is not None:
+        if isinstance(grid_cells, (bool, np.bool_)) or not isinstance(grid_cells, (int, np.integer)):
+            raise PerceptionError(f"grid_cells must be an integer, got {grid_cells!r}")
+        if grid_cells < 3 or grid_cells % 2 == 0:
+            raise PerceptionError(f"grid_cells must be odd and >= 3, got {grid_cells}")
+        return int(grid_cells)
+    if not (math.isfinite(radius) and radius > 0 and math.isfinite(resolution) and resolution > 0):
+        raise PerceptionError(f"radius and resolution must be positive, got {radius}, {resolution}")
+    n = int(math.floor(radius * math.sqrt(2.0) / resolution + _SIZE_SLACK))
+    if n % 2 == 0:
+        n -= 1
+    return max(3, n)
+
+
+def grid_frame(x: float, y: float, resolution: float, n: int) -> tuple[float, float, int]:
+    """``(origin_x, origin_y, centre)`` of the snapped n x n grid around the robot at (x, y).
+
+    ``centre = n // 2`` is both the robot's row and column.
+    """
+    half = n // 2
+    origin_x = (float(np.rint(x / resolution)) - half) * resolution
+    origin_y = (float(np.rint(y / resolution)) - half) * resolution
+    return origin_x, origin_y, half
+
+
+@njit(cache=True)
+def _trace_beams(u0, v0, ue, ve, is_return, n, crossed, hit_rc):
+    """Walk every beam from the sensor (u0, v0) to its end (ue[i], ve[i]) in cell coordinates.
+
+    Cell coordinates put cell (row, col) at ``[col, col + 1) x [row, row + 1)``. Cells touched
+    before the end get ``crossed = 1``; the end cell too for a no-return beam. The end cell of
+    each return goes into ``hit_rc`` (possibly outside the grid); the count is returned.
+    """
+    n_hits = 0
+    c0 = int(math.floor(u0))
+    r0 = int(math.floor(v0))
+    for i in range(ue.shape[0]):
+        cx = c0
+        cy = r0
+        ex = int(math.floor(ue[i]))
+        ey = int(math.floor(ve[i]))
+        if is_return[i]:
+            hit_rc[n_hits, 0] = ey
+            hit_rc[n_hits, 1] = ex
+            n_hits += 1
+        du = ue[i] - u0
+        dv = ve[i] - v0
+        # Parameter t in [0, 1] along the segment at the next vertical / horizontal cell wall.
+        if du > 0.0:
+            sx = 1
+            t_max_x = (cx + 1.0 - u0) / du
+            t_dx = 1.0 / du
+        elif du < 0.0:
+            sx = -1
+            t_max_x = (u0 - cx) / -du
+            t_dx = -1.0 / du
+        else:
+            sx = 0
+            t_max_x = math.inf
+            t_dx = math.inf
+        if dv > 0.0:
+            sy = 1
+            t_max_y = (cy + 1.0 - v0) / dv
+            t_dy = 1.0 / dv
+        elif dv < 0.0:
+            sy = -1
+            t_max_y = (v0 - cy) / -dv
+            t_dy = -1.0 / dv
+        else:
+            sy = 0
+            t_max_y = math.inf
+            t_dy = math.inf
+        # Counting the wall crossings makes the walk end exactly in the end cell even when the
+        # t comparisons round the other way near a corner.
+        nx = abs(ex - cx)
+        ny = abs(ey - cy)
+        inside = True
+        for _ in range(nx + ny):
+            crossed[cy, cx] = 1
+            if ny == 0 or (nx > 0 and t_max_x < t_max_y):
+                cx += sx
+                t_max_x += t_dx
+                nx -= 1
+            else:
+                cy += sy
+                t_max_y += t_dy
+                ny -= 1
+            if cx < 0 or cx >= n or cy < 0 or cy >= n:
+                # Each coordinate moves monotonically: a beam that left the square stays out.
+                inside = False
+                break
+        if inside and not is_return[i]:
+            crossed[cy, cx] = 1
+    return n_hits
+
+
+@njit(cache=True)
+def _fill_between_beams(cells, u0, v0, free_cells, yaw, sign, angle_min, increment, wraps, max_arc):
+    """Mark FREE the UNKNOWN cells lying between two adjacent beams that are free past them.
+
+    ``free_cells[i]`` is how far beam i is free, in cells (the return range, or R for a
+    no-return beam), negative for an invalid beam. ``sign`` is +1 for counter-clockwise scan
+    angles and -1 for clockwise. ``wraps`` says whether the last beam is adjacent to the
+    first (a full turn).
+    """
+    n = cells.shape[0]
+    n_beams = free_cells.shape[0]
+    inc = abs(increment)
+    period = 2.0 * math.pi / inc  # beam-index units per full turn
+    for r in range(n):
+        for c in range(n):
+            if cells[r, c] != UNKNOWN:
+                continue
+            du = c + 0.5 - u0
+            dv = r + 0.5 - v0
+            rho = math.sqrt(du * du + dv * dv)
+            if rho * inc > max_arc:
+                continue
+            theta = sign * (math.atan2(dv, du) - yaw)
+            k = (theta - angle_min) / increment
+            k = k - period * math.floor(k / period)
+            i = int(math.floor(k))
+            if i >= n_beams:
+                continue  # outside the field of view
+            j = i + 1
+            if j == n_beams:
+                if not wraps:
+                    continue
+                j = 0
+            need = rho + _HALF_DIAGONAL
+            if free_cells[i] >= need and free_cells[j] >= need:
+                cells[r, c] = FREE
+
+
+def rasterise(
+    n: int,
+    resolution: float,
+    origin_x: float,
+    origin_y: float,
+    pose: tuple[float, float, float],
+    ends: np.ndarray,
+    is_return: np.ndarray,
+    free_range: np.ndarray,
+    angle_min: float,
+    angle_increment: float,
+    sign: int,
+    gap_fill_cells: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Cell states of the local grid and the cells of every return.
+
+    ``ends`` (k, 2) holds the world end point of every non-invalid beam (the return, or the point
+    at R for a no-return beam) and ``is_return`` which of them are returns. ``free_range`` has
+    one entry per beam of the scan (metres free along it, negative if invalid) and drives the
+    gap pass. Returns ``(cells, hit_rc)``: the (n, n) int8 states (no expansion yet) and the
+    (h, 2) int64 ``(row, col)`` of every return, which may lie outside the grid.
+    """
+    x, y, yaw = pose
+    centre = n // 2
+    # Sensor in cell coordinates, kept inside the robot's cell: the lattice snap uses rint,
+    # whose tie rule can put a robot exactly on a cell wall on the far side of it.
+    u0 = min(max((x - origin_x) / resolution + 0.5, centre), np.nextafter(centre + 1.0, 0.0))
+    v0 = min(max((y - origin_y) / resolution + 0.5, centre), np.nextafter(centre + 1.0, 0.0))
+    ue = np.ascontiguousarray((ends[:, 0] - origin_x) / resolution + 0.5)
+    ve = np.ascontiguousarray((ends[:, 1] - origin_y) / resolution + 0.5)
+    crossed = np.zeros((n, n), dtype=np.uint8)
+    hit_rc = np.empty((ue.shape[0], 2), dtype=np.int64)
+    n_hits = _trace_beams(u0, v0, ue, ve, np.ascontiguousarray(is_return), n, crossed, hit_rc)
+    hit_rc = hit_rc[:n_hits]
+
+    cells = np.full((n, n), UNKNOWN, dtype=np.int8)
+    cells[crossed.view(np.bool_)] = FREE
+    cells[centre, centre] = FREE
+    inside = (hit_rc[:, 0] >= 0) & (hit_rc[:, 0] < n) & (hit_rc[:, 1] >= 0) & (hit_rc[:, 1] < n)
+    cells[hit_rc[inside, 0], hit_rc[inside, 1]] = OCCUPIED
+
+    n_beams = free_range.shape[0]
+    if gap_fill_cells > 0.0 and n_beams >= 2:
+        inc = abs(angle_increment)
+        wraps = n_beams * inc >= 2.0 * math.pi - 0.5 * inc
+        _fill_between_beams(
+            cells, u0, v0, np.ascontiguousarray(free_range / resolution), yaw, sign,
+            angle_min, angle_increment, wraps, gap_fill_cells,
+        )
+    return cells, hit_rc

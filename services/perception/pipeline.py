@@ -1,0 +1,130 @@
+"""Scan plus pose to the local grid of the paper (section 3.1), in one call.
+
+``build_grid`` chains the steps of the other modules:
+
+1. classify every reading (``readings``: valid return, no return, invalid);
+2. Eq. 1, the valid returns as world points (``points``);
+3. the sector clustering of the returns (``sectors``);
+4. the snapped square grid and its FREE / OCCUPIED / UNKNOWN states (``local_grid``);
+5. the obstacle expansion (``expansion``).
+
+It never reads a clock and holds no state, so the same scan and pose always give the same grid.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.common.grid import LocalGrid
+from services.perception.errors import PerceptionError
+from services.perception.expansion import expand_obstacles, radius_cells
+from services.perception.local_grid import grid_frame, grid_size, rasterise
+from services.perception.params import PerceptionParams
+from services.perception.points import check_angles, check_convention, check_pose
+from services.perception.readings import INVALID, NO_RETURN, VALID, as_ranges, check_scan_limits, classify
+from services.perception.sectors import SectorStats, sector_stats
+
+
+@dataclass(frozen=True)
+class PerceptionResult:
+    """The local grid of one scan and what went into it.
+
+    ``points`` are the valid returns in the world frame (Eq. 1), including those whose cell lies
+    outside the square; ``radius`` is the scan radius R that was used; ``n_valid``,
+    ``n_no_return`` and ``n_invalid`` count the beams of each reading class.
+    """
+
+    grid: LocalGrid
+    points: np.ndarray  # (k, 2) float64
+    sectors: SectorStats
+    radius: float
+    n_valid: int
+    n_no_return: int
+    n_invalid: int
+
+
+def build_grid(
+    ranges,
+    angle_min: float,
+    angle_increment: float,
+    range_min: float,
+    range_max: float,
+    pose=(0.0, 0.0, 0.0),
+    params: PerceptionParams = PerceptionParams(),
+) -> PerceptionResult:
+    """The expanded local grid of one scan taken at ``pose`` = (x, y, yaw) in the world frame.
+
+    ``ranges`` is the scan's 1-D array (float32 on the wire); beam i points at
+    ``angle_min + i * angle_increment`` in the convention of ``params.angle_convention``.
+    Raises ``PerceptionError`` for a malformed scan, pose or parameter; any values inside a
+    well-formed ranges array (NaN, infinities, negatives, huge numbers) are readings, not
+    errors.
+    """
+    if not isinstance(params, PerceptionParams):
+        raise PerceptionError(f"params must be a PerceptionParams, got {type(params).__name__}")
+    d = as_ranges(ranges)
+    a0, da = check_angles(angle_min, angle_increment)
+    rmin, rmax = check_scan_limits(range_min, range_max)
+    x, y, yaw = check_pose(pose)
+    sign = check_convention(params.angle_convention)
+    radius = rmax if params.max_range is None else min(rmax, float(params.max_range))
+    if radius <= rmin:
+        raise PerceptionError(f"scan radius {radius} must exceed range_min {rmin}")
+
+    codes = classify(d, rmin, radius)
+    valid = codes == VALID
+    no_return = codes == NO_RETURN
+    theta = a0 + np.arange(d.size, dtype=np.float64) * da
+    bearing = yaw + sign * theta  # Eq. 1, world bearing of each beam
+
+    # Free length of every beam: up to its return, up to R without one, none if invalid.
+    free_range = np.where(valid, d, np.where(no_return, radius, -1.0))
+    used = codes != INVALID
+    length = free_range[used]
+    b = bearing[used]
+    ends = np.empty((length.size, 2), dtype=np.float64)
+    ends[:, 0] = x + length * np.cos(b)
+    ends[:, 1] = y + length * np.sin(b)
+    is_return = valid[used]
+    points = np.ascontiguousarray(ends[is_return])
+
+    sectors = sector_stats(d[valid], theta[valid], params.n_sectors, params.angle_convention)
+
+    n = grid_size(radius, params.resolution, params.grid_cells)
+    origin_x, origin_y, centre = grid_frame(x, y, params.resolution, n)
+    cells, hit_rc = rasterise(
+        n, params.resolution, origin_x, origin_y, (x, y, yaw), ends, is_return, free_range,
+        a0, da, sign, params.gap_fill_cells,
+    )
+    r_cells = radius_cells(params.robot_radius, params.safety_distance, params.resolution)
+    cells = expand_obstacles(cells, r_cells, params.expansion_metric, sources=hit_rc)
+
+    grid = LocalGrid(
+        cells=cells,
+        resolution=float(params.resolution),
+        origin_x=origin_x,
+        origin_y=origin_y,
+        robot_row=centre,
+        robot_col=centre,
+    )
+    n_valid = int(np.count_nonzero(valid))
+    n_no_return = int(np.count_nonzero(no_return))
+    return PerceptionResult(
+        grid=grid,
+        points=points,
+        sectors=sectors,
+        radius=radius,
+        n_valid=n_valid,
+        n_no_return=n_no_return,
+        n_invalid=int(d.size) - n_valid - n_no_return,
+    )
+
+
+def warmup() -> None:
+    """Compile (or load from the numba cache) every perception kernel on a tiny scan.
+
+    A service calls this once at start-up so that the first real scan meets the latency budget.
+    """
+    ranges = np.array([1.0, np.inf, np.nan, 0.5], dtype=np.float32)
+    build_grid(ranges, -np.pi, np.pi / 2, 0.05, 2.0, (0.0, 0.0, 0.0), PerceptionParams())

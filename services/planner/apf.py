@@ -1,0 +1,174 @@
+"""Artificial potential field (Khatib 1986), one of the paper's comparison methods.
+
+On the local grid, every cell gets a potential ``U = U_att + U_rep``:
+
+* attraction to the goal cell, at distance ``d`` (cells, Euclidean):
+  ``quadratic``: ``U_att = k_att * d^2 / 2`` (Khatib's parabolic well);
+  ``conic``: ``U_att = k_att * d`` (a constant pull, which does not fade near the goal);
+* repulsion (Khatib's FIRAS function) from the nearest OCCUPIED or EXPANDED
+  cell, at distance ``rho`` (cells, Euclidean between cell centres):
+  ``U_rep = k_rep / 2 * (1/rho - 1/rho0)^2`` for ``rho <= rho0`` (the influence
+  radius), else 0; an obstacle cell itself (``rho = 0``) has infinite potential.
+  UNKNOWN cells are not traversable but exert no force: the field only knows
+  what was seen.
+
+The path is a greedy descent of ``U`` over the 8-connected traversable
+neighbours (no corner cutting, no cell visited twice): from the start, step to
+the unvisited neighbour of lowest potential (ties: the first in
+``services.common.grid.MOVES`` order). The goal is entered as soon as it is a
+neighbour: with repulsion from cells next to the goal its own potential may
+exceed a neighbour's, and arrival within one step is the usual termination of a
+discrete field. When no unvisited neighbour has a lower potential than the
+current cell, the robot sits in a local minimum: the method's known weakness
+(paper section 2). It is reported as the typed failure ``NO_PATH`` with the
+reason "local minimum", and deliberately not repaired by a search of another
+kind; the partial descent is returned in ``info["partial"]`` for plots.
+
+APF is deterministic: ``rng`` is accepted for the Planner interface and unused.
+Pure numpy; no transport imports.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.common.grid import EXPANDED, MOVES, OCCUPIED
+from services.planner.base import (
+    PlannerParamsError,
+    PlanResult,
+    PlanStatus,
+    traversable,
+    validate_endpoints,
+)
+
+ATTRACTIVE_FORMS = ("quadratic", "conic")
+
+
+@dataclass(frozen=True)
+class APFParams:
+    """Gains and limits of the potential field; distances in cells.
+
+    Defaults (measured on the paper's 27x27 map, 9x9 local grid): ``k_rep`` large
+    enough that the field bends the path around a block's expanded margin, an
+    influence radius of 2.5 cells so that only the margin's first free ring and
+    the next one feel it (a larger radius closes the one-cell passages between
+    blocks), a quadratic well as in Khatib's paper.
+    """
+
+    k_att: float = 1.0
+    k_rep: float = 20.0
+    influence_radius: float = 2.5  # rho0, cells
+    attractive: str = "quadratic"  # "quadratic" or "conic"
+    max_steps: int = 400  # descent steps before BUDGET_EXCEEDED
+
+    def __post_init__(self):
+        for name in ("k_att", "k_rep", "influence_radius"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise PlannerParamsError(f"APFParams.{name} must be a finite number, got {value!r}")
+        if self.k_att <= 0:
+            raise PlannerParamsError(f"APFParams.k_att must be > 0, got {self.k_att}")
+        if self.k_rep < 0:
+            raise PlannerParamsError(f"APFParams.k_rep must be >= 0, got {self.k_rep}")
+        if self.influence_radius <= 0:
+            raise PlannerParamsError(
+                f"APFParams.influence_radius must be > 0 cells, got {self.influence_radius}"
+            )
+        if self.attractive not in ATTRACTIVE_FORMS:
+            raise PlannerParamsError(
+                f"APFParams.attractive must be one of {ATTRACTIVE_FORMS}, got {self.attractive!r}"
+            )
+        if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, int) or self.max_steps < 1:
+            raise PlannerParamsError(f"APFParams.max_steps must be an integer >= 1, got {self.max_steps!r}")
+
+
+def obstacle_distance(cells: np.ndarray) -> np.ndarray:
+    """Euclidean distance (cells) from every cell to the nearest OCCUPIED or EXPANDED cell.
+
+    ``inf`` everywhere when the grid holds no obstacle. Brute force over the
+    obstacle cells: a local grid has at most a few hundred cells.
+    """
+    cells = np.asarray(cells)
+    obstacle = (cells == OCCUPIED) | (cells == EXPANDED)
+    if not obstacle.any():
+        return np.full(cells.shape, np.inf)
+    obs_r, obs_c = np.nonzero(obstacle)
+    rows, cols = np.indices(cells.shape)
+    d2 = (rows[..., None] - obs_r) ** 2 + (cols[..., None] - obs_c) ** 2
+    return np.sqrt(d2.min(axis=-1).astype(float))
+
+
+def potential_field(cells: np.ndarray, goal: tuple[int, int], params: APFParams) -> np.ndarray:
+    """The potential ``U_att + U_rep`` of every cell (float (H, W); ``inf`` on obstacle cells)."""
+    cells = np.asarray(cells)
+    rows, cols = np.indices(cells.shape)
+    d_goal = np.hypot(rows - goal[0], cols - goal[1])
+    if params.attractive == "quadratic":
+        u_att = 0.5 * params.k_att * d_goal ** 2
+    else:
+        u_att = params.k_att * d_goal
+    rho = obstacle_distance(cells)
+    rho0 = params.influence_radius
+    with np.errstate(divide="ignore"):
+        inv = np.where(rho > 0, 1.0 / np.where(rho > 0, rho, 1.0), np.inf)
+    u_rep = np.where(rho <= rho0, 0.5 * params.k_rep * (inv - 1.0 / rho0) ** 2, 0.0)
+    return u_att + u_rep
+
+
+class APF:
+    """Greedy descent of a discrete artificial potential field, in the Planner interface."""
+
+    name = "apf"
+
+    def __init__(self, params: APFParams | None = None):
+        self.params = params if params is not None else APFParams()
+
+    def plan(self, cells, start, goal, rng=None) -> PlanResult:
+        failure = validate_endpoints(cells, start, goal)
+        if failure is not None:
+            return failure
+        cells = np.asarray(cells)
+        start = (int(start[0]), int(start[1]))
+        goal = (int(goal[0]), int(goal[1]))
+        mask = traversable(cells, start)
+        field = potential_field(cells, goal, self.params)
+        n_rows, n_cols = cells.shape
+        visited = np.zeros(cells.shape, dtype=bool)
+        path = [start]
+        visited[start] = True
+        here = start
+        for step in range(self.params.max_steps):
+            if here == goal:
+                return PlanResult.success(np.array(path), iterations=step)
+            best, best_u = None, math.inf
+            for dr, dc in MOVES:
+                r, c = here[0] + int(dr), here[1] + int(dc)
+                if not (0 <= r < n_rows and 0 <= c < n_cols) or not mask[r, c] or visited[r, c]:
+                    continue
+                if dr != 0 and dc != 0 and not (mask[here[0] + dr, here[1]] and mask[here[0], here[1] + dc]):
+                    continue  # no corner cutting
+                if (r, c) == goal:
+                    best, best_u = (r, c), -math.inf
+                    break
+                if field[r, c] < best_u:
+                    best, best_u = (r, c), float(field[r, c])
+            if best is None or best_u >= field[here]:
+                return PlanResult.failure(
+                    PlanStatus.NO_PATH,
+                    f"local minimum at {here}: no unvisited neighbour has a lower potential",
+                    iterations=step,
+                    info={"partial": np.array(path, dtype=np.int64)},
+                )
+            path.append(best)
+            visited[best] = True
+            here = best
+        if here == goal:
+            return PlanResult.success(np.array(path), iterations=self.params.max_steps)
+        return PlanResult.failure(
+            PlanStatus.BUDGET_EXCEEDED,
+            f"goal not reached within max_steps={self.params.max_steps}",
+            iterations=self.params.max_steps,
+            info={"partial": np.array(path, dtype=np.int64)},
+        )

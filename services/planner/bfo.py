@@ -1,0 +1,322 @@
+"""Bacterial foraging optimisation (BFO) path planning, one of the paper's comparison methods.
+
+The paper's reference [11] (Hossain and Ferdous, "Autonomous robot path
+planning in dynamic environment using a new optimization technique inspired by
+bacterial foraging", 2015) plans one position at a time: around the robot's
+current position a colony of bacteria forages for the best next position, the
+cost of a position combining the attraction of the goal and the repulsion of
+the obstacles, and the best position the colony found becomes the next point
+of the path. Here the positions are continuous points in cell units and the
+result is mapped to the 8-connected grid:
+
+* cost of a point ``p`` (cells; ``x`` = column, ``y`` = row):
+  ``J(p) = k_goal * |p - goal| + k_obstacle * sum_o exp(-|p - o|^2 / (2 sigma^2))``
+  over the OCCUPIED and EXPANDED cells ``o`` (a Gaussian repellent per obstacle
+  cell, as in ref. [11]; the goal term is the distance itself so that the pull
+  does not fade far from the goal), plus ``1e6`` when ``p`` falls in a cell that
+  is not traversable (outside the grid, an obstacle, its margin or unknown);
+* one path step: ``n_bacteria`` bacteria start uniformly in the disc of radius
+  ``sample_radius`` around the current cell's centre; ``elimination_steps`` x
+  ``reproduction_steps`` x ``chemotactic_steps`` loops of Passino's BFO
+  (tumble: a random unit direction and a move of ``step_size``; swim: keep
+  moving that way, up to ``swim_length`` moves, while the cost falls;
+  reproduction: the healthier half by accumulated cost replaces the other
+  half; elimination-dispersal: each bacterium is re-placed at random with
+  probability ``elimination_prob``). Bacteria stay in the disc (projected
+  back onto its rim);
+* the best point found becomes the next path cell: the traversable, unvisited
+  8-neighbour (no corner cutting) whose centre is nearest to it; the goal is
+  entered as soon as it is such a neighbour;
+* a cell with no such neighbour is a dead end (``NO_PATH``); ``max_steps``
+  path steps without reaching the goal is ``BUDGET_EXCEEDED``.
+
+Random numbers: the passed ``numpy.random.Generator`` draws one 32-bit seed per
+call, which seeds numba's generator inside the kernel, so the same rng seed
+gives the same path in any process. Pure numpy/numba; no transport imports.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from services.common.grid import EXPANDED, OCCUPIED
+from services.planner.base import (
+    PlannerParamsError,
+    PlanResult,
+    PlanStatus,
+    traversable,
+    validate_endpoints,
+)
+
+_DR = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)  # services.common.grid.MOVES order
+_DC = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
+_BLOCKED_PENALTY = 1e6
+
+# Kernel return codes.
+_REACHED, _DEAD_END, _OUT_OF_STEPS = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class BFOParams:
+    """Colony size, loop counts and cost weights; distances in cells.
+
+    Defaults keep one plan on a 17x17 grid to a few milliseconds (about 200
+    cost evaluations per path step) while the colony still resolves the eight
+    neighbours: ``sample_radius`` 1.5 covers the diagonal neighbours (1.41),
+    ``step_size`` 0.3 lets a bacterium cross a cell in a few swims.
+    """
+
+    n_bacteria: int = 8
+    chemotactic_steps: int = 4
+    swim_length: int = 3
+    step_size: float = 0.3  # cells per tumble / swim move (Passino's C(i))
+    elimination_prob: float = 0.25  # per bacterium, per elimination-dispersal event
+    reproduction_steps: int = 2
+    elimination_steps: int = 1
+    sample_radius: float = 1.5  # cells around the current cell where bacteria forage
+    k_goal: float = 1.0
+    k_obstacle: float = 2.0
+    obstacle_sigma: float = 0.6  # cells, width of each obstacle cell's repellent
+    max_steps: int = 400  # path steps before BUDGET_EXCEEDED
+
+    def __post_init__(self):
+        for name in ("n_bacteria", "chemotactic_steps", "reproduction_steps", "elimination_steps",
+                     "max_steps"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise PlannerParamsError(f"BFOParams.{name} must be an integer >= 1, got {value!r}")
+        if isinstance(self.swim_length, bool) or not isinstance(self.swim_length, int) \
+                or self.swim_length < 0:
+            raise PlannerParamsError(f"BFOParams.swim_length must be an integer >= 0, got {self.swim_length!r}")
+        if self.n_bacteria < 2:
+            raise PlannerParamsError(
+                f"BFOParams.n_bacteria must be >= 2 (reproduction splits the colony), got {self.n_bacteria}"
+            )
+        for name in ("step_size", "sample_radius", "k_goal", "obstacle_sigma"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+                    or value <= 0:
+                raise PlannerParamsError(f"BFOParams.{name} must be a finite number > 0, got {value!r}")
+        if not (isinstance(self.k_obstacle, (int, float)) and math.isfinite(self.k_obstacle)
+                and self.k_obstacle >= 0):
+            raise PlannerParamsError(f"BFOParams.k_obstacle must be a finite number >= 0, got {self.k_obstacle!r}")
+        if not (0.0 <= self.elimination_prob <= 1.0):
+            raise PlannerParamsError(
+                f"BFOParams.elimination_prob must lie in [0, 1], got {self.elimination_prob!r}"
+            )
+
+
+@njit(cache=True)
+def _cost(y, x, passable, obst_r, obst_c, gr, gc, k_goal, k_obst, inv_two_sigma2):
+    """J(p) of the module docstring for the point (row y, column x)."""
+    n_rows, n_cols = passable.shape
+    j = k_goal * math.sqrt((y - gr) ** 2 + (x - gc) ** 2)
+    rep = 0.0
+    for i in range(obst_r.shape[0]):
+        d2 = (y - obst_r[i]) ** 2 + (x - obst_c[i]) ** 2
+        rep += math.exp(-d2 * inv_two_sigma2)
+    j += k_obst * rep
+    r = int(math.floor(y + 0.5))
+    c = int(math.floor(x + 0.5))
+    if r < 0 or r >= n_rows or c < 0 or c >= n_cols or not passable[r, c]:
+        j += _BLOCKED_PENALTY
+    return j
+
+
+@njit(cache=True)
+def _clamp_to_disc(y, x, cy, cx, radius):
+    dy = y - cy
+    dx = x - cx
+    d = math.sqrt(dy * dy + dx * dx)
+    if d > radius:
+        return cy + dy * radius / d, cx + dx * radius / d
+    return y, x
+
+
+@njit(cache=True)
+def _random_in_disc(cy, cx, radius):
+    # Uniform in the disc: sqrt of a uniform radius fraction.
+    rr = radius * math.sqrt(np.random.random())
+    a = 2.0 * math.pi * np.random.random()
+    return cy + rr * math.sin(a), cx + rr * math.cos(a)
+
+
+@njit(cache=True)
+def _forage(cy, cx, passable, obst_r, obst_c, gr, gc, k_goal, k_obst, inv_two_sigma2,
+            n_bact, n_chem, n_swim, step, radius, n_repro, n_elim, p_elim):
+    """One path step: the colony's best point around (cy, cx); returns (y, x, evaluations)."""
+    by = np.empty(n_bact)
+    bx = np.empty(n_bact)
+    health = np.zeros(n_bact)
+    for i in range(n_bact):
+        by[i], bx[i] = _random_in_disc(cy, cx, radius)
+    best_y, best_x = cy, cx
+    best_j = _cost(cy, cx, passable, obst_r, obst_c, gr, gc, k_goal, k_obst, inv_two_sigma2)
+    evals = 1
+    for _elim in range(n_elim):
+        for _repro in range(n_repro):
+            health[:] = 0.0
+            for _chem in range(n_chem):
+                for i in range(n_bact):
+                    j_last = _cost(by[i], bx[i], passable, obst_r, obst_c, gr, gc, k_goal, k_obst,
+                                   inv_two_sigma2)
+                    evals += 1
+                    if j_last < best_j:
+                        best_j, best_y, best_x = j_last, by[i], bx[i]
+                    # Tumble: a random direction, one move.
+                    a = 2.0 * math.pi * np.random.random()
+                    uy = math.sin(a)
+                    ux = math.cos(a)
+                    by[i], bx[i] = _clamp_to_disc(by[i] + step * uy, bx[i] + step * ux, cy, cx, radius)
+                    j_new = _cost(by[i], bx[i], passable, obst_r, obst_c, gr, gc, k_goal, k_obst,
+                                  inv_two_sigma2)
+                    evals += 1
+                    # Swim: keep the direction while the cost falls.
+                    m = 0
+                    while m < n_swim and j_new < j_last:
+                        m += 1
+                        j_last = j_new
+                        if j_last < best_j:
+                            best_j, best_y, best_x = j_last, by[i], bx[i]
+                        by[i], bx[i] = _clamp_to_disc(by[i] + step * uy, bx[i] + step * ux, cy, cx, radius)
+                        j_new = _cost(by[i], bx[i], passable, obst_r, obst_c, gr, gc, k_goal, k_obst,
+                                      inv_two_sigma2)
+                        evals += 1
+                    if j_new < best_j:
+                        best_j, best_y, best_x = j_new, by[i], bx[i]
+                    health[i] += j_new
+            # Reproduction: the healthier half (lower accumulated cost) splits and
+            # replaces the other half; stable order so equal health is deterministic.
+            order = np.argsort(health, kind="mergesort")
+            half = n_bact // 2
+            for k in range(half):
+                src = order[k]
+                dst = order[n_bact - 1 - k]
+                by[dst] = by[src]
+                bx[dst] = bx[src]
+        # Elimination and dispersal.
+        for i in range(n_bact):
+            if np.random.random() < p_elim:
+                by[i], bx[i] = _random_in_disc(cy, cx, radius)
+    return best_y, best_x, evals
+
+
+@njit(cache=True)
+def _bfo_path(passable, obst_r, obst_c, sr, sc, gr, gc, k_goal, k_obst, sigma,
+              n_bact, n_chem, n_swim, step, radius, n_repro, n_elim, p_elim, max_steps, seed):
+    """The whole BFO walk; returns (path buffer, length, code, evaluations)."""
+    np.random.seed(seed)
+    n_rows, n_cols = passable.shape
+    inv_two_sigma2 = 1.0 / (2.0 * sigma * sigma)
+    path = np.empty((max_steps + 1, 2), dtype=np.int64)
+    visited = np.zeros((n_rows, n_cols), dtype=np.bool_)
+    r, c = sr, sc
+    path[0, 0] = r
+    path[0, 1] = c
+    visited[r, c] = True
+    k = 1
+    evals = 0
+    for _ in range(max_steps):
+        if r == gr and c == gc:
+            return path, k, _REACHED, evals
+        # Allowed moves: traversable, unvisited, no corner cutting. Enter the goal at once.
+        n_allowed = 0
+        goal_next = False
+        allowed = np.zeros(8, dtype=np.bool_)
+        for d in range(8):
+            nr = r + _DR[d]
+            nc = c + _DC[d]
+            if nr < 0 or nr >= n_rows or nc < 0 or nc >= n_cols:
+                continue
+            if not passable[nr, nc] or visited[nr, nc]:
+                continue
+            if _DR[d] != 0 and _DC[d] != 0:
+                if not passable[r + _DR[d], c] or not passable[r, c + _DC[d]]:
+                    continue
+            allowed[d] = True
+            n_allowed += 1
+            if nr == gr and nc == gc:
+                goal_next = True
+        if n_allowed == 0:
+            return path, k, _DEAD_END, evals
+        if goal_next:
+            nr, nc = gr, gc
+        else:
+            y, x, e = _forage(float(r), float(c), passable, obst_r, obst_c, float(gr), float(gc),
+                              k_goal, k_obst, inv_two_sigma2, n_bact, n_chem, n_swim, step, radius,
+                              n_repro, n_elim, p_elim)
+            evals += e
+            best_d = np.inf
+            nr, nc = r, c
+            for d in range(8):
+                if not allowed[d]:
+                    continue
+                dd = (y - (r + _DR[d])) ** 2 + (x - (c + _DC[d])) ** 2
+                if dd < best_d:
+                    best_d = dd
+                    nr = r + _DR[d]
+                    nc = c + _DC[d]
+        r, c = nr, nc
+        path[k, 0] = r
+        path[k, 1] = c
+        k += 1
+        visited[r, c] = True
+    if r == gr and c == gc:
+        return path, k, _REACHED, evals
+    return path, k, _OUT_OF_STEPS, evals
+
+
+class BFO:
+    """Bacterial foraging next-position planner (paper ref. [11]), in the Planner interface."""
+
+    name = "bfo"
+
+    def __init__(self, params: BFOParams | None = None):
+        self.params = params if params is not None else BFOParams()
+
+    def plan(self, cells, start, goal, rng) -> PlanResult:
+        failure = validate_endpoints(cells, start, goal)
+        if failure is not None:
+            return failure
+        cells = np.asarray(cells)
+        start = (int(start[0]), int(start[1]))
+        goal = (int(goal[0]), int(goal[1]))
+        mask = np.ascontiguousarray(traversable(cells, start))
+        obst_r, obst_c = np.nonzero((cells == OCCUPIED) | (cells == EXPANDED))
+        p = self.params
+        seed = int(rng.integers(0, 2**32))
+        buf, k, code, evals = _bfo_path(
+            mask, obst_r.astype(np.float64), obst_c.astype(np.float64), start[0], start[1],
+            goal[0], goal[1], float(p.k_goal), float(p.k_obstacle), float(p.obstacle_sigma),
+            p.n_bacteria, p.chemotactic_steps, p.swim_length, float(p.step_size),
+            float(p.sample_radius), p.reproduction_steps, p.elimination_steps,
+            float(p.elimination_prob), p.max_steps, seed,
+        )
+        path = buf[:k].copy()
+        info = {"evaluations": int(evals)}
+        if code == _REACHED:
+            return PlanResult.success(path, iterations=k - 1, info=info)
+        info["partial"] = path
+        if code == _DEAD_END:
+            here = (int(path[-1, 0]), int(path[-1, 1]))
+            return PlanResult.failure(
+                PlanStatus.NO_PATH, f"dead end at {here}: no unvisited traversable neighbour",
+                iterations=k - 1, info=info,
+            )
+        return PlanResult.failure(
+            PlanStatus.BUDGET_EXCEEDED, f"goal not reached within max_steps={p.max_steps}",
+            iterations=k - 1, info=info,
+        )
+
+    def warmup(self) -> None:
+        """Compile the numba kernels (cached on disk) before the first timed call."""
+        warmup()
+
+
+def warmup() -> None:
+    """Compile the BFO kernel on a tiny grid."""
+    cells = np.zeros((3, 3), dtype=np.int8)
+    BFO(BFOParams(max_steps=4)).plan(cells, (0, 0), (2, 2), np.random.default_rng(0))

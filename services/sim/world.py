@@ -1,0 +1,276 @@
+"""The simulated world: a differential-drive disc among static and moving obstacles, with a LiDAR.
+
+``World(scenario, seed)`` is advanced by ``step(dt, wheel_left, wheel_right)`` with the
+commanded wheel angular speeds (rad/s, positive drives forward), and read through
+``pose``, ``ticks()``, ``scan()`` and the goal / collision properties. All randomness
+(wheel slip, encoder noise, range noise, dropout) comes from one generator seeded by
+``seed``, so the same scenario, seed and command sequence give the same trajectory.
+
+Pure module: numpy and numba (through ``raycast``) only; time is simulated, never read.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from services.sim.raycast import (
+    Geometry,
+    cast_rays,
+    geometry_from_grid,
+    geometry_from_shapes,
+    signed_distance,
+)
+from services.sim.scenario import Box, Scenario
+
+# The motion of one step is checked for collisions at sub-steps of at most this
+# fraction of the robot radius, so that a fast robot cannot tunnel through a thin wall.
+_SUBSTEP_FRACTION = 0.5
+# Contact is located by bisection on the travelled fraction to this many halvings
+# (2^-20 of a step: far below any length the stack can resolve).
+_BISECTIONS = 20
+
+
+def wrap_angle(a: float) -> float:
+    """Wrap to (-pi, pi] (docs/conventions.md)."""
+    a = math.fmod(a + math.pi, 2.0 * math.pi)
+    if a <= 0.0:
+        a += 2.0 * math.pi
+    return a - math.pi
+
+
+def integrate_arc(x: float, y: float, yaw: float, v: float, omega: float, dt: float):
+    """Exact pose after moving with constant ``v`` (m/s) and ``omega`` (rad/s) for ``dt`` seconds.
+
+    For omega != 0 the robot runs along a circle of radius v / omega:
+    x' = x + v/omega (sin(yaw + omega dt) - sin yaw), y' = y - v/omega (cos(yaw + omega dt) - cos yaw).
+    """
+    if abs(omega) < 1e-9:
+        return x + v * dt * math.cos(yaw), y + v * dt * math.sin(yaw), yaw
+    yaw2 = yaw + omega * dt
+    r = v / omega
+    return x + r * (math.sin(yaw2) - math.sin(yaw)), y - r * (math.cos(yaw2) - math.cos(yaw)), yaw2
+
+
+def _moving_geometry(shapes) -> Geometry:
+    return geometry_from_shapes(shapes)
+
+
+class World:
+    """One run of a scenario. Not thread-safe; one owner steps it (the sim service)."""
+
+    def __init__(self, scenario: Scenario, seed: int = 0):
+        self.scenario = scenario
+        self.robot = scenario.robot
+        self.lidar = scenario.lidar
+        self._rng = np.random.default_rng(seed)
+        static = geometry_from_shapes(scenario.obstacles)
+        if scenario.map is not None:
+            m = scenario.map
+            static = static.concat(geometry_from_grid(~m.grid.world_passable(), m.cell_size))
+        self.static = static
+        self._x, self._y, self._yaw = scenario.start.x, scenario.start.y, wrap_angle(scenario.start.yaw)
+        self.time_s = 0.0
+        # Actual wheel angular speeds (rad/s) after the limits: the motor's state.
+        self._w = np.zeros(2)
+        self._ticks = np.zeros(2)  # float accumulators; ticks() rounds
+        self._v = 0.0
+        self._omega = 0.0
+        self.collisions = 0
+        self.events: list[dict] = []
+        self._in_contact = False
+        self.distance_travelled = 0.0
+        rel = self.lidar.angle_min + np.arange(self.lidar.beams) * self.lidar.angle_increment
+        self._beam_angles = rel.astype(np.float64)
+
+    # ------------------------------------------------------------------ state
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        """Ground-truth ``(x, y, yaw)`` in the world frame."""
+        return (self._x, self._y, self._yaw)
+
+    @property
+    def velocity(self) -> tuple[float, float]:
+        """Ground-truth body ``(v, omega)`` of the last step (after limits and slip)."""
+        return (self._v, self._omega)
+
+    @property
+    def wheel_speeds(self) -> tuple[float, float]:
+        """Actual wheel angular speeds (rad/s) after the speed and acceleration limits."""
+        return (float(self._w[0]), float(self._w[1]))
+
+    def ticks(self) -> tuple[int, int]:
+        """Cumulative encoder ticks (left, right) as int64 counts; forward is positive."""
+        t = np.rint(self._ticks).astype(np.int64)
+        return (t[0], t[1])
+
+    @property
+    def distance_to_goal(self) -> float:
+        return math.hypot(self.scenario.goal.x - self._x, self.scenario.goal.y - self._y)
+
+    @property
+    def reached_goal(self) -> bool:
+        return self.distance_to_goal <= self.scenario.goal.tolerance
+
+    @property
+    def timed_out(self) -> bool:
+        return self.time_s >= self.scenario.time_limit_s
+
+    @property
+    def beam_angles(self) -> np.ndarray:
+        """Beam angles in the robot frame, counter-clockwise from +x (``angle_min + i * increment``)."""
+        return self._beam_angles.copy()
+
+    def moving_shapes(self, t: float | None = None):
+        """The moving obstacles as ``Circle``/``Box`` at time ``t`` (default: now)."""
+        t = self.time_s if t is None else t
+        return [m.shape_at(t) for m in self.scenario.moving_obstacles]
+
+    def geometry_at(self, t: float | None = None) -> Geometry:
+        """Static plus moving obstacles at time ``t`` (default: now), as ray-cast arrays."""
+        if not self.scenario.moving_obstacles:
+            return self.static
+        return self.static.concat(_moving_geometry(self.moving_shapes(t)))
+
+    def clearance(self, x: float, y: float, t: float | None = None) -> float:
+        """Gap between the robot disc centred at ``(x, y)`` and the nearest obstacle (negative: overlap)."""
+        g = self.geometry_at(t)
+        return signed_distance(x, y, g.segments, g.seg_poly, g.n_polys, g.circles) - self.robot.radius
+
+    # ------------------------------------------------------------------ motion
+    def _limit(self, dt: float, wheel_left: float, wheel_right: float) -> np.ndarray:
+        """Commanded wheel speeds -> actual ones: body speed limits, then wheel acceleration limit."""
+        r, b = self.robot.wheel_radius, self.robot.wheel_base
+        v = r * (wheel_left + wheel_right) / 2.0
+        omega = r * (wheel_right - wheel_left) / b
+        v = min(max(v, -self.robot.v_max), self.robot.v_max)
+        omega = min(max(omega, -self.robot.omega_max), self.robot.omega_max)
+        target = np.array([v - omega * b / 2.0, v + omega * b / 2.0]) / r
+        # a_max bounds each wheel's rim acceleration, which bounds dv by a_max dt
+        # and d(omega) by 2 a_max dt / b.
+        dw = self.robot.a_max * dt / r
+        return self._w + np.clip(target - self._w, -dw, dw)
+
+    def _slip_factors(self) -> np.ndarray:
+        """Per-wheel fraction of rim speed that reaches the ground, for this step.
+
+        Slip is uniform on an interval symmetric about the configured mean (so its
+        mean is exactly ``slip``): [0, 2 slip] for slip <= 0.5, [2 slip - 1, 1] above.
+        """
+        m = self.robot.slip
+        if m <= 0.0:
+            return np.ones(2)
+        lo, hi = max(0.0, 2.0 * m - 1.0), min(1.0, 2.0 * m)
+        return 1.0 - self._rng.uniform(lo, hi, size=2)
+
+    def step(self, dt: float, wheel_left: float, wheel_right: float) -> bool:
+        """Advance ``dt`` seconds with commanded wheel angular speeds (rad/s).
+
+        Returns True when the robot touched an obstacle during this step (it is then
+        stopped at contact and its wheels stall; a new contact is counted in
+        ``collisions`` and logged in ``events``).
+        """
+        if not (dt > 0.0 and math.isfinite(dt)):
+            raise ValueError(f"dt must be a positive finite number of seconds, got {dt!r}")
+        if not (math.isfinite(wheel_left) and math.isfinite(wheel_right)):
+            raise ValueError(f"wheel speeds must be finite, got {wheel_left!r}, {wheel_right!r}")
+        w = self._limit(dt, wheel_left, wheel_right)
+        ground = w * self.robot.wheel_radius * self._slip_factors()
+        v = float(ground[0] + ground[1]) / 2.0
+        omega = float(ground[1] - ground[0]) / self.robot.wheel_base
+        t1 = self.time_s + dt
+
+        x0, y0, yaw0 = self._x, self._y, self._yaw
+        g = self.geometry_at(t1)
+
+        def gap(f: float) -> float:
+            x, y, _ = integrate_arc(x0, y0, yaw0, v, omega, f * dt)
+            return signed_distance(x, y, g.segments, g.seg_poly, g.n_polys, g.circles) - self.robot.radius
+
+        frac = 1.0
+        blocked = False
+        gap0 = gap(0.0)
+        if gap0 < 0.0:
+            # Already overlapping (a moving obstacle ran into the robot, or the start is
+            # inside an obstacle): allow only motion that does not deepen the overlap.
+            blocked = True
+            if gap(1.0) < gap0:
+                frac = 0.0
+        else:
+            n_sub = max(1, math.ceil(abs(v) * dt / (_SUBSTEP_FRACTION * self.robot.radius)))
+            lo = 0.0
+            for k in range(1, n_sub + 1):
+                f = k / n_sub
+                if gap(f) < 0.0:
+                    blocked = True
+                    hi = f
+                    for _ in range(_BISECTIONS):
+                        mid = 0.5 * (lo + hi)
+                        if gap(mid) < 0.0:
+                            hi = mid
+                        else:
+                            lo = mid
+                    frac = lo
+                    break
+                lo = f
+
+        x, y, yaw = integrate_arc(x0, y0, yaw0, v, omega, frac * dt)
+        self.distance_travelled += math.hypot(x - x0, y - y0) if frac > 0 else 0.0
+        self._x, self._y, self._yaw = x, y, wrap_angle(yaw)
+        # Encoders count wheel rotation (not ground motion): slip fools odometry, as on the robot.
+        inc = w * (frac * dt) * self.robot.ticks_per_rev / (2.0 * math.pi)
+        if self.robot.encoder_noise > 0.0:
+            inc = inc + self._rng.normal(0.0, self.robot.encoder_noise, size=2)
+        self._ticks += inc
+        self.time_s = t1
+        if frac < 1.0:
+            self._w[:] = 0.0  # stalled against the obstacle
+            self._v, self._omega = 0.0, 0.0
+        else:
+            self._w = w
+            self._v, self._omega = v, omega
+        if blocked:
+            if not self._in_contact:
+                self.collisions += 1
+                self.events.append(self._collision_event(x, y, t1))
+            self._in_contact = True
+        else:
+            self._in_contact = False
+        return blocked
+
+    def _collision_event(self, x: float, y: float, t: float) -> dict:
+        static_gap = signed_distance(
+            x, y, self.static.segments, self.static.seg_poly, self.static.n_polys, self.static.circles
+        ) - self.robot.radius
+        moving_gap = math.inf
+        which = "static"
+        for i, shape in enumerate(self.moving_shapes(t)):
+            g = _moving_geometry([shape])
+            d = signed_distance(x, y, g.segments, g.seg_poly, g.n_polys, g.circles) - self.robot.radius
+            if d < moving_gap:
+                moving_gap = d
+                if d < static_gap:
+                    which = f"moving[{i}]"
+        return {"type": "collision", "time_s": t, "x": x, "y": y, "yaw": self._yaw, "with": which}
+
+    # ------------------------------------------------------------------ sensing
+    def scan(self) -> np.ndarray:
+        """One LiDAR sweep at the current pose and time: float32 ranges (beams,).
+
+        Beams CCW from the robot's +x (``beam_angles``). ``inf``: no return within
+        ``range_max`` (also when noise pushes a return beyond it); ``nan``: a dropped
+        beam (probability ``dropout``) or a return closer than ``range_min``;
+        Gaussian noise of ``noise_std`` on every return. The sweep is taken at one
+        instant (no motion skew).
+        """
+        g = self.geometry_at()
+        lidar = self.lidar
+        r = cast_rays(self._x, self._y, self._beam_angles + self._yaw, g.segments, g.circles, lidar.range_max)
+        hit = np.isfinite(r)
+        if lidar.noise_std > 0.0:
+            r = np.where(hit, r + self._rng.normal(0.0, lidar.noise_std, size=r.shape), r)
+            r = np.where(r > lidar.range_max, np.inf, r)
+        r = np.where(np.isfinite(r) & (r < lidar.range_min), np.nan, r)
+        if lidar.dropout > 0.0:
+            r = np.where(self._rng.random(r.shape) < lidar.dropout, np.nan, r)
+        return r.astype(np.float32)

@@ -1,0 +1,19 @@
+"""Sub-goal selection: the paper's multi-constraint cost (section 3.2, Eq. 2-4).
+
+Pure modules (numpy and numba, no transport); ``service.py`` wires them to Zenoh. Entry point:
+``select_subgoal``; ``reachable`` is shared with the planners. See
+docs/perception_and_subgoal.md.
+"""
+from services.subgoal.cost import SubgoalParams, SubgoalResult, select_subgoal
+from services.subgoal.errors import NoSubgoal, SubgoalError
+from services.subgoal.frontier import frontier, reachable
+
+__all__ = [
+    "NoSubgoal",
+    "SubgoalError",
+    "SubgoalParams",
+    "SubgoalResult",
+    "frontier",
+    "reachable",
+    "select_subgoal",
+]

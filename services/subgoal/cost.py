@@ -1,0 +1,218 @@
+"""The multi-constraint cost of section 3.2 (Eq. 2-4) and the choice of the sub-goal.
+
+For every candidate cell j (the reachable frontier, ``frontier.py``) with centre P_j, robot
+pose (x_r, y_r, psi_r) and goal P_goal:
+
+* ``ds(j) = |P_goal - P_j|``, the Euclidean distance from the cell centre to the goal;
+* ``theta1(j) = |wrap(atan2(P_j - P_robot) - psi_r)|``, how far the robot must turn from its
+  heading to face the cell;
+* ``theta2(j)``, one of three readings (``theta2_mode``), because Eq. 2 writes
+  theta2(P_robot, P_grid) while the text defines it from the cell to the goal:
+
+  - ``"cell_to_goal"`` (default): ``|wrap(atan2(P_goal - P_j) - atan2(P_j - P_robot))|``, the
+    turn the robot would make at the cell to head on to the goal;
+  - ``"goal_bearing"``: ``|wrap(atan2(P_goal - P_j) - atan2(P_goal - P_robot))|``, how far the
+    cell-to-goal bearing differs from the robot-to-goal bearing;
+  - ``"literal"``: Eq. 2 read as written, theta2(P_robot, P_grid):
+    ``|wrap(atan2(P_j - P_robot) - atan2(P_goal - P_robot))|``, the angle at the robot between
+    the cell and the goal.
+
+  The default follows the text ("the deviation of the selected grid unit from the goal") and
+  the stated purpose of the angle terms (path smoothness): it is small exactly when the
+  robot-to-cell leg and the cell-to-goal leg are in line.
+
+Angles are wrapped to (-pi, pi] before the absolute value, so every angle term is in [0, pi].
+A cell whose centre is the goal has theta2 = 0 (no turn is left to make).
+
+Eq. 3 normalises each term by its sum over the candidates (a term whose sum is zero is 0 for
+every candidate), and Eq. 4 takes ``F = beta nor(theta1) + alpha nor(ds) + omega nor(theta2)``
+(alpha weighs distance, beta theta1, omega theta2). The minimum wins. Costs within 1e-12
+(relative) of the minimum tie; ties go to the lowest ds, then the lowest row, then the lowest
+column, so the choice is deterministic. If the goal itself lies in a reachable FREE cell of the
+square, that cell is the sub-goal.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.common.grid import EXPANDED, FREE, LocalGrid
+from services.subgoal.errors import NoSubgoal, SubgoalError
+from services.subgoal.frontier import frontier, reachable
+
+THETA2_MODES = ("cell_to_goal", "goal_bearing", "literal")
+
+# Relative tolerance under which two costs count as equal for the tie-break.
+_TIE_RTOL = 1e-12
+
+
+@dataclass(frozen=True)
+class SubgoalParams:
+    """Weights of Eq. 4 (the paper's Table 1 group 1 by default) and the theta2 reading."""
+
+    alpha: float = 4.0  # weight of nor(ds)
+    beta: float = 1.8  # weight of nor(theta1)
+    omega: float = 1.0  # weight of nor(theta2)
+    theta2_mode: str = "cell_to_goal"
+
+    def __post_init__(self) -> None:
+        for name in ("alpha", "beta", "omega"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+                raise SubgoalError(f"{name} must be a number, got {value!r}")
+            if not (math.isfinite(value) and value >= 0):
+                raise SubgoalError(f"{name} must be finite and >= 0, got {value}")
+        if self.theta2_mode not in THETA2_MODES:
+            raise SubgoalError(f"theta2_mode must be one of {THETA2_MODES}, got {self.theta2_mode!r}")
+
+
+@dataclass(frozen=True)
+class SubgoalResult:
+    """The chosen sub-goal and the cost terms of every candidate.
+
+    ``row``, ``col`` is the sub-goal cell and ``x``, ``y`` its centre in the world frame;
+    ``is_goal`` says the goal itself was reachable inside the square. ``index`` is the sub-goal's
+    position in the candidate arrays, or -1 when it is the goal cell and not a frontier cell.
+    The arrays (one entry per candidate, in row-major cell order) are the raw terms ``ds``,
+    ``theta1``, ``theta2``, their Eq. 3 normalisations and the Eq. 4 ``cost``.
+    """
+
+    row: int
+    col: int
+    x: float
+    y: float
+    is_goal: bool
+    index: int
+    rows: np.ndarray
+    cols: np.ndarray
+    ds: np.ndarray
+    theta1: np.ndarray
+    theta2: np.ndarray
+    nor_ds: np.ndarray
+    nor_theta1: np.ndarray
+    nor_theta2: np.ndarray
+    cost: np.ndarray
+
+
+def wrap(angle):
+    """Angles wrapped to (-pi, pi]."""
+    a = np.asarray(angle, dtype=np.float64)
+    w = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
+    return np.where(w == -np.pi, np.pi, w)
+
+
+def cost_terms(
+    xs: np.ndarray, ys: np.ndarray, pose, goal, theta2_mode: str = "cell_to_goal"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(ds, theta1, theta2)`` of cells centred at ``(xs, ys)`` (the terms of Eq. 2)."""
+    if theta2_mode not in THETA2_MODES:
+        raise SubgoalError(f"theta2_mode must be one of {THETA2_MODES}, got {theta2_mode!r}")
+    x, y, yaw = pose
+    gx, gy = goal
+    xs = np.asarray(xs, dtype=np.float64)
+    ys = np.asarray(ys, dtype=np.float64)
+    ds = np.hypot(gx - xs, gy - ys)
+    to_cell = np.arctan2(ys - y, xs - x)
+    theta1 = np.abs(wrap(to_cell - yaw))
+    if theta2_mode == "cell_to_goal":
+        theta2 = np.abs(wrap(np.arctan2(gy - ys, gx - xs) - to_cell))
+    elif theta2_mode == "goal_bearing":
+        theta2 = np.abs(wrap(np.arctan2(gy - ys, gx - xs) - math.atan2(gy - y, gx - x)))
+    else:
+        theta2 = np.abs(wrap(to_cell - math.atan2(gy - y, gx - x)))
+    if theta2_mode != "literal":
+        theta2 = np.where(ds == 0.0, 0.0, theta2)
+    return ds, theta1, theta2
+
+
+def normalise(term: np.ndarray) -> np.ndarray:
+    """Eq. 3: each value over the sum of all values; all zeros when the sum is zero."""
+    t = np.asarray(term, dtype=np.float64)
+    total = float(np.sum(t))
+    if total == 0.0:
+        return np.zeros_like(t)
+    return t / total
+
+
+def _check_point(value, what: str, size: int) -> tuple[float, ...]:
+    try:
+        out = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        raise SubgoalError(f"{what} must be a tuple of {size} numbers, got {value!r}") from None
+    if len(out) != size or not all(math.isfinite(v) for v in out):
+        raise SubgoalError(f"{what} must be {size} finite numbers, got {value!r}")
+    return out
+
+
+def select_subgoal(
+    grid: LocalGrid, pose, goal, params: SubgoalParams = SubgoalParams()
+) -> SubgoalResult:
+    """Eq. 4: the candidate cell of least cost, or the goal cell if it is reachable and FREE.
+
+    ``pose`` = (x, y, yaw) and ``goal`` = (gx, gy) are in the world frame. Raises ``NoSubgoal``
+    (with a ``reason``) when the robot's cell is occupied or no candidate exists, and
+    ``SubgoalError`` for malformed input.
+    """
+    if not isinstance(params, SubgoalParams):
+        raise SubgoalError(f"params must be a SubgoalParams, got {type(params).__name__}")
+    if not isinstance(grid, LocalGrid):
+        raise SubgoalError(f"grid must be a LocalGrid, got {type(grid).__name__}")
+    cells = np.asarray(grid.cells)
+    if cells.ndim != 2 or cells.size == 0 or not np.issubdtype(cells.dtype, np.integer):
+        raise SubgoalError(f"grid cells must be a non-empty 2-D integer array, got {cells.dtype} {cells.shape}")
+    pose_t = _check_point(pose, "pose", 3)
+    goal_t = _check_point(goal, "goal", 2)
+    r0, c0 = int(grid.robot_row), int(grid.robot_col)
+    if not grid.inside(r0, c0):
+        raise SubgoalError(f"robot cell {(r0, c0)} is outside the {cells.shape[0]}x{cells.shape[1]} grid")
+    if cells[r0, c0] not in (FREE, EXPANDED):
+        raise NoSubgoal(f"the robot's cell {(r0, c0)} is not traversable (code {int(cells[r0, c0])})")
+
+    free = cells == FREE
+    reach = reachable(free, (r0, c0))
+    cand = frontier(cells, reach, (r0, c0))
+    rows, cols = np.nonzero(cand)
+    xs, ys = grid.cell_center(rows, cols)
+    ds, theta1, theta2 = cost_terms(xs, ys, pose_t, goal_t, params.theta2_mode)
+    n_ds, n_t1, n_t2 = normalise(ds), normalise(theta1), normalise(theta2)
+    cost = params.beta * n_t1 + params.alpha * n_ds + params.omega * n_t2  # Eq. 4
+
+    grow, gcol = grid.world_to_cell(goal_t[0], goal_t[1])
+    grow, gcol = int(grow), int(gcol)
+    goal_ok = grid.inside(grow, gcol) and bool(reach[grow, gcol]) and bool(free[grow, gcol])
+    if goal_ok:
+        hit = np.flatnonzero((rows == grow) & (cols == gcol))
+        index = int(hit[0]) if hit.size else -1
+        row, col = grow, gcol
+    elif rows.size:
+        best = float(np.min(cost))
+        tied = np.flatnonzero(cost <= best + _TIE_RTOL * max(1.0, abs(best)))
+        # lexsort sorts by the last key first: ds, then row, then column.
+        order = np.lexsort((cols[tied], rows[tied], ds[tied]))
+        index = int(tied[order[0]])
+        row, col = int(rows[index]), int(cols[index])
+    else:
+        raise NoSubgoal(
+            f"no reachable frontier cell: the robot is boxed in "
+            f"({int(np.count_nonzero(reach & free))} reachable free cells)"
+        )
+    cx, cy = grid.cell_center(row, col)
+    return SubgoalResult(
+        row=row,
+        col=col,
+        x=float(cx),
+        y=float(cy),
+        is_goal=goal_ok,
+        index=index,
+        rows=rows.astype(np.int64),
+        cols=cols.astype(np.int64),
+        ds=ds,
+        theta1=theta1,
+        theta2=theta2,
+        nor_ds=n_ds,
+        nor_theta1=n_t1,
+        nor_theta2=n_t2,
+        cost=cost,
+    )

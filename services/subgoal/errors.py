@@ -1,0 +1,18 @@
+"""Typed errors of the sub-goal modules."""
+from __future__ import annotations
+
+
+class SubgoalError(ValueError):
+    """A grid, pose, goal or parameter that sub-goal selection cannot use."""
+
+
+class NoSubgoal(SubgoalError):
+    """The grid offers no sub-goal (e.g. the robot is boxed in); ``reason`` says why.
+
+    The reason is meant for the wire: the service puts it in its ``event`` / ``subgoal``
+    message rather than only logging it.
+    """
+
+    def __init__(self, reason: str):
+        super().__init__(reason)
+        self.reason = reason
