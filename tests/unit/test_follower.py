@@ -69,8 +69,9 @@ def test_acceleration_limit_from_standstill():
 
 
 def test_large_heading_error_turns_in_place():
-    # The path runs behind the robot: rotate (toward +y side: error +pi/2 or more), no forward speed.
-    v, w = follow(_line(0, 0, 0, 2), (0.0, 0.0, -math.pi / 2 - 0.3), (0.0, 0.0), DT, P)
+    # The path runs along +y, the robot faces -y turned 0.3 rad toward +x: the error is
+    # pi - 0.3 (the shorter way round is counter-clockwise); rotate, no forward speed.
+    v, w = follow(_line(0, 0, 0, 2), (0.0, 0.0, -math.pi / 2 + 0.3), (0.0, 0.0), DT, P)
     assert v == 0.0
     assert w == pytest.approx(P.alpha_max * DT)  # limited by angular acceleration, turning left
 
@@ -96,10 +97,11 @@ def test_empty_path_means_stop():
 
 
 def test_speed_near_the_end_allows_stopping():
-    # 0.01 m from the end: v <= sqrt(2 * a_max * d) = 0.1, well below v_max.
+    # 0.01 m from the end with a_max = 2: v <= sqrt(2 * 2 * 0.01) = 0.2, half of v_max
+    # (and exactly what one cycle of deceleration from 0.4 allows: 0.4 - 2 * 0.1).
     v, _ = follow(np.array([[0.0, 0.0], [0.06, 0.0]]), (0.05, 0.0, 0.0), (0.4, 0.0), DT,
-                  FollowerParams(goal_tolerance=0.0, a_max=100.0))
-    assert v == pytest.approx(math.sqrt(2 * 100.0 * 0.01))
+                  FollowerParams(goal_tolerance=0.0, a_max=2.0))
+    assert v == pytest.approx(0.2)
 
 
 @pytest.mark.parametrize(

@@ -1,0 +1,199 @@
+"""ROSArduinoBridge backend over pyserial, implementing :class:`services.motor.backends.MotorBackend`.
+
+Wheel speeds in rad/s become encoder ticks per PID frame:
+``ticks_per_frame = round(rad_s * ticks_per_rev / (2 pi) / pid_rate_hz)``.
+Every exchange is request / one reply line; stale bytes waiting before a request
+(a reply that came after its timeout, boot noise) are dropped and counted. A reply
+that does not parse raises :class:`MotorProtocolError`, no reply within
+``reply_timeout_s`` raises :class:`MotorTimeout`, a lost port raises
+:class:`MotorDisconnected` and the next call reopens it.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import serial
+
+from services.motor import rosarduino as ra
+from services.motor.rosarduino import MotorDisconnected, MotorProtocolError, MotorTimeout
+
+LINK_ERRORS = (serial.SerialException, OSError)
+
+
+@dataclass(frozen=True)
+class RosArduinoParams:
+    """Port, the encoder and PID-loop constants of the firmware build, and the timeouts."""
+
+    port: str
+    baudrate: int = 57600
+    ticks_per_rev: float = 1920.0  # encoder ticks per wheel revolution (after the gearbox)
+    pid_rate_hz: float = 30.0  # the firmware's PID_RATE
+    reply_timeout_s: float = 0.1
+    boot_wait_s: float = 2.0  # an Arduino resets when the port opens; its bootloader takes ~2 s
+    max_ticks_per_frame: int = 10_000  # refuse absurd targets before they reach the wheels
+    pid: ra.PidGains | None = None  # sent at open when given; None keeps the firmware's gains
+
+    def __post_init__(self) -> None:
+        if not self.port:
+            raise ValueError("port must be a device path or a pyserial URL")
+        if self.baudrate <= 0:
+            raise ValueError(f"baudrate must be positive, got {self.baudrate}")
+        if self.ticks_per_rev <= 0:
+            raise ValueError(f"ticks_per_rev must be positive, got {self.ticks_per_rev}")
+        if self.pid_rate_hz <= 0:
+            raise ValueError(f"pid_rate_hz must be positive, got {self.pid_rate_hz}")
+        if self.reply_timeout_s <= 0:
+            raise ValueError(f"reply_timeout_s must be positive, got {self.reply_timeout_s}")
+        if self.boot_wait_s < 0:
+            raise ValueError(f"boot_wait_s must be >= 0, got {self.boot_wait_s}")
+        if self.max_ticks_per_frame <= 0:
+            raise ValueError(f"max_ticks_per_frame must be positive, got {self.max_ticks_per_frame}")
+
+
+def rad_s_to_ticks_per_frame(rad_s: float, ticks_per_rev: float, pid_rate_hz: float) -> int:
+    """Wheel angular speed -> the firmware's integer target (ticks per PID frame)."""
+    return int(round(rad_s * ticks_per_rev / (2.0 * math.pi) / pid_rate_hz))
+
+
+class RosArduinoBackend:
+    """A ROSArduinoBridge controller on a serial port."""
+
+    def __init__(
+        self,
+        params: RosArduinoParams,
+        clock: Callable[[], int] = time.monotonic_ns,
+        sleep: Callable[[float], None] = time.sleep,
+        serial_factory: Callable[..., serial.SerialBase] = serial.serial_for_url,
+    ) -> None:
+        self.params = params
+        self._clock = clock
+        self._sleep = sleep
+        self._factory = serial_factory
+        self._ser = None
+        self._opened = False
+        self.last_target: tuple[int, int] = (0, 0)
+        self.health: dict[str, int] = {
+            "commands": 0,
+            "timeouts": 0,
+            "protocol_errors": 0,
+            "bytes_discarded": 0,
+            "disconnects": 0,
+            "reconnects": 0,
+        }
+
+    # -- lifecycle ------------------------------------------------------------------
+    def open(self) -> None:
+        self._opened = True
+        self._connect()
+
+    def close(self) -> None:
+        if self._ser is not None:
+            try:
+                self._exchange(ra.encode_motor_speeds(0, 0))
+            except ra.MotorError:
+                pass
+        self._opened = False
+        self._drop()
+
+    def _drop(self) -> None:
+        if self._ser is not None:
+            try:
+                self._ser.close()
+            except LINK_ERRORS:
+                pass
+        self._ser = None
+
+    def _connect(self) -> None:
+        p = self.params
+        try:
+            self._ser = self._factory(p.port, baudrate=p.baudrate, timeout=min(0.01, p.reply_timeout_s))
+        except LINK_ERRORS as exc:
+            self._ser = None
+            raise MotorDisconnected(f"cannot open {p.port}: {exc}") from exc
+        if p.boot_wait_s > 0:
+            self._sleep(p.boot_wait_s)
+        if p.pid is not None:
+            ra.parse_ok(self._exchange(ra.encode_update_pid(p.pid)))
+
+    def _ensure(self) -> None:
+        if not self._opened:
+            raise MotorDisconnected("backend not opened")
+        if self._ser is None:
+            self._connect()
+            self.health["reconnects"] += 1
+
+    # -- one exchange ----------------------------------------------------------------
+    def _exchange(self, request: bytes) -> str:
+        """Send one command, return its reply line (without ``\\r\\n``)."""
+        ser = self._ser
+        deadline = self._clock() + int(self.params.reply_timeout_s * 1e9)
+        try:
+            stale = ser.in_waiting
+            if stale:
+                ser.read(stale)
+                self.health["bytes_discarded"] += stale
+            ser.write(request)
+            ser.flush()
+            self.health["commands"] += 1
+            line = bytearray()
+            while not line.endswith(ra.REPLY_END):
+                if self._clock() >= deadline:
+                    self.health["timeouts"] += 1
+                    raise MotorTimeout(
+                        f"no reply to {request!r} within {self.params.reply_timeout_s} s (got {bytes(line)!r})"
+                    )
+                line += ser.read(1)
+                if len(line) > 64:
+                    # Replies are short; a long run without CR LF is line noise.
+                    self.health["protocol_errors"] += 1
+                    self.health["bytes_discarded"] += len(line)
+                    raise MotorProtocolError(f"reply to {request!r} too long: {bytes(line[:32])!r}...")
+        except LINK_ERRORS as exc:
+            self._drop()
+            self.health["disconnects"] += 1
+            raise MotorDisconnected(f"lost {self.params.port}: {exc}") from exc
+        text = line[: -len(ra.REPLY_END)].decode("ascii", errors="replace")
+        if text.strip() == ra.REPLY_INVALID:
+            self.health["protocol_errors"] += 1
+            raise MotorProtocolError(f"controller refused {request!r}: {text!r}")
+        return text
+
+    def _checked(self, request: bytes, parse):
+        self._ensure()
+        text = self._exchange(request)
+        try:
+            return parse(text)
+        except MotorProtocolError:
+            self.health["protocol_errors"] += 1
+            raise
+
+    # -- MotorBackend ------------------------------------------------------------------
+    def set_wheel_speeds(self, left_rad_s: float, right_rad_s: float) -> None:
+        if not (math.isfinite(left_rad_s) and math.isfinite(right_rad_s)):
+            raise ValueError(f"wheel speeds must be finite, got {left_rad_s}, {right_rad_s}")
+        p = self.params
+        left = rad_s_to_ticks_per_frame(left_rad_s, p.ticks_per_rev, p.pid_rate_hz)
+        right = rad_s_to_ticks_per_frame(right_rad_s, p.ticks_per_rev, p.pid_rate_hz)
+        if max(abs(left), abs(right)) > p.max_ticks_per_frame:
+            raise ValueError(
+                f"wheel speeds {left_rad_s:.3g}, {right_rad_s:.3g} rad/s exceed max_ticks_per_frame "
+                f"{p.max_ticks_per_frame} ({left}, {right} ticks per frame)"
+            )
+        self._checked(ra.encode_motor_speeds(left, right), ra.parse_ok)
+        self.last_target = (left, right)
+
+    def read_encoders(self) -> tuple[int, int]:
+        return self._checked(ra.encode_read_encoders(), ra.parse_encoders)
+
+    def reset_encoders(self) -> None:
+        self._checked(ra.encode_reset_encoders(), ra.parse_ok)
+
+    def set_raw_pwm(self, left: int, right: int) -> None:
+        """Open-loop PWM (-255..255), for bench tests of the wiring."""
+        self._checked(ra.encode_raw_pwm(left, right), ra.parse_ok)
+
+    def baudrate(self) -> int:
+        return self._checked(ra.encode_get_baudrate(), ra.parse_int)

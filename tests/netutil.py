@@ -1,0 +1,77 @@
+"""Helpers for tests that run services as separate processes over Zenoh on 127.0.0.1."""
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+from services.runtime.config import ServiceConfig
+from services.runtime.transport import ZenohTransport
+
+
+def free_port() -> int:
+    with contextlib.closing(socket.socket(socket.AF_INET, socket.SOCK_STREAM)) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def endpoint(port: int) -> str:
+    return f"tcp/127.0.0.1:{port}"
+
+
+def router(port: int, robot: str = "test") -> ZenohTransport:
+    """A Zenoh router session on 127.0.0.1:port, multicast scouting off (the test's view of the network)."""
+    return ZenohTransport(ServiceConfig(service="test", robot=robot, mode="router", listen=(endpoint(port),),
+                                        multicast=False))
+
+
+def service_cmd(name: str, port: int, robot: str = "test", *extra: str) -> list[str]:
+    return [sys.executable, "-m", "services.launch.registry", name, "--robot", robot, "--mode", "peer",
+            "--connect", endpoint(port), "--listen", "tcp/127.0.0.1:0", "--multicast", "off", *extra]
+
+
+def spawn(cmd: list[str], log_path: str | None = None, **kw) -> subprocess.Popen:
+    out = open(log_path, "ab") if log_path else subprocess.DEVNULL
+    try:
+        return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT, **kw)
+    finally:
+        if log_path:
+            out.close()
+
+
+def stop(proc: subprocess.Popen, timeout: float = 5.0) -> int:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=5)
+    return proc.returncode
+
+
+def wait_for(predicate, timeout: float, period: float = 0.05):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(period)
+    return predicate()
+
+
+def pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # a zombie still answers kill(0); read its state
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().split(")")[-1].split()[0] != "Z"
+    except OSError:
+        return False

@@ -1,0 +1,195 @@
+"""The service shell over the in-memory transport: decoding, staleness, counters, status, config."""
+from __future__ import annotations
+
+import argparse
+import logging
+
+import msgpack
+import pytest
+
+from messages import CmdVel, Health, Odometry
+from messages.keys import alive_key, param_key, status_key
+from services.runtime import (ConfigError, MemoryBus, RateLimitedLog, Service, ServiceConfig, add_common_args,
+                              config_from_args, keyexpr_matches, memory_service)
+
+
+class Echo(Service):
+    """Turns every Odometry into a CmdVel (v = x), so tests can see what got through."""
+
+    name = "echo"
+
+    def setup(self):
+        self.seen = []
+        self.subscribe("odom", Odometry, self.on_odom)
+
+    def on_odom(self, msg):
+        self.seen.append(msg)
+        self.publish("cmd_vel", CmdVel(stamp=msg.stamp, source_stamp=msg.stamp, scan_stamp=0, v=msg.x, omega=0.0))
+
+
+def odom(stamp, x=1.0):
+    return Odometry(stamp=stamp, source_stamp=stamp, x=x, y=0.0, yaw=0.0)
+
+
+class FakeClock:
+    def __init__(self, t):
+        self.t = t
+
+    def __call__(self):
+        return self.t
+
+
+def make(max_age=1.0, clock_mode="wall", now=10**10):
+    bus = MemoryBus()
+    cfg = ServiceConfig(service="echo", robot="r", max_age_s=max_age, clock=clock_mode)
+    svc, _ = memory_service(Echo, bus, cfg, clock=FakeClock(now))
+    return bus, svc, bus.transport()
+
+
+def test_messages_flow_and_are_counted():
+    bus, svc, peer = make()
+    out = []
+    peer.subscribe("antnav/r/cmd_vel", lambda k, p: out.append(CmdVel.decode(p)))
+    for i in range(3):
+        peer.publish("antnav/r/odom", odom(10**10 - i, x=float(i)).encode())
+    assert svc.drain() == 3
+    assert [c.v for c in out] == [0.0, 1.0, 2.0]
+    h = svc.health()
+    assert h.msgs_in == {"odom": 3} and h.msgs_out == {"cmd_vel": 3}
+
+
+def test_bad_payloads_are_counted_and_dropped_without_stopping():
+    bus, svc, peer = make()
+    peer.publish("antnav/r/odom", b"\x00garbage")
+    peer.publish("antnav/r/odom", CmdVel(stamp=1, source_stamp=0, scan_stamp=0, v=0, omega=0).encode())
+    peer.publish("antnav/r/odom", odom(10**10).encode())
+    svc.drain()
+    assert svc.decode_errors == 2
+    assert len(svc.seen) == 1
+
+
+def test_stale_inputs_are_refused_and_counted():
+    bus, svc, peer = make(max_age=0.5, now=10 * 10**9)
+    peer.publish("antnav/r/odom", odom(10 * 10**9 - 600_000_000).encode())  # 0.6 s old
+    peer.publish("antnav/r/odom", odom(10 * 10**9 - 100_000_000).encode())  # 0.1 s old
+    svc.drain()
+    assert svc.stale_drops == 1 and len(svc.seen) == 1
+
+
+def test_stamp_clock_judges_age_against_the_newest_input():
+    bus, svc, peer = make(max_age=0.5, clock_mode="stamps", now=0)
+    peer.publish("antnav/r/odom", odom(5 * 10**9).encode())
+    peer.publish("antnav/r/odom", odom(4 * 10**9).encode())  # 1 s older than the newest
+    peer.publish("antnav/r/odom", odom(5 * 10**9 + 1).encode())
+    svc.drain()
+    assert svc.stale_drops == 1 and len(svc.seen) == 2
+    assert svc.now_ns() == 5 * 10**9 + 1
+
+
+def test_latest_only_keeps_the_newest_and_counts_the_rest():
+    class Latest(Echo):
+        def setup(self):
+            self.seen = []
+            self.subscribe("odom", Odometry, self.on_odom, latest_only=True)
+
+    bus = MemoryBus()
+    svc, _ = memory_service(Latest, bus, ServiceConfig(service="echo", robot="r", max_age_s=0))
+    peer = bus.transport()
+    for i in range(5):
+        peer.publish("antnav/r/odom", odom(i + 1, x=float(i)).encode())
+    svc.drain()
+    assert [m.x for m in svc.seen] == [4.0]
+    assert svc.superseded == 4
+
+
+def test_handler_error_is_counted_and_the_service_goes_on():
+    class Fragile(Echo):
+        def on_odom(self, msg):
+            if msg.x < 0:
+                raise RuntimeError("boom")
+            super().on_odom(msg)
+
+    bus = MemoryBus()
+    svc, _ = memory_service(Fragile, bus, ServiceConfig(service="echo", robot="r", max_age_s=0))
+    peer = bus.transport()
+    peer.publish("antnav/r/odom", odom(1, x=-1.0).encode())
+    peer.publish("antnav/r/odom", odom(2, x=1.0).encode())
+    svc.drain()
+    assert svc.handler_errors == 1 and len(svc.seen) == 1
+    assert svc.health().state == "degraded"
+
+
+def test_liveliness_status_and_param_queryables():
+    bus = MemoryBus()
+    cfg = ServiceConfig(service="echo", robot="r", params={"gain": 2.5})
+    svc, _ = memory_service(Echo, bus, cfg)
+    peer = bus.transport()
+    assert peer.alive("antnav/r/alive/*") == [alive_key("r", "echo")]
+    [(key, payload)] = peer.query(status_key("r", "echo"))
+    h = Health.decode(payload)
+    assert h.service == "echo" and h.robot == "r"
+    [(key, payload)] = peer.query(param_key("r", "echo"))
+    assert msgpack.unpackb(payload)["params"] == {"gain": 2.5}
+    svc.transport.close()
+    assert peer.alive("antnav/r/alive/*") == []
+
+
+def test_rate_limited_log_holds_back_and_reports_the_count(caplog):
+    t = [0.0]
+    rl = RateLimitedLog(logging.getLogger("antnav.t"), 1.0, clock=lambda: t[0])
+    with caplog.at_level(logging.WARNING):
+        assert rl(logging.WARNING, "k", "first")
+        assert not rl(logging.WARNING, "k", "second")
+        assert not rl(logging.WARNING, "k", "third")
+        t[0] = 1.5
+        assert rl(logging.WARNING, "k", "fourth")
+    assert [r.getMessage() for r in caplog.records] == ["first", "fourth (+2 like it held back)"]
+
+
+@pytest.mark.parametrize("pattern,key,ok", [
+    ("antnav/r/**", "antnav/r/scan", True),
+    ("antnav/r/**", "antnav/r/sim/lidar", True),
+    ("antnav/*/alive/*", "antnav/r/alive/perception", True),
+    ("antnav/*/alive/*", "antnav/r/alive/a/b", False),
+    ("antnav/r/scan", "antnav/r2/scan", False),
+    ("antnav/**/scan", "antnav/r/x/scan", True),
+])
+def test_keyexpr_matching(pattern, key, ok):
+    assert keyexpr_matches(pattern, key) is ok
+
+
+def parse(argv, tmp_path=None):
+    parser = add_common_args(argparse.ArgumentParser())
+    return config_from_args("perception", parser.parse_args(argv))
+
+
+def test_config_from_flags_and_profile(tmp_path):
+    prof = tmp_path / "p.yaml"
+    prof.write_text("robot: bot7\nservices:\n  perception:\n    params: {resolution: 0.05, n_sectors: 36}\n")
+    cfg = parse(["--profile", str(prof), "--param", "resolution=0.1", "--connect", "tcp/127.0.0.1:7447",
+                 "--max-age", "0.3"])
+    assert cfg.robot == "bot7"
+    assert cfg.params == {"resolution": 0.1, "n_sectors": 36}
+    assert cfg.connect == ("tcp/127.0.0.1:7447",) and cfg.max_age_s == 0.3
+    assert cfg.multicast_enabled is False  # explicit endpoints: no multicast unless asked
+    with pytest.raises(Exception):
+        cfg.robot = "other"  # frozen
+
+
+@pytest.mark.parametrize("kwargs,needle", [
+    ({"robot": "bad name"}, "robot"),
+    ({"mode": "mesh"}, "--mode"),
+    ({"connect": ("127.0.0.1:7447",)}, "endpoint"),
+    ({"max_age_s": -1.0}, "--max-age"),
+    ({"zenoh_config": "/nonexistent.json5"}, "--config"),
+])
+def test_config_validation_names_the_problem(kwargs, needle):
+    with pytest.raises(ConfigError, match=needle):
+        ServiceConfig(service="perception", **kwargs)
+
+
+def test_bad_profile_is_a_config_error(tmp_path):
+    prof = tmp_path / "p.yaml"
+    prof.write_text("services: [1, 2\n")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        parse(["--profile", str(prof)])
