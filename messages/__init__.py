@@ -14,6 +14,8 @@ from .types import (
     Path,
     Scan,
     SubGoal,
+    SimState,
+    WheelCmd,
     WheelTicks,
 )
 
@@ -29,6 +31,6 @@ def decode_any(payload: bytes):
 
 __all__ = [
     "ALL_TYPES", "BY_NAME", "BY_TOPIC", "CmdVel", "Event", "Goal", "Grid", "Health", "MAX_PAYLOAD_BYTES",
-    "Message", "MessageError", "Odometry", "Path", "Scan", "SubGoal", "WheelTicks", "alive_key", "decode_any",
+    "Message", "MessageError", "Odometry", "Path", "Scan", "SimState", "SubGoal", "WheelCmd", "WheelTicks", "alive_key", "decode_any",
     "param_key", "peek_type", "robot_wildcard", "split_key", "status_key", "topic_key",
 ]

@@ -42,4 +42,7 @@ def example_messages(stamp: int = 10, seed: int = 1) -> list:
         t.Health(stamp=s + 8, service="perception", robot="r1", pid=42, uptime_s=3.5, msgs_in={"scan": 10},
                  msgs_out={"grid": 10}, decode_errors=1, stale_drops=2, last_proc_ms=0.4, max_proc_ms=1.2,
                  extra={"superseded": 0}),
+        t.WheelCmd(stamp=s + 9, source_stamp=s + 6, scan_stamp=s, left=3.2, right=3.4),
+        t.SimState(stamp=s + 10, x=1.0, y=2.0, yaw=0.5, distance_to_goal=4.2, collisions=0, path_length=1.5,
+                   movers=np.array([[1.0, 2.0], [3.0, 4.0]], np.float32), step=12),
     ]

@@ -192,6 +192,40 @@ class Health(Message):
     extra: dict = field("map", "service-specific counters", default={})
 
 
-ALL_TYPES: tuple[type[Message], ...] = (Scan, WheelTicks, Odometry, Grid, Goal, SubGoal, Path, CmdVel, Event, Health)
+@dataclass(frozen=True)
+class WheelCmd(Message):
+    """Wheel speed set-points from the motor service to its device (the simulator's `sim` backend)."""
+
+    TYPE = "WheelCmd"
+    TOPIC = "sim/wheel_cmd"
+    stamp: int = field("int", STAMP, minimum=0)
+    source_stamp: int = field("int", "stamp of the CmdVel it executes (0 for a safety stop)", minimum=0)
+    scan_stamp: int = field("int", "stamp of the Scan the command answers (0 if none)", minimum=0)
+    left: float = field("float", "left wheel speed, rad/s")
+    right: float = field("float", "right wheel speed, rad/s")
+    reason: str = field("str", "follow, deadline_stop, shutdown", default="follow")
+
+
+@dataclass(frozen=True)
+class SimState(Message):
+    """Ground truth from the simulator: the robot's true pose and the moving obstacles, for plots and scoring."""
+
+    TYPE = "SimState"
+    TOPIC = "sim/state"
+    stamp: int = field("int", "simulation time, ns", minimum=0)
+    x: float = field("float", "true x, m")
+    y: float = field("float", "true y, m")
+    yaw: float = field("float", "true yaw, rad")
+    distance_to_goal: float = field("float", "m", minimum=0.0)
+    collisions: int = field("int", "collisions so far", minimum=0)
+    path_length: float = field("float", "distance driven so far, m", minimum=0.0)
+    movers: np.ndarray = array("<f4", 2, "moving obstacles' centres (x, y), m", inner=2,
+                               default=np.zeros((0, 2), np.float32))
+    step: int = field("int", "world step counter", default=0, minimum=0)
+
+
+ALL_TYPES: tuple[type[Message], ...] = (
+    Scan, WheelTicks, Odometry, Grid, Goal, SubGoal, Path, CmdVel, Event, Health, WheelCmd, SimState,
+)
 BY_NAME: dict[str, type[Message]] = {t.TYPE: t for t in ALL_TYPES}
 BY_TOPIC: dict[str, type[Message]] = {t.TOPIC: t for t in ALL_TYPES}

@@ -17,6 +17,7 @@ cell next to an obstacle outside the square is also kept out of the free space.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 from numba import njit
@@ -42,11 +43,19 @@ def radius_cells(robot_radius: float, safety_distance: float, resolution: float)
 
 
 def disc_offsets(radius: int, metric: str = "euclidean") -> np.ndarray:
-    """(k, 2) int64 ``(drow, dcol)`` offsets of the margin, the centre (0, 0) excluded."""
+    """(k, 2) int64 ``(drow, dcol)`` offsets of the margin, the centre (0, 0) excluded.
+
+    The array is shared between calls (one per radius and metric) and read-only.
+    """
     if metric not in EXPANSION_METRICS:
         raise PerceptionError(f"expansion_metric must be one of {EXPANSION_METRICS}, got {metric!r}")
     if isinstance(radius, (bool, np.bool_)) or not isinstance(radius, (int, np.integer)) or radius < 0:
         raise PerceptionError(f"expansion radius must be an integer >= 0, got {radius!r}")
+    return _offsets(int(radius), metric)
+
+
+@lru_cache(maxsize=32)
+def _offsets(radius: int, metric: str) -> np.ndarray:
     span = np.arange(-radius, radius + 1, dtype=np.int64)
     dr, dc = np.meshgrid(span, span, indexing="ij")
     if metric == "euclidean":
@@ -54,7 +63,9 @@ def disc_offsets(radius: int, metric: str = "euclidean") -> np.ndarray:
     else:
         keep = np.maximum(np.abs(dr), np.abs(dc)) <= radius
     keep &= (dr != 0) | (dc != 0)
-    return np.stack([dr[keep], dc[keep]], axis=1)
+    out = np.ascontiguousarray(np.stack([dr[keep], dc[keep]], axis=1))
+    out.setflags(write=False)
+    return out
 
 
 @njit(cache=True)

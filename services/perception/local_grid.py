@@ -83,7 +83,10 @@ def _trace_beams(u0, v0, ue, ve, is_return, n, crossed, hit_rc):
     n_hits = 0
     c0 = int(math.floor(u0))
     r0 = int(math.floor(v0))
+    max_steps = 2 * n + 2  # a monotone walk cannot stay inside an n x n square for longer
     for i in range(ue.shape[0]):
+        if not (math.isfinite(ue[i]) and math.isfinite(ve[i])):
+            continue  # unreachable after build_grid's checks; keeps the kernel memory-safe
         cx = c0
         cy = r0
         ex = int(math.floor(ue[i]))
@@ -124,7 +127,7 @@ def _trace_beams(u0, v0, ue, ve, is_return, n, crossed, hit_rc):
         nx = abs(ex - cx)
         ny = abs(ey - cy)
         inside = True
-        for _ in range(nx + ny):
+        for _ in range(min(nx + ny, max_steps)):
             crossed[cy, cx] = 1
             if ny == 0 or (nx > 0 and t_max_x < t_max_y):
                 cx += sx

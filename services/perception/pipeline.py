@@ -12,6 +12,7 @@ It never reads a clock and holds no state, so the same scan and pose always give
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +25,9 @@ from services.perception.params import PerceptionParams
 from services.perception.points import check_angles, check_convention, check_pose
 from services.perception.readings import INVALID, NO_RETURN, VALID, as_ranges, check_scan_limits, classify
 from services.perception.sectors import SectorStats, sector_stats
+
+# Largest |x| / resolution accepted: far below 2**53, so cell indices and offsets stay exact.
+_MAX_LATTICE_INDEX = 1e12
 
 
 @dataclass(frozen=True)
@@ -71,6 +75,11 @@ def build_grid(
     radius = rmax if params.max_range is None else min(rmax, float(params.max_range))
     if radius <= rmin:
         raise PerceptionError(f"scan radius {radius} must exceed range_min {rmin}")
+    # Lattice indices must stay exact integers in float64 and fit the kernels' int64.
+    if max(abs(x), abs(y)) / params.resolution > _MAX_LATTICE_INDEX:
+        raise PerceptionError(f"pose {(x, y)} is too far from the origin for a {params.resolution} m lattice")
+    if d.size and not math.isfinite(a0 + (d.size - 1) * da):
+        raise PerceptionError("the scan's last beam angle is not finite")
 
     codes = classify(d, rmin, radius)
     valid = codes == VALID

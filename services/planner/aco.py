@@ -14,7 +14,9 @@ Model (docs/planners.md gives the reasoning and the measured defaults):
 * Heuristic eta (option ``heuristic``): ``"goal_distance"`` (default)
   ``eta_ij = 1 / (d_ij + h(j))`` with h the octile distance from j to the goal, the usual
   goal-directed form for grid ACO; ``"paper_step"`` the literal Eq. 6, ``eta_ij = 1/d_ij``
-  (1 or 1/sqrt 2), which does not steer toward the goal at all.
+  (1 or 1/sqrt 2), which does not steer toward the goal at all; ``"geodesic"`` the same form
+  as "goal_distance" with h the obstacle-aware distance to the goal over the allowed moves
+  (one label-correcting pass per plan), which cannot lure ants into pockets.
 * Corner heuristic v (option ``corner_mode``, improved ACO only): ``"turn_penalty"``
   (default) ``v = 1 / (1 + corner_weight * t)`` with t the turn between the previous move
   and i->j in 45-degree steps (0..4), v = 1 for the first move; ``"paper_atan2"`` the
@@ -60,7 +62,8 @@ _DC = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
 _STEP = np.array([1.0, math.sqrt(2.0)] * 4)
 _NO_HEADING = 8  # previous-direction index before an ant's first move
 
-HEURISTICS = ("goal_distance", "paper_step")
+HEURISTICS = ("goal_distance", "paper_step", "geodesic")
+_HEURISTIC_CODES = {"paper_step": 0, "goal_distance": 1, "geodesic": 2}
 CORNER_MODES = ("turn_penalty", "paper_atan2")
 
 # Reasons an ant stops (kernel codes).
@@ -80,7 +83,7 @@ class ACOParams:
     delta, zeta: weights of the ant score w = delta*L + zeta*T (Eq. 14); Table 1 uses
       (1, 0) and (0.7, 0.3). delta > 0 (the score divides Q), zeta >= 0. Conventional ACO
       ignores them and scores by length.
-    heuristic: "goal_distance" or "paper_step" (see the module docstring).
+    heuristic: "goal_distance", "paper_step" or "geodesic" (see the module docstring).
     corner_mode: "turn_penalty" or "paper_atan2" (improved ACO only).
     corner_weight: k of the turn penalty v = 1 / (1 + k * turn_in_45_degree_steps).
     max_steps: moves allowed per ant; 0 means no limit beyond the tabu list (an ant can
@@ -262,12 +265,49 @@ def elitist_ant(success, u):
 
 
 @njit(cache=True)
-def _prepare(passable, sr, sc, gr, gc, goal_directed, gamma):
-    """Neighbour table, eta^gamma table, and whether the goal is reachable at all."""
+def _distance_field(nbr, goal):
+    """Obstacle-aware distance of every cell to the goal (inf where unreachable).
+
+    Label-correcting search over the allowed moves (they are symmetric: the
+    no-corner-cutting test of a diagonal is the same in both directions).
+    """
+    n_cells = nbr.shape[0]
+    dist = np.full(n_cells, np.inf)
+    queued = np.zeros(n_cells, dtype=np.bool_)
+    ring = np.empty(n_cells, dtype=np.int64)  # circular queue; a cell is at most once in it
+    dist[goal] = 0.0
+    ring[0] = goal
+    queued[goal] = True
+    head = 0
+    count = 1
+    while count > 0:
+        i = ring[head]
+        head = (head + 1) % n_cells
+        count -= 1
+        queued[i] = False
+        for d in range(8):
+            j = nbr[i, d]
+            if j < 0:
+                continue
+            nd = dist[i] + _STEP[d]
+            if nd < dist[j] - 1e-12:
+                dist[j] = nd
+                if not queued[j]:
+                    ring[(head + count) % n_cells] = j
+                    queued[j] = True
+                    count += 1
+    return dist
+
+
+@njit(cache=True)
+def _prepare(passable, sr, sc, gr, gc, heuristic, gamma):
+    """Neighbour table, eta^gamma table, and whether the goal is reachable at all.
+
+    ``heuristic``: 0 "paper_step", 1 "goal_distance" (octile), 2 "geodesic".
+    """
     n_rows, n_cols = passable.shape
     n_cells = n_rows * n_cols
     nbr = np.full((n_cells, 8), -1, dtype=np.int64)
-    eta_pow = np.zeros((n_cells, 8))
     for r in range(n_rows):
         for c in range(n_cols):
             if not passable[r, c]:
@@ -281,20 +321,32 @@ def _prepare(passable, sr, sc, gr, gc, goal_directed, gamma):
                 if d % 2 == 1 and (not passable[nr, c] or not passable[r, nc]):
                     continue  # no corner cutting
                 nbr[i, d] = nr * n_cols + nc
-                step = _STEP[d]
-                if goal_directed:
-                    ar = abs(nr - gr)
-                    ac = abs(nc - gc)
-                    h = abs(ar - ac) + 1.4142135623730951 * min(ar, ac)
-                    eta = 1.0 / (step + h)
-                else:
-                    eta = 1.0 / step
-                eta_pow[i, d] = eta ** gamma
+    goal = gr * n_cols + gc
+    if heuristic == 2:
+        h_cell = _distance_field(nbr, goal)
+    else:
+        h_cell = np.zeros(n_cells)
+        for i in range(n_cells):
+            ar = abs(i // n_cols - gr)
+            ac = abs(i % n_cols - gc)
+            h_cell[i] = abs(ar - ac) + 1.4142135623730951 * min(ar, ac)
+    eta_pow = np.zeros((n_cells, 8))
+    for i in range(n_cells):
+        for d in range(8):
+            j = nbr[i, d]
+            if j < 0:
+                continue
+            if heuristic == 0:
+                eta = 1.0 / _STEP[d]
+            elif np.isfinite(h_cell[j]):
+                eta = 1.0 / (_STEP[d] + h_cell[j])
+            else:
+                eta = 0.0  # geodesic: j cannot reach the goal, never step there
+            eta_pow[i, d] = eta ** gamma
     # Breadth-first reachability, so that "no path" is told apart from "not found".
     seen = np.zeros(n_cells, dtype=np.bool_)
     queue = np.empty(n_cells, dtype=np.int64)
     start = sr * n_cols + sc
-    goal = gr * n_cols + gc
     seen[start] = True
     queue[0] = start
     head = 0
@@ -466,7 +518,7 @@ class _Colony:
             return PlanResult.success(np.array([[sr, sc]]), iterations=0, info={"score": 0.0})
         mask = traversable(cells, start)
         n_rows, n_cols = mask.shape
-        nbr, eta_pow, reachable = _prepare(mask, sr, sc, gr, gc, p.heuristic == "goal_distance", float(p.gamma))
+        nbr, eta_pow, reachable = _prepare(mask, sr, sc, gr, gc, _HEURISTIC_CODES[p.heuristic], float(p.gamma))
         if not reachable:
             return PlanResult.failure(
                 PlanStatus.NO_PATH, f"goal {(gr, gc)} is not reachable from start {(sr, sc)}"

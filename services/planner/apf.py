@@ -50,16 +50,18 @@ ATTRACTIVE_FORMS = ("quadratic", "conic")
 class APFParams:
     """Gains and limits of the potential field; distances in cells.
 
-    Defaults (measured on the paper's 27x27 map, 9x9 local grid): ``k_rep`` large
-    enough that the field bends the path around a block's expanded margin, an
-    influence radius of 2.5 cells so that only the margin's first free ring and
-    the next one feel it (a larger radius closes the one-cell passages between
-    blocks), a quadratic well as in Khatib's paper.
+    Defaults from a sweep on the paper's map in the grid-world runner (k_rep in
+    {0.5, 2, 5, 20} x influence radius in {1.2, 1.5, 2, 2.5}, both attractive
+    forms): with a weak or short-ranged repulsion the descent walks into the
+    expanded margin's concave corners and stops; with a strong, long-ranged one
+    the repulsion of the margin next to a frontier sub-goal hides the sub-goal.
+    ``k_rep = 5`` with a radius of 2 cells lies inside the band that works, with
+    Khatib's quadratic well.
     """
 
     k_att: float = 1.0
-    k_rep: float = 20.0
-    influence_radius: float = 2.5  # rho0, cells
+    k_rep: float = 5.0
+    influence_radius: float = 2.0  # rho0, cells
     attractive: str = "quadratic"  # "quadratic" or "conic"
     max_steps: int = 400  # descent steps before BUDGET_EXCEEDED
 

@@ -31,8 +31,11 @@ class PlanStatus(enum.Enum):
     OK = "ok"
     START_BLOCKED = "start_blocked"  # start outside the grid, OCCUPIED or UNKNOWN
     GOAL_BLOCKED = "goal_blocked"  # goal outside the grid or not FREE
-    NO_PATH = "no_path"  # the goal is not reachable from the start at all
-    BUDGET_EXCEEDED = "budget_exceeded"  # reachable, but not found within the planner's budget
+    NO_PATH = "no_path"  # the goal is not reachable from the start at all (checked exactly)
+    # The goal is reachable, but the planner did not find a path: its iteration or step
+    # budget ran out, or (APF) its descent stopped in a local minimum. Planners whose
+    # search can fail on a reachable goal must tell the two cases apart (a flood fill).
+    BUDGET_EXCEEDED = "budget_exceeded"
 
 
 class PlannerError(Exception):

@@ -59,14 +59,15 @@ def _percentiles(samples: list[float]) -> tuple[float, float]:
 def bench_raycast(world: World, sweeps: int = 2000) -> dict:
     g = world.static
     angles = world.beam_angles
-    cast_rays(0.0, 0.0, angles, g.segments, g.circles, world.lidar.range_max)  # compile / load cache
+    x, y, _ = world.pose
+    cast_rays(x, y, angles, g.segments, g.circles, world.lidar.range_max)  # compile / load cache
     times = []
     deadline = time.perf_counter() + _MAX_WALL_S
     rng = np.random.default_rng(1)
     for _ in range(sweeps):
         yaw = float(rng.uniform(-math.pi, math.pi))
         t0 = time.perf_counter()
-        cast_rays(0.0, 0.0, angles + yaw, g.segments, g.circles, world.lidar.range_max)
+        cast_rays(x, y, angles + yaw, g.segments, g.circles, world.lidar.range_max)
         times.append(time.perf_counter() - t0)
         if t0 > deadline:
             break

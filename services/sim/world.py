@@ -21,7 +21,7 @@ from services.sim.raycast import (
     geometry_from_shapes,
     signed_distance,
 )
-from services.sim.scenario import Box, Scenario
+from services.sim.scenario import Scenario
 
 # The motion of one step is checked for collisions at sub-steps of at most this
 # fraction of the robot radius, so that a fast robot cannot tunnel through a thin wall.
@@ -29,6 +29,9 @@ _SUBSTEP_FRACTION = 0.5
 # Contact is located by bisection on the travelled fraction to this many halvings
 # (2^-20 of a step: far below any length the stack can resolve).
 _BISECTIONS = 20
+# A contact ends when the gap to the obstacle exceeds this (m), so that turning in place
+# against a wall is not counted as a fresh collision at every step.
+_CONTACT_RELEASE_M = 1e-3
 
 
 def wrap_angle(a: float) -> float:
@@ -50,10 +53,6 @@ def integrate_arc(x: float, y: float, yaw: float, v: float, omega: float, dt: fl
     yaw2 = yaw + omega * dt
     r = v / omega
     return x + r * (math.sin(yaw2) - math.sin(yaw)), y - r * (math.cos(yaw2) - math.cos(yaw)), yaw2
-
-
-def _moving_geometry(shapes) -> Geometry:
-    return geometry_from_shapes(shapes)
 
 
 class World:
@@ -130,7 +129,7 @@ class World:
         """Static plus moving obstacles at time ``t`` (default: now), as ray-cast arrays."""
         if not self.scenario.moving_obstacles:
             return self.static
-        return self.static.concat(_moving_geometry(self.moving_shapes(t)))
+        return self.static.concat(geometry_from_shapes(self.moving_shapes(t)))
 
     def clearance(self, x: float, y: float, t: float | None = None) -> float:
         """Gap between the robot disc centred at ``(x, y)`` and the nearest obstacle (negative: overlap)."""
@@ -234,8 +233,10 @@ class World:
                 self.collisions += 1
                 self.events.append(self._collision_event(x, y, t1))
             self._in_contact = True
-        else:
-            self._in_contact = False
+        elif self._in_contact:
+            # Turning in place or sliding along the obstacle is still the same contact;
+            # it ends once the robot has moved clear of it.
+            self._in_contact = gap(frac) < _CONTACT_RELEASE_M
         return blocked
 
     def _collision_event(self, x: float, y: float, t: float) -> dict:
@@ -245,7 +246,7 @@ class World:
         moving_gap = math.inf
         which = "static"
         for i, shape in enumerate(self.moving_shapes(t)):
-            g = _moving_geometry([shape])
+            g = geometry_from_shapes([shape])
             d = signed_distance(x, y, g.segments, g.seg_poly, g.n_polys, g.circles) - self.robot.radius
             if d < moving_gap:
                 moving_gap = d

@@ -4,7 +4,7 @@ Pure modules (numpy and numba, no transport); ``service.py`` wires them to Zenoh
 ``select_subgoal``; ``reachable`` is shared with the planners. See
 docs/perception_and_subgoal.md.
 """
-from services.subgoal.cost import SubgoalParams, SubgoalResult, select_subgoal
+from services.subgoal.cost import SubgoalParams, SubgoalResult, select_subgoal, warmup
 from services.subgoal.errors import NoSubgoal, SubgoalError
 from services.subgoal.frontier import frontier, reachable
 
@@ -16,4 +16,5 @@ __all__ = [
     "frontier",
     "reachable",
     "select_subgoal",
+    "warmup",
 ]

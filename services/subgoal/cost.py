@@ -179,9 +179,13 @@ def select_subgoal(
     n_ds, n_t1, n_t2 = normalise(ds), normalise(theta1), normalise(theta2)
     cost = params.beta * n_t1 + params.alpha * n_ds + params.omega * n_t2  # Eq. 4
 
-    grow, gcol = grid.world_to_cell(goal_t[0], goal_t[1])
-    grow, gcol = int(grow), int(gcol)
-    goal_ok = grid.inside(grow, gcol) and bool(reach[grow, gcol]) and bool(free[grow, gcol])
+    # The goal's cell, rounded as LocalGrid.world_to_cell does, but in floats first so that a
+    # goal far outside the square never overflows an integer conversion.
+    gcol_f = float(np.rint((goal_t[0] - grid.origin_x) / grid.resolution))
+    grow_f = float(np.rint((goal_t[1] - grid.origin_y) / grid.resolution))
+    goal_ok = 0 <= grow_f < cells.shape[0] and 0 <= gcol_f < cells.shape[1]
+    grow, gcol = (int(grow_f), int(gcol_f)) if goal_ok else (-1, -1)
+    goal_ok = goal_ok and bool(reach[grow, gcol]) and bool(free[grow, gcol])
     if goal_ok:
         hit = np.flatnonzero((rows == grow) & (cols == gcol))
         index = int(hit[0]) if hit.size else -1
@@ -216,3 +220,13 @@ def select_subgoal(
         nor_theta2=n_t2,
         cost=cost,
     )
+
+
+def warmup() -> None:
+    """Compile (or load from the numba cache) the flood fill and frontier kernels on a tiny grid.
+
+    A service calls this once at start-up so that the first real grid meets the latency budget.
+    """
+    cells = np.full((3, 3), FREE, dtype=np.int8)
+    grid = LocalGrid(cells=cells, resolution=1.0, origin_x=-1.0, origin_y=-1.0, robot_row=1, robot_col=1)
+    select_subgoal(grid, (0.0, 0.0, 0.0), (5.0, 0.0))

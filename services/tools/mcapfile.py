@@ -11,7 +11,7 @@ from __future__ import annotations
 import io
 import os
 import struct
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Iterable, Iterator
 
 from mcap.data_stream import ReadDataStream
@@ -44,6 +44,9 @@ class ScanReport:
     messages: int = 0
     complete: bool = False  # the footer and closing magic were reached
     stop_reason: str = ""   # why the scan stopped early ("" when complete)
+    compression: dict[str, int] = field(default_factory=dict)  # chunks per compression name
+    compressed_bytes: int = 0
+    uncompressed_bytes: int = 0
 
     @property
     def lost_bytes(self) -> int:
@@ -119,6 +122,10 @@ def scan_records(path: str, report: ScanReport | None = None) -> Iterator[McapRe
             report.records += 1
             if inner is not None:
                 report.chunks += 1
+                name = record.compression or "none"
+                report.compression[name] = report.compression.get(name, 0) + 1
+                report.compressed_bytes += len(record.data)
+                report.uncompressed_bytes += record.uncompressed_size
                 for rec in inner:
                     if isinstance(rec, Message):
                         report.messages += 1

@@ -135,6 +135,11 @@ def test_collision_stops_at_contact_and_counts_once():
     assert ev["type"] == "collision" and ev["with"] == "static"
     assert ev["x"] == pytest.approx(2.9 - radius, abs=1e-5) and 2.0 < ev["time_s"] < 3.0
     assert w.velocity == (0.0, 0.0)
+    # Turning in place against the wall, then pushing again, is still the same contact.
+    for _ in range(3):
+        w.step(0.1, -2.0, 2.0)
+    w.step(0.1, 1.0 / R, 1.0 / R)
+    assert w.collisions == 1
     # Back off, then drive in again: a second collision.
     for _ in range(5):
         w.step(0.1, -1.0 / R, -1.0 / R)

@@ -1,6 +1,6 @@
-# A Moving AI benchmark map as the world: empty-16-16.map (copied from the Moving AI
-# benchmark set, https://movingai.com/benchmarks/mapf.html) at 0.5 m per cell, framed by
-# walls, with one box in the middle.
+# A Moving AI benchmark map as the world: empty-16-16.map (copied unchanged from the Moving AI
+# MAPF benchmark set, https://movingai.com/benchmarks/mapf/index.html; see docs/scenarios.md)
+# at 0.5 m per cell, framed by walls, with one box in the middle.
 name: movingai_arena
 description: >
   The 16 x 16 cell empty Moving AI map at 0.5 m cells (an 8 m square arena; the map border is

@@ -1,0 +1,124 @@
+"""The lidar service: a 2D LiDAR -> `scan`, in one frame and angle convention (docs/conventions.md).
+
+Backends (`backend` parameter):
+  sim      the simulator's ray-cast sweeps, received on `sim/scan` and republished on `scan`.
+  rplidar  a Slamtec RPLIDAR on `port` (`scan_mode` standard or express, `motor` dtr/pwm/none).
+  ydlidar  an EAI YDLIDAR (X4/G4 family point packets) on `port`.
+A serial device is read on its own thread; each revolution is resampled onto `beams` uniform
+beams (nearest sample per beam, closest range kept) and published with the revolution's end
+time as its stamp. Read errors are counted in the health report and the backend reconnects.
+(Recorded scans are replayed with `antnav replay FILE --topics scan`.)
+"""
+from __future__ import annotations
+
+import logging
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+
+from messages import Scan
+from services.lidar.backends import LidarError, RawScan, bin_uniform
+from services.runtime import Service
+from services.runtime.params import build_params
+
+BACKENDS = ("sim", "rplidar", "ydlidar")
+
+
+@dataclass(frozen=True)
+class LidarServiceParams:
+    backend: str = "sim"
+    port: str = ""
+    baudrate: int = 115200
+    beams: int = 720
+    range_min: float = 0.15
+    range_max: float = 12.0
+    scan_mode: str = "standard"
+    motor: str = "dtr"
+    read_timeout_s: float = 1.0
+
+    def __post_init__(self):
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
+        if self.backend != "sim" and not self.port:
+            raise ValueError(f"the {self.backend} backend needs a port")
+        if self.beams < 1 or not (0 <= self.range_min < self.range_max):
+            raise ValueError("need beams >= 1 and 0 <= range_min < range_max")
+
+
+def scan_from_raw(raw: RawScan, params: LidarServiceParams, seq: int, stamp: int) -> Scan:
+    """A device revolution -> the uniform `Scan` message (ranges outside the limits per conventions)."""
+    angle_min, inc, ranges, intens = bin_uniform(raw, params.beams)
+    ranges = np.where(np.isfinite(ranges) & (ranges > params.range_max), np.inf, ranges).astype(np.float32)
+    return Scan(stamp=stamp, seq=seq, angle_min=angle_min, angle_increment=inc, range_min=params.range_min,
+                range_max=params.range_max, ranges=ranges, intensities=intens.astype(np.float32),
+                scan_time=max(0.0, (raw.t_end_ns - raw.t_start_ns) / 1e9))
+
+
+def make_serial_backend(p: LidarServiceParams):
+    from services.lidar.serial_link import SerialParams
+
+    serial = SerialParams(port=p.port, baudrate=p.baudrate)
+    if p.backend == "rplidar":
+        from services.lidar.rplidar_backend import RplidarBackend, RplidarParams
+
+        return RplidarBackend(RplidarParams(serial=serial, scan_mode=p.scan_mode, motor=p.motor))
+    from services.lidar.ydlidar_backend import YdlidarBackend, YdlidarParams
+
+    return YdlidarBackend(YdlidarParams(serial=serial))
+
+
+class LidarService(Service):
+    name = "lidar"
+    description = "2D LiDAR driver (sim, rplidar, ydlidar) -> scan"
+
+    def setup(self) -> None:
+        self.params = build_params(LidarServiceParams, self.config.params, "lidar")
+        self.seq = 0
+        self.read_errors = 0
+        self.backend = None
+        if self.params.backend == "sim":
+            self.subscribe("sim/scan", Scan, self.on_sim_scan)
+        else:
+            self.backend = make_serial_backend(self.params)
+            self._reader = threading.Thread(target=self._read_loop, name="lidar-reader", daemon=True)
+            self._reader.start()
+
+    def on_sim_scan(self, scan: Scan) -> None:
+        self.publish("scan", scan)
+
+    def _read_loop(self) -> None:
+        """Device thread: open, read revolutions, hand each to the loop; reopen on errors."""
+        opened = False
+        while not self.stopping:
+            try:
+                if not opened:
+                    self.backend.open()
+                    opened = True
+                raw = self.backend.read_scan(self.params.read_timeout_s)
+            except LidarError as exc:
+                self.read_errors += 1
+                self.log(logging.WARNING, "read", f"lidar: {exc!r}")
+                self._stop.wait(0.2)
+                continue
+            if raw is not None and len(raw):
+                self.post(lambda raw=raw: self._publish_raw(raw))
+        if opened:
+            try:
+                self.backend.close()
+            except LidarError:
+                pass
+
+    def _publish_raw(self, raw: RawScan) -> None:
+        self.publish("scan", scan_from_raw(raw, self.params, self.seq, self.now_ns()))
+        self.seq += 1
+
+    def health_extra(self) -> dict:
+        extra = {"read_errors": self.read_errors}
+        if self.backend is not None:
+            extra.update({f"backend_{k}": v for k, v in self.backend.health.items()})
+        return extra
+
+
+if __name__ == "__main__":
+    raise SystemExit(LidarService.cli())

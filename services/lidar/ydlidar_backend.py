@@ -1,0 +1,84 @@
+"""YDLIDAR backend over pyserial: stop, optional health / info query, scan start, point packets.
+
+Implements :class:`services.lidar.backends.LidarBackend` on the shared
+:mod:`services.lidar.serial_link` plumbing (reconnect with backoff, typed errors).
+Single-channel models (X2) stream from power-on and never answer a command: set
+``single_channel=True`` and no command is sent.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import serial
+
+from services.lidar import ydlidar as yd
+from services.lidar.backends import LidarDeviceError, RawScan, raw_scan_from_device
+from services.lidar.serial_link import SerialFactory, SerialLidarLink, SerialParams
+
+
+@dataclass(frozen=True)
+class YdlidarParams:
+    """YDLIDAR options (X4: 128000 baud, G4: 230400, X2: 115200 and single-channel)."""
+
+    serial: SerialParams
+    single_channel: bool = False
+    query_health: bool = True
+    correct_angles: bool = True  # apply the triangulation angle correction
+
+    def __post_init__(self) -> None:
+        if self.single_channel and self.query_health:
+            raise ValueError("a single-channel YDLIDAR never answers: set query_health=False")
+
+
+class YdlidarBackend(SerialLidarLink):
+    """EAI YDLIDAR as a LidarBackend."""
+
+    def __init__(
+        self,
+        params: YdlidarParams,
+        clock: Callable[[], int] = time.monotonic_ns,
+        sleep: Callable[[float], None] = time.sleep,
+        serial_factory: SerialFactory = serial.serial_for_url,
+    ) -> None:
+        super().__init__(params.serial, clock=clock, sleep=sleep, serial_factory=serial_factory)
+        self.yd_params = params
+        self._parser = yd.PacketParser(params.correct_angles)
+        self._counted = dict.fromkeys(("bytes_discarded", "checksum_errors", "resyncs"), 0)
+        self.device_health: tuple[int, int] | None = None
+
+    def _start_device(self) -> None:
+        self._parser.reset()
+        if self.yd_params.single_channel:
+            return
+        self._write(yd.CMD_STOP)
+        self._drain()
+        if self.yd_params.query_health:
+            self._write(yd.CMD_HEALTH)
+            self._expect(yd.HEALTH_DESCRIPTOR, "health")
+            deadline = self._clock() + int(self.params.reply_timeout_s * 1e9)
+            payload = self._read_exact(3, deadline, "health")
+            status, code = payload[0], payload[1] | (payload[2] << 8)
+            self.device_health = (status, code)
+            if status == 2:
+                raise LidarDeviceError(f"YDLIDAR reports health status 2, error code 0x{code:04X}")
+        self._write(yd.CMD_SCAN)
+        self._expect(yd.SCAN_DESCRIPTOR, "scan")
+
+    def _stop_device(self) -> None:
+        if not self.yd_params.single_channel:
+            self._write(yd.CMD_STOP)
+
+    def _parse(self, data: bytes, stamp_ns: int) -> list[RawScan]:
+        revs = self._parser.feed(data, stamp_ns)
+        for key in self._counted:
+            now = self._parser.counters[key]
+            self.health[key] += now - self._counted[key]
+            self._counted[key] = now
+        return [
+            raw_scan_from_device(r.angle_deg, r.distance_mm, np.zeros(len(r.angle_deg)), r.t_start_ns, r.t_end_ns)
+            for r in revs
+        ]
+

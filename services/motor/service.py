@@ -1,0 +1,171 @@
+"""The motor service: `cmd_vel` -> wheel speeds on the motor controller; encoders -> `wheel_ticks`.
+
+It owns the safety stop (DESIGN.md): when no fresh `cmd_vel` arrived within `deadline_s`
+(default 0.3 s), the wheels are commanded to zero and an `Event` ("deadline_stop") says so;
+the next fresh command resumes ("deadline_resume"). Commands are clamped to the limits first.
+
+Backends (`backend` parameter):
+  sim     the simulator: wheel speeds go out as `WheelCmd` on `sim/wheel_cmd`, encoder counts
+          come in as `WheelTicks` on `sim/wheel_ticks` and are republished as `wheel_ticks`.
+  serial  a ROSArduinoBridge controller on `port` (see docs/devices.md), polled every
+          `poll_period_s` for its encoders.
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+from messages import CmdVel, WheelCmd, WheelTicks
+from services.motor.safety import Deadman, InvalidCommand, VelocityLimits, clamp_cmd, diff_drive_wheels
+from services.runtime import Service
+from services.runtime.params import build_params
+
+BACKENDS = ("sim", "serial")
+
+
+@dataclass(frozen=True)
+class MotorParams:
+    backend: str = "sim"
+    deadline_s: float = 0.3
+    poll_period_s: float = 0.02
+    wheel_radius: float = 0.0625
+    wheel_base: float = 0.35
+    max_forward: float = 0.5
+    max_reverse: float = 0.2
+    max_omega: float = 1.5
+    # serial backend
+    port: str = ""
+    baudrate: int = 57600
+    ticks_per_rev: float = 1920.0
+    pid_rate_hz: float = 30.0
+    boot_wait_s: float = 2.0
+
+    def __post_init__(self):
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
+        if self.backend == "serial" and not self.port:
+            raise ValueError("the serial backend needs a port")
+        if not self.deadline_s > 0 or not self.poll_period_s > 0:
+            raise ValueError("deadline_s and poll_period_s must be > 0")
+
+
+class SimMotorBackend:
+    """The simulator's motor controller, reached over `sim/wheel_cmd` and `sim/wheel_ticks`."""
+
+    def __init__(self, service: "MotorService"):
+        self.service = service
+        self.ticks = (0, 0)
+        self.health: dict[str, int] = {"commands": 0}
+
+    def open(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+    def set_wheel_speeds(self, left_rad_s: float, right_rad_s: float) -> None:
+        s = self.service
+        self.health["commands"] += 1
+        s.publish("sim/wheel_cmd", WheelCmd(stamp=s.now_ns(), source_stamp=s.cmd_source, scan_stamp=s.cmd_scan,
+                                            left=float(left_rad_s), right=float(right_rad_s), reason=s.cmd_reason))
+
+    def read_encoders(self) -> tuple[int, int]:
+        return self.ticks
+
+    def reset_encoders(self) -> None:
+        self.ticks = (0, 0)
+
+
+class MotorService(Service):
+    name = "motor"
+    description = "cmd_vel -> motor controller, with the deadline safety stop; encoders -> wheel_ticks"
+
+    def setup(self) -> None:
+        self.params = p = build_params(MotorParams, self.config.params, "motor")
+        self.limits = VelocityLimits(p.max_forward, p.max_reverse, p.max_omega)
+        self.deadman = Deadman(p.deadline_s)
+        self.stopped = True  # no command yet: the wheels are at rest
+        self.deadline_stops = 0
+        self.invalid_commands = 0
+        self.cmd_source = self.cmd_scan = 0
+        self.cmd_reason = "follow"
+        if p.backend == "sim":
+            self.backend = SimMotorBackend(self)
+            self.subscribe("sim/wheel_ticks", WheelTicks, self.on_sim_ticks)
+        else:
+            from services.motor.rosarduino_backend import RosArduinoBackend, RosArduinoParams
+
+            self.backend = RosArduinoBackend(RosArduinoParams(
+                port=p.port, baudrate=p.baudrate, ticks_per_rev=p.ticks_per_rev, pid_rate_hz=p.pid_rate_hz,
+                boot_wait_s=p.boot_wait_s))
+        self.backend.open()
+        self.subscribe("cmd_vel", CmdVel, self.on_cmd)
+        self.every(p.poll_period_s, self.poll)
+
+    def teardown(self) -> None:
+        try:
+            self.cmd_reason = "shutdown"
+            self.backend.set_wheel_speeds(0.0, 0.0)
+        except Exception as exc:  # the port may already be gone; the firmware's own auto-stop remains
+            self.logger.warning("motor: could not stop the wheels at shutdown: %r", exc)
+        self.backend.close()
+
+    def _drive(self, v: float, omega: float) -> None:
+        left, right = diff_drive_wheels(v, omega, self.params.wheel_radius, self.params.wheel_base)
+        try:
+            self.backend.set_wheel_speeds(left, right)
+        except Exception as exc:
+            self.state = "degraded"
+            self.log(logging.ERROR, "backend", f"motor: set_wheel_speeds failed: {exc!r}")
+
+    def on_cmd(self, cmd: CmdVel) -> None:
+        try:
+            v, omega = clamp_cmd(cmd.v, cmd.omega, self.limits)
+            self.deadman.command(v, omega, self.now_ns())
+        except InvalidCommand as exc:
+            self.invalid_commands += 1
+            self.log(logging.WARNING, "invalid", f"motor: refused {exc}")
+            return
+        if self.stopped and self.deadline_stops:
+            self.event("deadline_resume", "info", "fresh cmd_vel: driving again")
+        self.stopped = False
+        self.cmd_source, self.cmd_scan, self.cmd_reason = cmd.stamp, cmd.scan_stamp, "follow"
+        self._drive(v, omega)
+
+    def check_deadline(self) -> None:
+        _v, _w, expired = self.deadman.output(self.now_ns())
+        if expired and not self.stopped:
+            self.stopped = True
+            self.deadline_stops += 1
+            self.cmd_source = self.cmd_scan = 0
+            self.cmd_reason = "deadline_stop"
+            self._drive(0.0, 0.0)
+            self.event("deadline_stop", "warning",
+                       f"no fresh cmd_vel within {self.params.deadline_s * 1e3:.0f} ms: wheels stopped",
+                       deadline_ms=self.params.deadline_s * 1e3)
+
+    def poll(self) -> None:
+        self.check_deadline()
+        if self.params.backend == "serial":
+            try:
+                left, right = self.backend.read_encoders()
+            except Exception as exc:
+                self.state = "degraded"
+                self.log(logging.WARNING, "encoders", f"motor: read_encoders failed: {exc!r}")
+                return
+            self.publish("wheel_ticks", WheelTicks(stamp=self.now_ns(), left=int(left), right=int(right),
+                                                   source_stamp=self.cmd_source))
+
+    def on_sim_ticks(self, ticks: WheelTicks) -> None:
+        self.backend.ticks = (ticks.left, ticks.right)
+        self.publish("wheel_ticks", WheelTicks(stamp=ticks.stamp, left=ticks.left, right=ticks.right,
+                                               source_stamp=self.cmd_source))
+        self.check_deadline()
+
+    def health_extra(self) -> dict:
+        return {"deadline_stops": self.deadline_stops, "invalid_commands": self.invalid_commands,
+                "stopped": self.stopped, **{f"backend_{k}": v for k, v in self.backend.health.items()}}
+
+
+if __name__ == "__main__":
+    raise SystemExit(MotorService.cli())

@@ -1,0 +1,122 @@
+"""The perception service: `scan` + `odom` -> `grid` (the paper's local grid with the obstacle expansion).
+
+Parameters (profile block `services.perception.params`): the fields of `PerceptionParams`,
+plus `pairing` ("latest": use the newest odometry, for real time; "wait": hold a scan until an
+odometry sample at or after its stamp has arrived, which is exact and deterministic, for
+lockstep simulation and replay) and `max_odom_lag_s` (with "latest", refuse to pair a scan
+with odometry older than this).
+"""
+from __future__ import annotations
+
+import collections
+from dataclasses import dataclass
+
+import numpy as np
+
+from messages import Grid, Odometry, Scan
+from services.perception.params import PerceptionParams
+from services.perception.pipeline import build_grid, warmup
+from services.runtime import Service
+from services.runtime.params import build_params, split_params
+
+PAIRINGS = ("latest", "wait")
+
+
+@dataclass(frozen=True)
+class PerceptionStageParams:
+    pairing: str = "latest"
+    max_odom_lag_s: float = 0.5
+
+    def __post_init__(self):
+        if self.pairing not in PAIRINGS:
+            raise ValueError(f"pairing must be one of {PAIRINGS}, got {self.pairing!r}")
+        if not self.max_odom_lag_s > 0:
+            raise ValueError("max_odom_lag_s must be > 0")
+
+
+def grid_message(scan: Scan, odom: Odometry, params: PerceptionParams, stamp: int) -> Grid:
+    """The algorithm of the stage: one scan at the odometry pose -> the Grid message."""
+    result = build_grid(scan.ranges, scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max,
+                        (odom.x, odom.y, odom.yaw), params)
+    g = result.grid
+    return Grid(stamp=stamp, source_stamp=scan.stamp, odom_stamp=odom.stamp, resolution=g.resolution,
+                origin_x=float(g.origin_x), origin_y=float(g.origin_y), robot_row=int(g.robot_row),
+                robot_col=int(g.robot_col), x=odom.x, y=odom.y, yaw=odom.yaw, cells=g.cells.astype(np.int8),
+                points=result.points.astype(np.float32), scan_stamp=scan.stamp)
+
+
+class PerceptionStage:
+    """Pairs scans with odometry and builds grids; no transport (used by the service and in process)."""
+
+    def __init__(self, params: PerceptionParams, stage: PerceptionStageParams):
+        self.params, self.stage = params, stage
+        self.odoms: collections.deque[Odometry] = collections.deque(maxlen=256)
+        self.pending: collections.deque[Scan] = collections.deque(maxlen=8)
+        self.unpaired = 0
+
+    def add_odom(self, odom: Odometry, stamp: int) -> list[Grid]:
+        self.odoms.append(odom)
+        return self._flush(stamp)
+
+    def add_scan(self, scan: Scan, stamp: int) -> list[Grid]:
+        if len(self.pending) == self.pending.maxlen:
+            self.unpaired += 1
+        self.pending.append(scan)
+        return self._flush(stamp)
+
+    def _pair(self, scan: Scan) -> Odometry | None:
+        if not self.odoms:
+            return None
+        if self.stage.pairing == "wait":
+            for odom in self.odoms:
+                if odom.stamp >= scan.stamp:
+                    return odom
+            return None
+        latest = self.odoms[-1]
+        if (scan.stamp - latest.stamp) / 1e9 > self.stage.max_odom_lag_s:
+            return None
+        return latest
+
+    def _flush(self, stamp: int) -> list[Grid]:
+        out = []
+        while self.pending:
+            odom = self._pair(self.pending[0])
+            if odom is None:
+                break
+            scan = self.pending.popleft()
+            out.append(grid_message(scan, odom, self.params, max(stamp, scan.stamp)))
+        return out
+
+
+def stage_from_params(values: dict, where: str = "perception") -> PerceptionStage:
+    own, _ = split_params(values, (), where)
+    stage_keys = {"pairing", "max_odom_lag_s"}
+    stage = build_params(PerceptionStageParams, {k: v for k, v in own.items() if k in stage_keys}, where)
+    params = build_params(PerceptionParams, {k: v for k, v in own.items() if k not in stage_keys}, where)
+    return PerceptionStage(params, stage)
+
+
+class PerceptionService(Service):
+    name = "perception"
+    description = "scan + odom -> local grid (Eq. 1, sectors, expansion)"
+
+    def setup(self) -> None:
+        self.stage = stage_from_params(self.config.params)
+        warmup()
+        self.subscribe("odom", Odometry, self.on_odom)
+        self.subscribe("scan", Scan, self.on_scan, latest_only=self.stage.stage.pairing == "latest")
+
+    def on_odom(self, odom: Odometry) -> None:
+        for grid in self.stage.add_odom(odom, self.now_ns()):
+            self.publish("grid", grid)
+
+    def on_scan(self, scan: Scan) -> None:
+        for grid in self.stage.add_scan(scan, self.now_ns()):
+            self.publish("grid", grid)
+
+    def health_extra(self) -> dict:
+        return {"pending_scans": len(self.stage.pending), "unpaired_scans": self.stage.unpaired}
+
+
+if __name__ == "__main__":
+    raise SystemExit(PerceptionService.cli())

@@ -1,0 +1,138 @@
+"""The planner service: `grid` + `subgoal` -> `path` and `cmd_vel`.
+
+One service for every planner: `planner` (parameter) names it (improved_aco by default; aco,
+astar, apf, bfo), `planner_params` is its parameter block, `follower` the follower's
+(`FollowerParams`). Swapping planners is starting another planner process with another name.
+The random generator of each plan is seeded from the service seed and the scan stamp, so a
+replay of the same inputs gives the same path (DESIGN.md, time and determinism).
+"""
+from __future__ import annotations
+
+import collections
+import importlib
+import time
+
+import numpy as np
+
+from messages import CmdVel, Grid, Path, SubGoal
+from services.planner.follower import FollowerParams, follow
+from services.planner.registry import DEFAULT_PLANNER, make_planner
+from services.runtime import Service
+from services.runtime.config import ConfigError
+from services.runtime.params import build_params, split_params
+
+STOP_REASONS = {"reached": "reached", "no_goal": "stop", "no_subgoal": "stop"}
+
+
+def plan_rng(seed: int, scan_stamp: int) -> np.random.Generator:
+    return np.random.default_rng([int(seed), int(scan_stamp)])
+
+
+class PlannerStage:
+    """Pairs each sub-goal with its grid, plans, follows; no transport."""
+
+    def __init__(self, name: str, planner, follower: FollowerParams, seed: int = 0):
+        self.name, self.planner, self.follower, self.seed = name, planner, follower, seed
+        self.grids: collections.OrderedDict[int, Grid] = collections.OrderedDict()
+        self.waiting: collections.deque[SubGoal] = collections.deque(maxlen=8)
+        self.prev_cmd = (0.0, 0.0)
+        self.prev_scan_stamp: int | None = None
+        self.failures: dict[str, int] = {}
+
+    def add_grid(self, grid: Grid, stamp: int) -> list[tuple[Path, CmdVel]]:
+        self.grids[grid.stamp] = grid
+        while len(self.grids) > 16:
+            self.grids.popitem(last=False)
+        return self._flush(stamp)
+
+    def add_subgoal(self, sg: SubGoal, stamp: int) -> list[tuple[Path, CmdVel]]:
+        self.waiting.append(sg)
+        return self._flush(stamp)
+
+    def _flush(self, stamp: int) -> list[tuple[Path, CmdVel]]:
+        out = []
+        while self.waiting and self.waiting[0].source_stamp in self.grids:
+            sg = self.waiting.popleft()
+            out.append(self.compute(self.grids[sg.source_stamp], sg, max(stamp, sg.stamp)))
+        return out
+
+    def _dt(self, scan_stamp: int) -> float:
+        if self.prev_scan_stamp is None or scan_stamp <= self.prev_scan_stamp:
+            return 0.1
+        return min(max((scan_stamp - self.prev_scan_stamp) / 1e9, 0.01), 0.5)
+
+    def compute(self, grid: Grid, sg: SubGoal, stamp: int) -> tuple[Path, CmdVel]:
+        """The algorithm of the stage: plan from the robot's cell to the sub-goal, then follow."""
+        dt = self._dt(sg.scan_stamp)
+        self.prev_scan_stamp = sg.scan_stamp
+        base = dict(stamp=stamp, source_stamp=sg.stamp, scan_stamp=sg.scan_stamp, planner=self.name)
+        empty_cells, empty_xy = np.zeros((0, 2), np.int32), np.zeros((0, 2), np.float32)
+        if sg.status != "ok":
+            path = Path(**base, status=sg.status, cells=empty_cells, waypoints=empty_xy, length=0.0, corners=0,
+                        plan_time_us=0, reason=sg.reason)
+            reason = STOP_REASONS.get(sg.status, "stop")
+            self.prev_cmd = (0.0, 0.0)
+            return path, CmdVel(stamp=stamp, source_stamp=sg.stamp, scan_stamp=sg.scan_stamp, v=0.0, omega=0.0,
+                                reason=reason)
+        t0 = time.perf_counter_ns()
+        result = self.planner.plan(grid.cells, (grid.robot_row, grid.robot_col), (sg.row, sg.col),
+                                   plan_rng(self.seed, sg.scan_stamp))
+        plan_us = (time.perf_counter_ns() - t0) // 1000
+        cells = np.asarray(result.cells, np.int32).reshape(-1, 2)
+        xy = np.column_stack([grid.origin_x + cells[:, 1] * grid.resolution,
+                              grid.origin_y + cells[:, 0] * grid.resolution]).astype(np.float32)
+        path = Path(**base, status=result.status.value, cells=cells, waypoints=xy.reshape(-1, 2),
+                    length=float(result.length) * grid.resolution, corners=int(result.corners),
+                    plan_time_us=int(plan_us), reason=result.reason)
+        if not result.ok:
+            self.failures[result.status.value] = self.failures.get(result.status.value, 0) + 1
+        v, w = follow(xy.astype(np.float64), (grid.x, grid.y, grid.yaw), self.prev_cmd, dt, self.follower)
+        self.prev_cmd = (v, w)
+        return path, CmdVel(stamp=stamp, source_stamp=sg.stamp, scan_stamp=sg.scan_stamp, v=float(v), omega=float(w),
+                            reason="follow" if result.ok else "stop")
+
+
+def stage_from_params(values: dict, seed: int = 0, where: str = "planner") -> PlannerStage:
+    own, subs = split_params(values, ("planner_params", "follower"), where)
+    name = own.pop("planner", DEFAULT_PLANNER)
+    if own:
+        raise ConfigError(f"{where}: unknown parameter(s) {', '.join(sorted(own))}; "
+                          "known: planner, planner_params, follower")
+    try:
+        planner = make_planner(name, **subs["planner_params"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    follower = build_params(FollowerParams, subs["follower"], f"{where}.follower")
+    return PlannerStage(name, planner, follower, seed)
+
+
+class PlannerService(Service):
+    name = "planner"
+    description = "grid + sub-goal -> path (improved ACO by default) and cmd_vel (shared follower)"
+
+    def setup(self) -> None:
+        self.stage = stage_from_params(self.config.params, self.config.seed)
+        # compile the planner's kernels (numba) before the first grid arrives
+        warm = getattr(importlib.import_module(type(self.stage.planner).__module__), "warmup", None)
+        if callable(warm):
+            warm()
+        self.subscribe("grid", Grid, self.on_grid)
+        self.subscribe("subgoal", SubGoal, self.on_subgoal)
+
+    def _emit(self, outputs) -> None:
+        for path, cmd in outputs:
+            self.publish("path", path)
+            self.publish("cmd_vel", cmd)
+
+    def on_grid(self, grid: Grid) -> None:
+        self._emit(self.stage.add_grid(grid, self.now_ns()))
+
+    def on_subgoal(self, sg: SubGoal) -> None:
+        self._emit(self.stage.add_subgoal(sg, self.now_ns()))
+
+    def health_extra(self) -> dict:
+        return {"planner": self.stage.name, **{f"fail_{k}": v for k, v in self.stage.failures.items()}}
+
+
+if __name__ == "__main__":
+    raise SystemExit(PlannerService.cli())

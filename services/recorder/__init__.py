@@ -1,0 +1,1 @@
+"""The recorder: everything under a robot's prefix, written to MCAP."""

@@ -1,0 +1,308 @@
+"""The recorder service (`antnav record OUT.mcap`, or the `recorder` service of a launch profile).
+
+It subscribes to everything under ``antnav/<robot>/**`` with one raw subscription (payloads of
+every type, not decoded), and writes MCAP through services.recorder.writer. The Zenoh callback
+only stamps the receive time and appends to a bounded queue; a writer thread of its own empties
+the queue, writes, closes a chunk and flushes the file every `flush_period_s`, and rolls split
+files. When the queue is full a sample is dropped and counted, never silently: the counts
+(received, written, dropped, unknown) are in the Health report's extra, logged when drops
+happen, and printed at exit.
+
+Parameters (profile ``services.recorder.params``, or flags, the flags winning):
+  path            output file (the positional OUT of `antnav record`)
+  split_size      start a new file every this many MB (--split-size)
+  split_duration  start a new file every this many seconds (--split-duration)
+  flush_period    seconds between flushes (--flush-period, default 1.0)
+  queue           most samples waiting for the writer (--queue, default 20000)
+  duration        stop after this many seconds (--duration)
+  compression     zstd (default), lz4 or none
+"""
+from __future__ import annotations
+
+import collections
+import datetime as _dt
+import importlib.metadata
+import json
+import logging
+import platform
+import sys
+import threading
+import time
+from dataclasses import asdict, dataclass
+from typing import Any, Sequence
+
+from messages.keys import robot_wildcard, split_key
+from services.runtime import ConfigError, Service, ServiceConfig
+from services.runtime.transport import Transport
+
+from .writer import RecordingError, RecordingWriter, WriterOptions
+
+_SHELL_KEYS = ("alive", "status", "param")
+
+
+@dataclass(frozen=True)
+class RecorderParams:
+    """What the recorder writes and how; validated before anything is opened."""
+
+    path: str
+    split_size_mb: float | None = None
+    split_duration_s: float | None = None
+    flush_period_s: float = 1.0
+    queue: int = 20000
+    duration_s: float | None = None
+    compression: str = "zstd"
+
+    def __post_init__(self):
+        if not isinstance(self.path, str) or not self.path:
+            raise ConfigError("recorder: an output path is required (OUT, or param path)")
+        if self.split_size_mb is not None and not (self.split_size_mb > 0):
+            raise ConfigError(f"--split-size: must be > 0 MB, got {self.split_size_mb}")
+        if self.split_duration_s is not None and not (self.split_duration_s > 0):
+            raise ConfigError(f"--split-duration: must be > 0 s, got {self.split_duration_s}")
+        if not (0 < self.flush_period_s <= 60):
+            raise ConfigError(f"--flush-period: must be in (0, 60] s, got {self.flush_period_s}")
+        if isinstance(self.queue, bool) or not isinstance(self.queue, int) or self.queue < 1:
+            raise ConfigError(f"--queue: must be a positive integer, got {self.queue!r}")
+        if self.duration_s is not None and not (self.duration_s > 0):
+            raise ConfigError(f"--duration: must be > 0 s, got {self.duration_s}")
+        if self.compression not in ("zstd", "lz4", "none"):
+            raise ConfigError(f"compression: {self.compression!r} is not one of zstd, lz4, none")
+
+    def writer_options(self) -> WriterOptions:
+        size = None if self.split_size_mb is None else max(4096, int(self.split_size_mb * 1024 * 1024))
+        return WriterOptions(path=self.path, split_size_bytes=size, split_duration_s=self.split_duration_s,
+                             compression=self.compression)
+
+    @classmethod
+    def from_sources(cls, config: ServiceConfig, args: Any = None) -> "RecorderParams":
+        """Profile parameters first, then the flags that were given."""
+        p = config.params
+
+        def pick(flag: str, param: str, default, cast):
+            value = getattr(args, flag, None) if args is not None else None
+            if value is None:
+                value = p.get(param, default)
+            if value is None:
+                return None
+            try:
+                return cast(value)
+            except (TypeError, ValueError):
+                raise ConfigError(f"recorder: {param} = {value!r} is not a {cast.__name__}") from None
+
+        return cls(
+            path=pick("out", "path", "", str),
+            split_size_mb=pick("split_size", "split_size", None, float),
+            split_duration_s=pick("split_duration", "split_duration", None, float),
+            flush_period_s=pick("flush_period", "flush_period", 1.0, float),
+            queue=pick("queue", "queue", 20000, int),
+            duration_s=pick("duration", "duration", None, float),
+            compression=pick("compression", "compression", "zstd", str),
+        )
+
+
+def _version(dist: str) -> str:
+    try:
+        return importlib.metadata.version(dist)
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown"
+
+
+class Recorder(Service):
+    """Records every data key of the robot to MCAP on a writer thread of its own."""
+
+    name = "recorder"
+    description = "Record everything under antnav/<robot>/ to MCAP."
+
+    def __init__(self, config: ServiceConfig, transport: Transport, params: RecorderParams | None = None,
+                 clock=None):
+        super().__init__(config, transport, clock=clock)
+        self.params = params if params is not None else RecorderParams.from_sources(config)
+        self._queue: collections.deque = collections.deque()
+        self._count_lock = threading.Lock()
+        self._writer_done = threading.Event()
+        self._writer_thread: threading.Thread | None = None
+        self._subscription = None
+        self._writer: RecordingWriter | None = None
+        self.received = 0
+        self.dropped = 0
+        self.skipped = 0  # shell keys (alive/status/param) seen on the wildcard and left out
+        self.peak_queue = 0
+        self.write_error = ""
+        self.paths: list[str] = []
+
+    # ------------------------------------------------------------------ metadata
+    def recording_metadata(self) -> dict[str, str]:
+        """The `antnav` metadata record: what produced this file, with which configuration."""
+        profile_text = ""
+        if self.config.profile:
+            try:
+                with open(self.config.profile, "r", encoding="utf-8") as fh:
+                    profile_text = fh.read()
+            except OSError as exc:
+                profile_text = f"(cannot read {self.config.profile}: {exc.strerror})"
+        start = self._wall()
+        return {
+            "robot": self.config.robot,
+            "start_time_ns": str(start),
+            "start_time": _dt.datetime.fromtimestamp(start / 1e9, tz=_dt.timezone.utc).isoformat(),
+            "profile_path": self.config.profile or "",
+            "profile": profile_text,
+            "params": json.dumps({k: _jsonable(v) for k, v in self.config.params.items()}, sort_keys=True),
+            "recorder": json.dumps(asdict(self.params), sort_keys=True),
+            "antnav_version": _version("antnav"),
+            "python_version": platform.python_version(),
+            "zenoh_version": _version("eclipse-zenoh"),
+            "mcap_version": _version("mcap"),
+            "host": platform.node(),
+        }
+
+    # ------------------------------------------------------------------ the shell
+    def setup(self) -> None:
+        self._writer = RecordingWriter(self.params.writer_options(), metadata=self.recording_metadata())
+        self.paths = list(self._writer.paths)
+        self._writer_thread = threading.Thread(target=self._write_loop, name="recorder-writer", daemon=True)
+        self._writer_thread.start()
+        self._subscription = self.transport.subscribe(robot_wildcard(self.config.robot), self._on_sample)
+        self.logger.info("recording %s to %s", robot_wildcard(self.config.robot), self.params.path)
+
+    def _on_sample(self, key: str, payload: bytes) -> None:
+        """On the transport's thread: stamp, count, enqueue. Nothing else (DESIGN.md)."""
+        recv = self._wall()
+        with self._count_lock:
+            self.received += 1
+            if len(self._queue) >= self.params.queue:
+                self.dropped += 1
+                return
+        self._queue.append((key, payload, recv))
+
+    def _write_loop(self) -> None:
+        writer = self._writer
+        period = self.params.flush_period_s
+        next_flush = time.monotonic() + period
+        reported_drops = 0
+        queue = self._queue
+        try:
+            while True:
+                try:
+                    key, payload, recv = queue.popleft()
+                except IndexError:
+                    if self._writer_done.is_set():
+                        break
+                    time.sleep(0.002)
+                else:
+                    depth = len(queue) + 1
+                    if depth > self.peak_queue:
+                        self.peak_queue = depth
+                    if self._is_shell(key):
+                        self.skipped += 1
+                    else:
+                        writer.write(key, payload, recv)
+                now = time.monotonic()
+                if now >= next_flush:
+                    writer.flush()
+                    self.paths = list(writer.paths)
+                    next_flush = max(next_flush + period, now)
+                    if self.dropped != reported_drops:
+                        self.log(logging.WARNING, "dropped",
+                                 f"recorder: {self.dropped - reported_drops} samples dropped, queue full "
+                                 f"(--queue {self.params.queue}); {self.dropped} in all")
+                        reported_drops = self.dropped
+        except RecordingError as exc:
+            self.write_error = str(exc)
+            self.state = "error"
+            self.logger.error("recorder: %s; stopping", exc)
+            self.stop()
+        finally:
+            try:
+                self.paths = writer.close()
+            except RecordingError as exc:
+                self.write_error = self.write_error or str(exc)
+                self.state = "error"
+
+    @staticmethod
+    def _is_shell(key: str) -> bool:
+        try:
+            _robot, topic = split_key(key)
+        except ValueError:
+            return False
+        return topic.split("/", 1)[0] in _SHELL_KEYS
+
+    def run(self, duration_s: float | None = None) -> None:
+        super().run(duration_s=duration_s if duration_s is not None else self.params.duration_s)
+
+    def teardown(self) -> None:
+        """Stop taking samples, let the writer empty the queue, close the file(s), report."""
+        if self._subscription is not None:
+            try:
+                self._subscription.undeclare()
+            except Exception:
+                pass  # the session may already be closing; the queue is drained either way
+            self._subscription = None
+        self._writer_done.set()
+        if self._writer_thread is not None:
+            self._writer_thread.join()
+        print(self.summary_line(), flush=True)
+
+    @property
+    def written(self) -> int:
+        return self._writer.written if self._writer is not None else 0
+
+    def summary_line(self) -> str:
+        w = self._writer
+        files = ", ".join(self.paths)
+        return (f"recorder: received {self.received}, written {self.written}, dropped {self.dropped}, "
+                f"unknown {w.unknown if w else 0}, {w.bytes_written if w else 0} bytes in {files}"
+                + (f"; error: {self.write_error}" if self.write_error else ""))
+
+    def health_extra(self) -> dict:
+        w = self._writer
+        return {
+            "received": self.received, "written": self.written, "dropped": self.dropped,
+            "unknown": w.unknown if w else 0, "skipped": self.skipped, "queued": len(self._queue),
+            "peak_queue": self.peak_queue, "bytes": w.bytes_written if w else 0,
+            "files": len(self.paths), "path": self.paths[-1] if self.paths else "",
+            "error": self.write_error,
+        }
+
+    # ------------------------------------------------------------------ entry points
+    @classmethod
+    def add_arguments(cls, parser) -> None:
+        g = parser.add_argument_group("recorder")
+        g.add_argument("out", nargs="?", default=None, metavar="OUT",
+                       help="output MCAP file (default: param path of the profile)")
+        g.add_argument("--split-size", type=float, default=None, metavar="MB",
+                       help="start a new file OUT-0001.mcap, -0002 ... every MB megabytes")
+        g.add_argument("--split-duration", type=float, default=None, metavar="S",
+                       help="start a new file every S seconds")
+        g.add_argument("--flush-period", type=float, default=None, metavar="S",
+                       help="close the chunk and flush the file every S seconds (default 1.0)")
+        g.add_argument("--queue", type=int, default=None, metavar="N",
+                       help="most samples waiting for the writer before drops (default 20000)")
+        g.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
+
+    @classmethod
+    def from_args(cls, config: ServiceConfig, args, transport: Transport) -> "Recorder":
+        return cls(config, transport, params=RecorderParams.from_sources(config, args))
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (int, float, str, bool)) or value is None:
+        return value
+    return str(value)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """`antnav record OUT.mcap [flags]`."""
+    try:
+        return Recorder.cli(argv)
+    except (ConfigError, RecordingError) as exc:
+        print(f"antnav record: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,288 @@
+"""The simulator service: the world behind the `sim` backends of the lidar and motor services.
+
+It publishes `sim/scan` (the ray-cast sweep as a `Scan`), `sim/wheel_ticks` (encoder counts),
+`sim/state` (ground truth for plots and scoring), the scenario's `goal`, and events
+("scenario" once at start with the scenario text, "collision", "run_finished"). It executes the
+`WheelCmd` set-points the motor service sends on `sim/wheel_cmd`.
+
+Clocks:
+  real time  the world advances with the wall clock (times `speedup`); stamps are wall time.
+  lockstep   the world advances one LiDAR period only when the wheel command answering the
+             last scan has arrived (matched by its `scan_stamp`); stamps are simulation time,
+             so a run is deterministic for a seed and as fast as the pipeline.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from messages import Event, Goal, Scan, SimState, WheelCmd, WheelTicks
+from services.runtime import Service
+from services.runtime.params import build_params
+from services.sim.scenario import Scenario, load_scenario
+from services.sim.world import World
+
+NS = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class SimParams:
+    scenario: str = "default"
+    lockstep: bool = False
+    seed: int = 0
+    physics_dt: float = 0.01  # s, world integration step
+    ticks_hz: float = 50.0  # real time: encoder publication rate
+    state_hz: float = 10.0  # real time: ground-truth publication rate
+    speedup: float = 1.0  # real time: simulated seconds per wall second
+    lockstep_timeout_s: float = 5.0  # lockstep: wall seconds to wait for a command before stepping anyway
+    wait_for: tuple = ()  # services whose liveliness the run waits for before its first scan
+    start_delay_s: float = 0.5  # after they are alive, let their subscriptions settle
+    time_limit_s: float = 0.0  # 0: the scenario's
+    stop_on_collision: bool = True
+
+    def __post_init__(self):
+        for name in ("physics_dt", "ticks_hz", "state_hz", "speedup", "lockstep_timeout_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0")
+        object.__setattr__(self, "wait_for", tuple(self.wait_for))
+
+
+def scenario_event_data(scenario: Scenario) -> dict:
+    """The scenario as text, so a recording carries its own map (for `antnav plot`)."""
+    data = {"name": scenario.name}
+    if scenario.source is not None and Path(scenario.source).is_file():
+        data["yaml"] = Path(scenario.source).read_text(encoding="utf-8")
+        data["source"] = str(scenario.source)
+    if scenario.map is not None and Path(scenario.map.movingai).is_file():
+        data["map_name"] = Path(scenario.map.movingai).name
+        data["map_text"] = Path(scenario.map.movingai).read_text(encoding="utf-8")
+    return data
+
+
+class SimCore:
+    """The world plus its message interface; no transport (used by the service and in process)."""
+
+    def __init__(self, scenario: Scenario, params: SimParams):
+        self.scenario, self.params = scenario, params
+        self.world = World(scenario, seed=params.seed)
+        self.wheels = (0.0, 0.0)
+        self.seq = 0
+        self.time_limit = params.time_limit_s or scenario.time_limit_s
+        self.scan_period = 1.0 / scenario.lidar.rate_hz
+        self.events_sent = 0
+
+    def sim_stamp(self) -> int:
+        return int(round(self.world.time_s * NS))
+
+    def advance(self, duration_s: float) -> None:
+        """Step the world `duration_s` seconds at `physics_dt` with the current wheel set-points."""
+        steps = max(1, int(round(duration_s / self.params.physics_dt)))
+        dt = duration_s / steps
+        for _ in range(steps):
+            if self.finished():
+                return
+            self.world.step(dt, *self.wheels)
+
+    def finished(self) -> str | None:
+        w = self.world
+        if w.reached_goal:
+            return "reached"
+        if self.params.stop_on_collision and w.collisions > 0:
+            return "collision"
+        if w.time_s >= self.time_limit - 1e-9:
+            return "time_limit"
+        return None
+
+    def ticks_msg(self, stamp: int) -> WheelTicks:
+        left, right = self.world.ticks()
+        return WheelTicks(stamp=stamp, left=int(left), right=int(right))
+
+    def scan_msg(self, stamp: int) -> Scan:
+        lidar = self.scenario.lidar
+        msg = Scan(stamp=stamp, seq=self.seq, angle_min=float(lidar.angle_min),
+                   angle_increment=float(lidar.angle_increment), range_min=float(lidar.range_min),
+                   range_max=float(lidar.range_max), ranges=self.world.scan(), scan_time=self.scan_period,
+                   frame="laser")
+        self.seq += 1
+        return msg
+
+    def state_msg(self, stamp: int) -> SimState:
+        w = self.world
+        x, y, yaw = w.pose
+        movers = [m.position(w.time_s) for m in self.scenario.moving_obstacles]
+        return SimState(stamp=stamp, x=x, y=y, yaw=yaw, distance_to_goal=w.distance_to_goal,
+                        collisions=w.collisions, path_length=w.distance_travelled,
+                        movers=np.asarray(movers, np.float32).reshape(-1, 2), step=self.seq)
+
+    def goal_msg(self, stamp: int) -> Goal:
+        g = self.scenario.goal
+        return Goal(stamp=stamp, x=g.x, y=g.y, tolerance=g.tolerance, goal_id=1)
+
+    def new_collisions(self) -> list[dict]:
+        events = self.world.events[self.events_sent:]
+        self.events_sent = len(self.world.events)
+        return events
+
+    def summary(self) -> dict:
+        w = self.world
+        return {"reason": self.finished() or "stopped", "reached": bool(w.reached_goal), "collisions": w.collisions,
+                "sim_time_s": w.time_s, "path_length_m": w.distance_travelled,
+                "distance_to_goal_m": w.distance_to_goal, "scans": self.seq}
+
+
+class SimService(Service):
+    name = "sim"
+    description = "the simulated world: ray-cast LiDAR, differential-drive body, moving obstacles"
+
+    def setup(self) -> None:
+        self.params = p = build_params(SimParams, self.config.params, "sim")
+        self.scenario = load_scenario(p.scenario)
+        self.core = SimCore(self.scenario, p)
+        self.started = False
+        self.finished_reason: str | None = None
+        self.awaiting_scan: int | None = None
+        self.await_since = 0.0
+        self.lockstep_timeouts = 0
+        self.commands = 0
+        self.subscribe("sim/wheel_cmd", WheelCmd, self.on_wheel_cmd, check_age=False)
+        self._t_ready = None
+        self.every(0.05, self.tick_start)
+
+    # ------------------------------------------------------------------ start and finish
+    def stamp(self) -> int:
+        return self.core.sim_stamp() if self.params.lockstep else time.time_ns()
+
+    def tick_start(self) -> None:
+        if self.started:
+            return
+        if self.params.wait_for:
+            alive = {k.rsplit("/", 1)[-1] for k in self.transport.alive(f"antnav/{self.config.robot}/alive/*", 0.3)}
+            if not set(self.params.wait_for) <= alive:
+                return
+        now = time.monotonic()
+        if self._t_ready is None:
+            self._t_ready = now
+        if now - self._t_ready < self.params.start_delay_s:
+            return
+        self.started = True
+        self.publish("event", Event(stamp=self.stamp(), source=self.name, kind="scenario", severity="info",
+                                    text=f"scenario {self.scenario.name}", data=scenario_event_data(self.scenario)))
+        if self.params.lockstep:
+            self.every(0.05, self.check_lockstep_timeout)
+            self.sense()
+        else:
+            self._wall0 = time.monotonic()
+            self._sim_next_ticks = self._sim_next_scan = self._sim_next_state = 0.0
+            self._last_goal_wall = -1.0
+            self.every(self.params.physics_dt, self.tick_realtime)
+            self.tick_realtime()
+        self.every(0.5, self.repeat_finish)
+
+    def finish(self, reason: str) -> None:
+        if self.finished_reason is not None:
+            return
+        self.finished_reason = reason
+        self.core.wheels = (0.0, 0.0)
+        self.repeat_finish()
+
+    def repeat_finish(self) -> None:
+        """Publish the run's end (again, every 0.5 s, so that a late listener still hears it)."""
+        if self.finished_reason is None:
+            return
+        s = self.core.summary()
+        self.publish("event", Event(stamp=self.stamp(), source=self.name, kind="run_finished",
+                                    severity="info" if s["reached"] else "warning",
+                                    text=f"run finished: {s['reason']}", data=s))
+
+    def _publish_collisions(self) -> None:
+        for ev in self.core.new_collisions():
+            self.publish("event", Event(stamp=self.stamp(), source=self.name, kind="collision", severity="error",
+                                        text=f"collision with {ev.get('with')}",
+                                        data={k: v for k, v in ev.items() if isinstance(v, (int, float, str))}))
+
+    # ------------------------------------------------------------------ lockstep
+    def sense(self) -> None:
+        """Publish what the robot senses now; in lockstep, then wait for the answering command."""
+        stamp = self.stamp()
+        self.publish("sim/wheel_ticks", self.core.ticks_msg(stamp))
+        self.publish("goal", self.core.goal_msg(stamp))
+        self.publish("sim/state", self.core.state_msg(stamp))
+        scan = self.core.scan_msg(stamp)
+        self.awaiting_scan = scan.stamp
+        self.await_since = time.monotonic()
+        self.publish("sim/scan", scan)
+
+    def lockstep_step(self) -> None:
+        self.awaiting_scan = None
+        self.core.advance(self.core.scan_period)
+        self._publish_collisions()
+        reason = self.core.finished()
+        if reason is not None:
+            self.publish("sim/state", self.core.state_msg(self.stamp()))
+            self.finish(reason)
+            return
+        self.sense()
+
+    def check_lockstep_timeout(self) -> None:
+        if self.awaiting_scan is None or self.finished_reason is not None:
+            return
+        if time.monotonic() - self.await_since > self.params.lockstep_timeout_s:
+            self.lockstep_timeouts += 1
+            self.log(logging.WARNING, "lockstep", "sim: no wheel command answered the last scan; stepping stopped")
+            self.core.wheels = (0.0, 0.0)
+            self.lockstep_step()
+
+    # ------------------------------------------------------------------ real time
+    def tick_realtime(self) -> None:
+        if self.finished_reason is not None:
+            return
+        core, p = self.core, self.params
+        target = (time.monotonic() - self._wall0) * p.speedup
+        behind = target - core.world.time_s
+        if behind > 0.5:  # the host stalled: do not try to catch up more than half a second
+            behind = 0.5
+        if behind >= p.physics_dt:
+            core.advance(math.floor(behind / p.physics_dt) * p.physics_dt)
+            self._publish_collisions()
+        t = core.world.time_s
+        stamp = self.stamp()
+        if t >= self._sim_next_ticks:
+            self.publish("sim/wheel_ticks", core.ticks_msg(stamp))
+            self._sim_next_ticks = t + 1.0 / p.ticks_hz
+        if t >= self._sim_next_state:
+            self.publish("sim/state", core.state_msg(stamp))
+            self._sim_next_state = t + 1.0 / p.state_hz
+        if time.monotonic() - self._last_goal_wall >= 1.0:
+            self.publish("goal", core.goal_msg(stamp))
+            self._last_goal_wall = time.monotonic()
+        if t >= self._sim_next_scan:
+            self.publish("sim/scan", core.scan_msg(stamp))
+            self._sim_next_scan = t + core.scan_period
+        reason = core.finished()
+        if reason is not None:
+            self.publish("sim/state", core.state_msg(stamp))
+            self.finish(reason)
+
+    # ------------------------------------------------------------------ commands
+    def on_wheel_cmd(self, cmd: WheelCmd) -> None:
+        self.commands += 1
+        if self.finished_reason is not None:
+            return
+        self.core.wheels = (cmd.left, cmd.right)
+        if self.params.lockstep and self.awaiting_scan is not None and cmd.scan_stamp == self.awaiting_scan:
+            self.lockstep_step()
+
+    def health_extra(self) -> dict:
+        s = self.core.summary()
+        return {"sim_time_s": s["sim_time_s"], "collisions": s["collisions"], "started": self.started,
+                "finished": self.finished_reason or "", "lockstep_timeouts": self.lockstep_timeouts,
+                "commands": self.commands}
+
+
+if __name__ == "__main__":
+    raise SystemExit(SimService.cli())

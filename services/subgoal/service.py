@@ -1,0 +1,80 @@
+"""The sub-goal service: `grid` + `goal` -> `subgoal` (the multi-constraint cost, Eq. 2-4).
+
+The pose is the one the grid was built at (carried in the Grid message), so the sub-goal is
+consistent with the cells it was chosen from. Parameters: the fields of `SubgoalParams`.
+Status values: "ok", "reached" (the robot is within the goal tolerance), "no_goal" (no goal
+received yet), "no_subgoal" (no reachable frontier cell: the robot is boxed in).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from messages import Goal, Grid, SubGoal
+from services.common.grid import LocalGrid
+from services.runtime import Service
+from services.runtime.params import build_params
+from services.subgoal.cost import SubgoalParams, select_subgoal
+from services.subgoal.errors import NoSubgoal
+
+
+def local_grid(grid: Grid) -> LocalGrid:
+    return LocalGrid(cells=grid.cells, resolution=grid.resolution, origin_x=grid.origin_x, origin_y=grid.origin_y,
+                     robot_row=grid.robot_row, robot_col=grid.robot_col)
+
+
+def subgoal_message(grid: Grid, goal: Goal | None, params: SubgoalParams, stamp: int) -> SubGoal:
+    """The algorithm of the stage: the sub-goal of one grid for the goal in force."""
+    base = dict(stamp=stamp, source_stamp=grid.stamp, scan_stamp=grid.scan_stamp or grid.source_stamp)
+    if goal is None:
+        return SubGoal(**base, status="no_goal", row=-1, col=-1, x=grid.x, y=grid.y, is_goal=False,
+                       reason="no goal received yet")
+    where = dict(goal_x=goal.x, goal_y=goal.y)
+    if math.hypot(goal.x - grid.x, goal.y - grid.y) <= goal.tolerance:
+        return SubGoal(**base, **where, status="reached", row=-1, col=-1, x=goal.x, y=goal.y, is_goal=True)
+    try:
+        r = select_subgoal(local_grid(grid), (grid.x, grid.y, grid.yaw), (goal.x, goal.y), params)
+    except NoSubgoal as exc:
+        return SubGoal(**base, **where, status="no_subgoal", row=-1, col=-1, x=grid.x, y=grid.y, is_goal=False,
+                       reason=str(exc))
+    candidates = np.column_stack([r.rows, r.cols, r.ds, r.theta1, r.theta2, r.nor_ds, r.nor_theta1,
+                                  r.nor_theta2, r.cost]).astype(np.float32).reshape(-1, 9)
+    return SubGoal(**base, **where, status="ok", row=int(r.row), col=int(r.col), x=float(r.x), y=float(r.y),
+                   is_goal=bool(r.is_goal), candidates=candidates)
+
+
+class SubgoalStage:
+    def __init__(self, params: SubgoalParams):
+        self.params = params
+        self.goal: Goal | None = None
+
+    def add_goal(self, goal: Goal) -> None:
+        self.goal = goal
+
+    def add_grid(self, grid: Grid, stamp: int) -> SubGoal:
+        return subgoal_message(grid, self.goal, self.params, max(stamp, grid.stamp))
+
+
+def stage_from_params(values: dict, where: str = "subgoal") -> SubgoalStage:
+    return SubgoalStage(build_params(SubgoalParams, values, where))
+
+
+class SubgoalService(Service):
+    name = "subgoal"
+    description = "grid + goal -> sub-goal (normalised multi-constraint cost)"
+
+    def setup(self) -> None:
+        self.stage = stage_from_params(self.config.params)
+        # warm the kernels on a tiny grid so the first real grid meets its budget
+        tiny = np.zeros((5, 5), np.int8)
+        select_subgoal(LocalGrid(tiny, 1.0, -2.0, -2.0, 2, 2), (0.0, 0.0, 0.0), (10.0, 0.0), self.stage.params)
+        self.subscribe("goal", Goal, self.stage.add_goal, check_age=False)
+        self.subscribe("grid", Grid, self.on_grid, latest_only=True)
+
+    def on_grid(self, grid: Grid) -> None:
+        self.publish("subgoal", self.stage.add_grid(grid, self.now_ns()))
+
+
+if __name__ == "__main__":
+    raise SystemExit(SubgoalService.cli())

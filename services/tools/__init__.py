@@ -1,0 +1,1 @@
+"""Command-line tools over MCAP recordings: info, recover and replay."""

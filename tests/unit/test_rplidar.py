@@ -1,0 +1,190 @@
+"""RPLIDAR codec and streaming parser: hand-computed bytes, round trips, resynchronisation."""
+import numpy as np
+import pytest
+
+from services.lidar import rplidar as rp
+from services.lidar.backends import (
+    LidarChecksumError,
+    LidarProtocolError,
+    RawScan,
+    bin_uniform,
+    raw_scan_from_device,
+)
+
+
+def test_requests_hand_computed():
+    assert rp.encode_request(rp.CMD_STOP) == bytes.fromhex("a525")
+    assert rp.encode_request(rp.CMD_SCAN) == bytes.fromhex("a520")
+    # A5 ^ 82 ^ 05 ^ 0 ^ 0 ^ 0 ^ 0 ^ 0 = 0x22
+    assert rp.express_scan_request() == bytes.fromhex("a582050000000000" "22")
+    # 660 = 0x0294; A5 ^ F0 ^ 02 ^ 94 ^ 02 = 0xC1
+    assert rp.motor_pwm_request(660) == bytes.fromhex("a5f0029402c1")
+    with pytest.raises(ValueError):
+        rp.encode_request(rp.CMD_STOP, b"\x01")
+
+
+def test_request_parser_splits_and_checks():
+    p = rp.RequestParser()
+    stream = b"\x00\x11" + rp.encode_request(rp.CMD_GET_INFO) + rp.express_scan_request()
+    bad = bytearray(rp.motor_pwm_request(500))
+    bad[-1] ^= 0xFF
+    reqs = p.feed(stream[:5]) + p.feed(stream[5:] + bytes(bad) + rp.encode_request(rp.CMD_STOP))
+    assert [c for c, _ in reqs] == [rp.CMD_GET_INFO, rp.CMD_EXPRESS_SCAN, rp.CMD_STOP]
+    assert reqs[1][1] == bytes(5)
+    assert p.bytes_discarded >= 2 and p.checksum_errors == 1
+
+
+def test_descriptors_match_the_protocol():
+    assert rp.SCAN_DESCRIPTOR.encode() == bytes.fromhex("a55a0500004081")
+    assert rp.EXPRESS_DESCRIPTOR.encode() == bytes.fromhex("a55a5400004082")
+    assert rp.INFO_DESCRIPTOR.encode() == bytes.fromhex("a55a1400000004")
+    d = rp.Descriptor.decode(bytes.fromhex("a55a0500004081"))
+    assert (d.length, d.send_mode, d.data_type) == (5, 1, 0x81)
+    with pytest.raises(LidarProtocolError):
+        rp.Descriptor.decode(bytes.fromhex("a55b0500004081"))
+
+
+def test_info_and_health_payloads():
+    raw = bytes([0x18, 0x1D, 0x01, 0x07]) + bytes(range(16))
+    info = rp.DeviceInfo.decode(raw)
+    assert (info.model, info.firmware_major, info.firmware_minor, info.hardware) == (0x18, 1, 29, 7)
+    assert info.encode() == raw
+    h = rp.Health.decode(bytes([2, 0x34, 0x12]))
+    assert (h.status, h.error_code) == (2, 0x1234)
+    with pytest.raises(LidarProtocolError):
+        rp.Health.decode(b"\x00\x00")
+
+
+def test_standard_node_hand_computed():
+    # quality 15, S: b0 = 15 << 2 | 0b01 = 0x3D; 90 deg = 5760 q6 -> (5760 << 1) | 1 = 0x2D01;
+    # 1000 mm = 4000 q2 = 0x0FA0.
+    node = rp.encode_node(True, 15, 90.0, 1000.0)
+    assert node == bytes.fromhex("3d012da00f")
+    assert rp.decode_node(node) == (True, 15, 5760, 4000)
+    not_start = rp.encode_node(False, 15, 90.0, 1000.0)
+    assert not_start[0] == (15 << 2) | 0b10
+    with pytest.raises(LidarProtocolError):
+        rp.decode_node(bytes.fromhex("3f012da00f"))  # S and not-S both set
+    with pytest.raises(LidarProtocolError):
+        rp.decode_node(bytes.fromhex("3d002da00f"))  # check bit clear
+
+
+def test_capsule_round_trip_and_checksum():
+    dist = np.arange(32) * 100 + 7
+    off = (np.arange(32) * 5) % 64
+    cap = rp.encode_capsule(123.5, True, dist, off)
+    assert len(cap) == 84 and cap[0] >> 4 == 0xA and cap[1] >> 4 == 0x5
+    dec = rp.decode_capsule(cap)
+    assert dec.start_angle_q6 == round(123.5 * 64) and dec.new_scan
+    np.testing.assert_array_equal(dec.distance_mm, dist)
+    np.testing.assert_array_equal(dec.offset_q3, off)
+    broken = bytearray(cap)
+    broken[40] ^= 0x01
+    with pytest.raises(LidarChecksumError):
+        rp.decode_capsule(bytes(broken))
+
+
+def test_capsule_interpolation_as_sdk():
+    d = np.full(32, 1000)
+    prev = rp.decode_capsule(rp.encode_capsule(10.0, False, d))
+    cur = rp.decode_capsule(rp.encode_capsule(20.0, False, d))
+    ang, dist, start = rp.capsule_to_nodes(prev, cur)
+    np.testing.assert_allclose(ang / 64.0, 10.0 + np.arange(32) * 10.0 / 32, atol=1 / 64)
+    assert not start.any()
+    # An offset of 8 q3 = 1 degree is subtracted from the interpolated angle.
+    off = np.zeros(32, int)
+    off[3] = 8
+    prev_o = rp.decode_capsule(rp.encode_capsule(10.0, False, d, off))
+    ang_o, _, _ = rp.capsule_to_nodes(prev_o, cur)
+    assert ang_o[3] / 64.0 == pytest.approx(10.0 + 3 * 10.0 / 32 - 1.0, abs=1 / 64)
+    # Across 0 degrees: 355 -> 5 spans 10 degrees; the first sample at or past 360 starts a scan.
+    prev_w = rp.decode_capsule(rp.encode_capsule(355.0, False, d))
+    cur_w = rp.decode_capsule(rp.encode_capsule(5.0, False, d))
+    ang_w, _, start_w = rp.capsule_to_nodes(prev_w, cur_w)
+    expect = (355.0 + np.arange(32) * 10.0 / 32) % 360.0
+    np.testing.assert_allclose(ang_w / 64.0, expect, atol=1 / 64)
+    assert np.flatnonzero(start_w).tolist() == [16]  # 355 + 16 * 10/32 = 360
+
+
+def _revolutions(n_rev, n=360):
+    ang = np.arange(n) * 360.0 / n
+    dist = 500.0 + 10.0 * np.arange(n)
+    return ang, dist, b"".join(rp.revolution_nodes(ang, dist) for _ in range(n_rev))
+
+
+def test_standard_parser_chunks_and_revolutions():
+    ang, dist, data = _revolutions(3)
+    whole = rp.ScanParser("standard").feed(data, 1)
+    assert len(whole) == 2  # the third revolution completes only when a fourth starts
+    np.testing.assert_allclose(whole[0].angle_deg, ang, atol=1 / 64)
+    np.testing.assert_allclose(whole[0].distance_mm, dist, atol=0.25)
+    p = rp.ScanParser("standard")
+    rng = np.random.default_rng(1)
+    cuts = np.sort(rng.choice(len(data), 40, replace=False))
+    got = []
+    for k, chunk in enumerate(np.split(np.frombuffer(data, np.uint8), cuts)):
+        got += p.feed(chunk.tobytes(), 100 + k)
+    assert len(got) == 2
+    np.testing.assert_array_equal(got[1].distance_mm, whole[1].distance_mm)
+    assert got[0].t_start_ns <= got[0].t_end_ns <= got[1].t_start_ns
+
+
+def test_standard_parser_resyncs_after_garbage_and_skips_descriptor():
+    ang, dist, data = _revolutions(4)
+    k = 5 * 400 + 2  # inside a node of the second revolution
+    dirty = data[:k] + b"\x00\x00\x00" + data[k:]
+    i_desc = 5 * 720
+    dirty = dirty[:i_desc + 3] + rp.SCAN_DESCRIPTOR.encode() + dirty[i_desc + 3:]
+    p = rp.ScanParser("standard")
+    revs = p.feed(dirty, 0)
+    assert len(revs) == 3
+    assert p.counters["bytes_discarded"] > 0 and p.counters["resyncs"] >= 1
+    assert p.counters["descriptors_skipped"] == 1
+    # The revolution hit by the garbage loses the damaged node and may gain a bogus one
+    # (standard nodes have no checksum), nothing more.
+    assert 358 <= len(revs[0].angle_deg) <= 361
+    np.testing.assert_allclose(revs[2].distance_mm, dist, atol=0.25)
+
+
+def test_express_parser_counts_checksum_errors_and_recovers():
+    n = 320
+    ang = np.arange(n) * 360.0 / n
+    dist = np.linspace(200, 9000, n).round()
+    caps = []
+    for rev in range(4):
+        for k in range(0, n, 32):
+            caps.append(rp.encode_capsule(ang[k], rev == 0 and k == 0, dist[k:k + 32]))
+    bad = bytearray(caps[15])
+    bad[30] ^= 0x10
+    caps[15] = bytes(bad)
+    p = rp.ScanParser("express")
+    revs = p.feed(b"\x13\x37" + b"".join(caps), 0)
+    assert p.counters["checksum_errors"] == 1
+    good = [r for r in revs if len(r.angle_deg) == n]
+    assert len(good) >= 2
+    np.testing.assert_allclose(good[-1].angle_deg, ang, atol=1 / 64)
+    np.testing.assert_array_equal(good[-1].distance_mm, dist)
+
+
+def test_device_units_to_scan_conventions():
+    scan = raw_scan_from_device(np.array([0.0, 90.0, 180.0, 270.0]), np.array([1000.0, 0.0, 2500.0, 4.0]),
+                                np.zeros(4), 5, 9)
+    np.testing.assert_allclose(scan.angles, [0.0, -np.pi / 2, np.pi, np.pi / 2], atol=1e-6)
+    assert scan.ranges[1] == np.inf
+    np.testing.assert_allclose(scan.ranges[[0, 2, 3]], [1.0, 2.5, 0.004])
+    assert scan.ranges.dtype == np.float32 and scan.angles.dtype == np.float32
+
+
+def test_bin_uniform_keeps_nearest_and_marks_empty_beams():
+    scan = RawScan(
+        angles=np.array([0.0, 0.001, np.pi / 2, np.pi / 2 + 0.002], np.float32),
+        ranges=np.array([3.0, 2.0, np.inf, np.nan], np.float32),
+        intensities=np.zeros(4, np.float32),
+        t_start_ns=0,
+        t_end_ns=1,
+    )
+    amin, inc, ranges, _ = bin_uniform(scan, 4)
+    assert inc == pytest.approx(np.pi / 2) and amin == pytest.approx(-np.pi / 2)
+    # beams at -pi/2, 0, pi/2, pi
+    assert ranges[1] == 2.0 and ranges[2] == np.inf
+    assert np.isnan(ranges[0]) and np.isnan(ranges[3])
