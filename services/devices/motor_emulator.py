@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -187,6 +189,16 @@ class MotorEmulator:
         with self._lock:
             self.port.write(data)
 
+    def unplug(self) -> None:
+        """Pull the cable: the host's port fails until :meth:`plug`. The controller keeps its state."""
+        with self._lock:
+            self.port.unplug()
+
+    def plug(self) -> None:
+        with self._lock:
+            self.port.plug()
+            self._splitter = ra.CommandSplitter()
+
     def _run(self) -> None:
         while self._running.is_set():
             readable = self.port.wait_readable(0.005)
@@ -208,6 +220,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     emu = MotorEmulator(MotorEmulatorParams(ticks_per_rev=args.ticks_per_rev, pid_rate_hz=args.pid_rate),
                         link=args.link)
+    # SIGTERM (a launcher stopping us) ends like Ctrl-C, so the pty link is removed.
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     emu.start()
     print(f"motor-controller emulator on {emu.path}", flush=True)
     try:

@@ -12,6 +12,7 @@ import errno
 import os
 import select
 import tempfile
+import time
 import tty
 
 
@@ -78,9 +79,15 @@ class PtyPort:
                 pass
 
     def wait_readable(self, timeout: float) -> bool:
-        if self._master is None:
+        """Wait up to ``timeout`` s for host bytes (sleeps the timeout while unplugged)."""
+        fd = self._master
+        if fd is None:
+            time.sleep(max(timeout, 0.0))
             return False
-        r, _, _ = select.select([self._master], [], [], max(timeout, 0.0))
+        try:
+            r, _, _ = select.select([fd], [], [], max(timeout, 0.0))
+        except (OSError, ValueError):
+            return False  # unplugged from another thread meanwhile
         return bool(r)
 
     def read(self) -> bytes:

@@ -22,6 +22,8 @@ from __future__ import annotations
 import argparse
 import importlib
 import queue
+import signal
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -339,6 +341,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     params = RplidarEmulatorParams(scan_rate_hz=args.rate, express_samples=args.express_samples)
     emu = RplidarEmulator(params, _load_source(args.range_source), link=args.link)
+    # SIGTERM (a launcher stopping us) ends like Ctrl-C, so the pty link is removed.
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     emu.start()
     print(f"RPLIDAR emulator on {emu.path}", flush=True)
     try:

@@ -56,7 +56,11 @@ class SerialParams:
 
 
 SerialFactory = Callable[..., "serial.SerialBase"]
-LINK_ERRORS = (serial.SerialException, OSError)
+try:
+    from termios import error as _TermiosError  # tcdrain on a vanished pty raises this, not OSError
+except ImportError:  # not a POSIX system
+    _TermiosError = OSError
+LINK_ERRORS = (serial.SerialException, OSError, _TermiosError)
 
 
 class SerialLidarLink:

@@ -17,10 +17,11 @@ from typing import Callable
 
 import serial
 
+from services.lidar.serial_link import LINK_ERRORS  # serial, OS and termios errors
 from services.motor import rosarduino as ra
 from services.motor.rosarduino import MotorDisconnected, MotorProtocolError, MotorTimeout
 
-LINK_ERRORS = (serial.SerialException, OSError)
+
 
 
 @dataclass(frozen=True)

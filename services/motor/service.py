@@ -49,6 +49,41 @@ class MotorParams:
             raise ValueError("deadline_s and poll_period_s must be > 0")
 
 
+class MotorStage:
+    """Clamp, deadline and wheel kinematics of the motor service; no transport, no device."""
+
+    def __init__(self, params: MotorParams):
+        self.params = params
+        self.limits = VelocityLimits(params.max_forward, params.max_reverse, params.max_omega)
+        self.deadman = Deadman(params.deadline_s)
+        self.stopped = True  # no command yet: the wheels are at rest
+        self.deadline_stops = 0
+        self.invalid_commands = 0
+
+    def wheels(self, v: float, omega: float) -> tuple[float, float]:
+        return diff_drive_wheels(v, omega, self.params.wheel_radius, self.params.wheel_base)
+
+    def command(self, cmd: CmdVel, now_ns: int) -> tuple[float, float] | None:
+        """Wheel speeds for a fresh command, or None if it is refused (counted)."""
+        try:
+            v, omega = clamp_cmd(cmd.v, cmd.omega, self.limits)
+            self.deadman.command(v, omega, now_ns)
+        except InvalidCommand:
+            self.invalid_commands += 1
+            return None
+        self.stopped = False
+        return self.wheels(v, omega)
+
+    def expired(self, now_ns: int) -> bool:
+        """True once when the deadline passes without a fresh command (the wheels must stop)."""
+        _v, _w, expired = self.deadman.output(now_ns)
+        if expired and not self.stopped:
+            self.stopped = True
+            self.deadline_stops += 1
+            return True
+        return False
+
+
 class SimMotorBackend:
     """The simulator's motor controller, reached over `sim/wheel_cmd` and `sim/wheel_ticks`."""
 
@@ -82,11 +117,7 @@ class MotorService(Service):
 
     def setup(self) -> None:
         self.params = p = build_params(MotorParams, self.config.params, "motor")
-        self.limits = VelocityLimits(p.max_forward, p.max_reverse, p.max_omega)
-        self.deadman = Deadman(p.deadline_s)
-        self.stopped = True  # no command yet: the wheels are at rest
-        self.deadline_stops = 0
-        self.invalid_commands = 0
+        self.stage = MotorStage(p)
         self.cmd_source = self.cmd_scan = 0
         self.cmd_reason = "follow"
         if p.backend == "sim":
@@ -110,8 +141,7 @@ class MotorService(Service):
             self.logger.warning("motor: could not stop the wheels at shutdown: %r", exc)
         self.backend.close()
 
-    def _drive(self, v: float, omega: float) -> None:
-        left, right = diff_drive_wheels(v, omega, self.params.wheel_radius, self.params.wheel_base)
+    def _drive(self, left: float, right: float) -> None:
         try:
             self.backend.set_wheel_speeds(left, right)
         except Exception as exc:
@@ -119,24 +149,18 @@ class MotorService(Service):
             self.log(logging.ERROR, "backend", f"motor: set_wheel_speeds failed: {exc!r}")
 
     def on_cmd(self, cmd: CmdVel) -> None:
-        try:
-            v, omega = clamp_cmd(cmd.v, cmd.omega, self.limits)
-            self.deadman.command(v, omega, self.now_ns())
-        except InvalidCommand as exc:
-            self.invalid_commands += 1
-            self.log(logging.WARNING, "invalid", f"motor: refused {exc}")
+        was_stopped = self.stage.stopped
+        wheels = self.stage.command(cmd, self.now_ns())
+        if wheels is None:
+            self.log(logging.WARNING, "invalid", f"motor: refused a non-finite command v={cmd.v} omega={cmd.omega}")
             return
-        if self.stopped and self.deadline_stops:
+        if was_stopped and self.stage.deadline_stops:
             self.event("deadline_resume", "info", "fresh cmd_vel: driving again")
-        self.stopped = False
         self.cmd_source, self.cmd_scan, self.cmd_reason = cmd.stamp, cmd.scan_stamp, "follow"
-        self._drive(v, omega)
+        self._drive(*wheels)
 
     def check_deadline(self) -> None:
-        _v, _w, expired = self.deadman.output(self.now_ns())
-        if expired and not self.stopped:
-            self.stopped = True
-            self.deadline_stops += 1
+        if self.stage.expired(self.now_ns()):
             self.cmd_source = self.cmd_scan = 0
             self.cmd_reason = "deadline_stop"
             self._drive(0.0, 0.0)
@@ -163,8 +187,8 @@ class MotorService(Service):
         self.check_deadline()
 
     def health_extra(self) -> dict:
-        return {"deadline_stops": self.deadline_stops, "invalid_commands": self.invalid_commands,
-                "stopped": self.stopped, **{f"backend_{k}": v for k, v in self.backend.health.items()}}
+        return {"deadline_stops": self.stage.deadline_stops, "invalid_commands": self.stage.invalid_commands,
+                "stopped": self.stage.stopped, **{f"backend_{k}": v for k, v in self.backend.health.items()}}
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 
 Both planners run one numba kernel (``_colony``) that builds every ant, scores it,
 updates the pheromone and keeps the best path, on preallocated arrays with no Python
-per step: a 20-ant, 30-iteration colony on a 17x17 grid takes about a millisecond.
+per step: a 20-ant, 30-iteration colony on a 17x17 grid takes about half a millisecond.
 
 Model (docs/planners.md gives the reasoning and the measured defaults):
 
@@ -16,7 +16,7 @@ Model (docs/planners.md gives the reasoning and the measured defaults):
   goal-directed form for grid ACO; ``"paper_step"`` the literal Eq. 6, ``eta_ij = 1/d_ij``
   (1 or 1/sqrt 2), which does not steer toward the goal at all; ``"geodesic"`` the same form
   as "goal_distance" with h the obstacle-aware distance to the goal over the allowed moves
-  (one label-correcting pass per plan), which cannot lure ants into pockets.
+  (one label-correcting pass per plan), which draws ants out of pockets instead of into them.
 * Corner heuristic v (option ``corner_mode``, improved ACO only): ``"turn_penalty"``
   (default) ``v = 1 / (1 + corner_weight * t)`` with t the turn between the previous move
   and i->j in 45-degree steps (0..4), v = 1 for the first move; ``"paper_atan2"`` the
@@ -463,9 +463,8 @@ def _colony(nbr, eta_pow, v_table, start, goal, m, n_iter, phi, rho, q, tau0,
         cand_dirs = ant_dirs[it_best, :cand_moves].copy() if candidate >= 0 else best_dirs[:0]
 
         # Step 3 (Eq. 15-16): ant s takes the best path found before this iteration.
-        u = np.random.random()
         if elitist and best_moves >= 0:
-            s = elitist_ant(success, u)
+            s = elitist_ant(success, np.random.random())
             ant_moves[s] = best_moves
             ant_cells[s, : best_moves + 1] = best_cells[: best_moves + 1]
             ant_dirs[s, :best_moves] = best_dirs[:best_moves]

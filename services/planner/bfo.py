@@ -44,6 +44,7 @@ from numba import njit
 
 from services.common.grid import EXPANDED, OCCUPIED
 from services.planner.base import (
+    PlanInputError,
     PlannerParamsError,
     PlanResult,
     PlanStatus,
@@ -287,6 +288,8 @@ class BFO:
         mask = np.ascontiguousarray(traversable(cells, start))
         obst_r, obst_c = np.nonzero((cells == OCCUPIED) | (cells == EXPANDED))
         p = self.params
+        if not isinstance(rng, np.random.Generator):
+            raise PlanInputError(f"BFO needs a numpy.random.Generator, got {type(rng).__name__}")
         seed = int(rng.integers(0, 2**32))
         buf, k, code, evals = _bfo_path(
             mask, obst_r.astype(np.float64), obst_c.astype(np.float64), start[0], start[1],

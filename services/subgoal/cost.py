@@ -161,7 +161,9 @@ def select_subgoal(
         raise SubgoalError(f"grid must be a LocalGrid, got {type(grid).__name__}")
     cells = np.asarray(grid.cells)
     if cells.ndim != 2 or cells.size == 0 or not np.issubdtype(cells.dtype, np.integer):
-        raise SubgoalError(f"grid cells must be a non-empty 2-D integer array, got {cells.dtype} {cells.shape}")
+        raise SubgoalError(
+            f"grid cells must be a non-empty 2-D integer array, got {cells.dtype} {cells.shape}"
+        )
     pose_t = _check_point(pose, "pose", 3)
     goal_t = _check_point(goal, "goal", 2)
     r0, c0 = int(grid.robot_row), int(grid.robot_col)

@@ -105,6 +105,11 @@ def frontier(cells: np.ndarray, reach: np.ndarray, robot: tuple[int, int]) -> np
     if grid.ndim != 2 or not np.issubdtype(grid.dtype, np.integer):
         raise SubgoalError(f"cells must be a 2-D integer array, got {grid.dtype} {grid.shape}")
     if rmask.shape != grid.shape or rmask.dtype != np.bool_:
-        raise SubgoalError(f"reach must be a bool array of shape {grid.shape}, got {rmask.dtype} {rmask.shape}")
-    r0, c0 = (int(v) for v in robot)
+        raise SubgoalError(
+            f"reach must be a bool array of shape {grid.shape}, got {rmask.dtype} {rmask.shape}"
+        )
+    try:
+        r0, c0 = (int(v) for v in robot)
+    except (TypeError, ValueError):
+        raise SubgoalError(f"robot must be a (row, col) pair, got {robot!r}") from None
     return _frontier(np.ascontiguousarray(grid, dtype=np.int8), np.ascontiguousarray(rmask), r0, c0)

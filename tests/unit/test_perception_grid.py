@@ -292,11 +292,14 @@ float32_readings = st.one_of(
     resolution=st.sampled_from([0.05, 0.1, 0.25]),
     range_max=st.floats(0.5, 2.5),
     convention=st.sampled_from(["ccw", "cw"]),
+    angle_min=st.floats(-4.0, 4.0),
+    field_of_view=st.floats(-7.0, 7.0).filter(lambda v: abs(v) > 1e-3),  # partial, full, reversed
 )
-def test_any_float32_scan_is_safe(ranges, x, y, yaw, resolution, range_max, convention):
+def test_any_float32_scan_is_safe(ranges, x, y, yaw, resolution, range_max, convention, angle_min,
+                                  field_of_view):
     n = max(len(ranges), 1)
     params = PerceptionParams(resolution=resolution, angle_convention=convention)
-    res = build_grid(ranges, -math.pi, 2 * math.pi / n, 0.05, range_max, (x, y, yaw), params)
+    res = build_grid(ranges, angle_min, field_of_view / n, 0.05, range_max, (x, y, yaw), params)
     cells = res.grid.cells
     assert cells.dtype == np.int8 and set(np.unique(cells).tolist()) <= {FREE, OCCUPIED, EXPANDED, UNKNOWN}
     assert cells[res.grid.robot_row, res.grid.robot_col] != UNKNOWN

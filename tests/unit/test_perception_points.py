@@ -57,7 +57,8 @@ def test_eq1_rejects_mismatched_lengths_and_bad_input():
 
 
 def test_beam_angles_layout():
-    np.testing.assert_allclose(beam_angles(4, -math.pi, math.pi / 2), [-math.pi, -math.pi / 2, 0.0, math.pi / 2])
+    expected = [-math.pi, -math.pi / 2, 0.0, math.pi / 2]
+    np.testing.assert_allclose(beam_angles(4, -math.pi, math.pi / 2), expected)
     with pytest.raises(PerceptionError):
         beam_angles(4, 0.0, 0.0)
     with pytest.raises(PerceptionError):

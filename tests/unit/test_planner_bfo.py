@@ -8,7 +8,7 @@ import pytest
 
 from services.common.grid import EXPANDED, FREE, OCCUPIED, count_corners, path_length
 from services.planner.astar import astar
-from services.planner.base import PlannerParamsError, PlanStatus
+from services.planner.base import PlanInputError, PlannerParamsError, PlanStatus
 from services.planner.bfo import BFO, BFOParams, _cost
 
 
@@ -127,3 +127,8 @@ def test_budget_and_endpoints():
 def test_bad_params(kwargs):
     with pytest.raises(PlannerParamsError):
         BFOParams(**kwargs)
+
+
+def test_rng_is_required():
+    with pytest.raises(PlanInputError):
+        BFO().plan(np.zeros((5, 5), dtype=np.int8), (0, 0), (4, 4), None)

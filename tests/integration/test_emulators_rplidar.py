@@ -1,0 +1,164 @@
+"""The RPLIDAR backend against the RPLIDAR emulator on a pseudo-terminal (no zenoh)."""
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from services.devices.rplidar_emulator import (
+    RplidarEmulator,
+    RplidarEmulatorParams,
+    resample_nearest,
+    synthetic_room,
+    to_device_units,
+)
+from services.lidar import rplidar as rp
+from services.lidar.backends import LidarDeviceError, LidarDisconnected
+from services.lidar.rplidar_backend import RplidarBackend, RplidarParams, SerialParams
+
+ANGLE_TOL = np.deg2rad(1 / 64) + 1e-6  # q6 degrees, plus float32 rounding
+RATE = 25.0  # revolutions per second: fast, to keep the tests short
+
+
+def _source():
+    """The synthetic room with a few no-return beams."""
+    angles, ranges = synthetic_room(n_beams=360)()
+    ranges = ranges.copy()
+    ranges[100:110] = np.inf
+    return lambda: (angles, ranges)
+
+
+def _backend(path, mode, **kw):
+    serial = SerialParams(path, poll_s=0.01, reply_timeout_s=0.5, settle_s=0.005,
+                          backoff_initial_s=0.05, backoff_max_s=0.2)
+    return RplidarBackend(RplidarParams(serial, scan_mode=mode, **kw))
+
+
+def _expected(source, mode, n_express):
+    deg, mm = to_device_units(*source())
+    if mode == "express":
+        deg, mm = resample_nearest(deg, mm, n_express)
+        mm = np.rint(mm)
+    ccw = np.mod(-np.deg2rad(deg) + np.pi, 2 * np.pi) - np.pi
+    return ccw, np.where(mm > 0, mm / 1000.0, np.inf)
+
+
+def _angle_diff(a, b):
+    return np.abs(np.mod(a - b + np.pi, 2 * np.pi) - np.pi)
+
+
+def _assert_matches(scan, source, mode, n_express=640):
+    ang, rng = _expected(source, mode, n_express)
+    assert len(scan) == len(ang)
+    assert np.max(_angle_diff(scan.angles, ang)) <= ANGLE_TOL
+    assert np.array_equal(np.isinf(scan.ranges), np.isinf(rng))
+    fin = np.isfinite(rng)
+    tol = 0.25e-3 if mode == "standard" else 0.5e-3  # q2 mm / whole mm, in metres
+    assert np.max(np.abs(scan.ranges[fin] - rng[fin])) <= tol + 1e-6
+    assert scan.t_start_ns < scan.t_end_ns
+
+
+@pytest.fixture(params=["standard", "express"])
+def rig(request):
+    source = _source()
+    emu = RplidarEmulator(RplidarEmulatorParams(scan_rate_hz=RATE), source).start()
+    backend = _backend(emu.path, request.param)
+    backend.open()
+    yield request.param, emu, backend, source
+    backend.close()
+    emu.stop()
+
+
+def test_scans_match_the_emulator(rig):
+    mode, emu, backend, source = rig
+    assert backend.info.model == emu.params.model
+    assert (backend.info.firmware_major, backend.info.firmware_minor) == emu.params.firmware
+    assert backend.device_health.status == rp.HEALTH_OK
+    for _ in range(2):
+        scan = backend.read_scan(1.0)
+        assert scan is not None
+        _assert_matches(scan, source, mode)
+    assert backend.health["revolutions"] == 2
+
+
+def test_survives_garbage_bad_checksum_and_partial_packet(rig):
+    mode, emu, backend, source = rig
+    assert backend.read_scan(1.0) is not None
+    emu.inject_garbage(bytes([0x00, 0x13, 0xFE, 0x5A, 0x00]) * 4)
+    emu.corrupt_next(1)
+    emu.send_partial(1)
+    # The damaged revolution(s) may be short; complete ones follow.
+    good = None
+    for _ in range(6):
+        scan = backend.read_scan(1.0)
+        if scan is not None and len(scan) == (360 if mode == "standard" else 640):
+            try:
+                _assert_matches(scan, source, mode)
+                good = scan
+                break
+            except AssertionError:
+                continue
+    assert good is not None
+    assert backend.health["bytes_discarded"] > 0 and backend.health["resyncs"] > 0
+    if mode == "express":
+        assert backend.health["checksum_errors"] >= 1
+
+
+def test_unplug_gives_a_clear_error_then_recovers(rig):
+    mode, emu, backend, source = rig
+    assert backend.read_scan(1.0) is not None
+    scans_before = emu.commands.count(rp.CMD_EXPRESS_SCAN if mode == "express" else rp.CMD_SCAN)
+    emu.unplug(down_s=0.3)
+    errors, scan = [], None
+    t_end = time.monotonic() + 5.0
+    while scan is None and time.monotonic() < t_end:
+        try:
+            scan = backend.read_scan(0.5)
+        except LidarDisconnected as exc:
+            errors.append(exc)
+    assert errors, "the unplug must surface as LidarDisconnected"
+    assert "lost" in str(errors[0])
+    assert scan is not None
+    _assert_matches(scan, source, mode)
+    assert backend.health["disconnects"] == 1 and backend.health["reconnects"] == 1
+    # The backend re-issued the scan start on the new port.
+    assert emu.commands.count(rp.CMD_EXPRESS_SCAN if mode == "express" else rp.CMD_SCAN) == scans_before + 1
+
+
+def test_health_error_refuses_to_start():
+    emu = RplidarEmulator(RplidarEmulatorParams(health_status=rp.HEALTH_ERROR, health_error_code=0x8001)).start()
+    try:
+        backend = _backend(emu.path, "standard")
+        with pytest.raises(LidarDeviceError, match="0x8001"):
+            backend.open()
+        assert rp.CMD_SCAN not in emu.commands
+    finally:
+        emu.stop()
+
+
+def test_missing_port_is_a_disconnect_error(tmp_path):
+    backend = _backend(str(tmp_path / "nothing"), "standard")
+    with pytest.raises(LidarDisconnected):
+        backend.open()
+
+
+def test_emulator_runs_as_a_program(tmp_path):
+    link = str(tmp_path / "rplidar")
+    env = dict(os.environ, PYTHONPATH=os.getcwd() + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "services.devices.rplidar_emulator", "--link", link, "--rate", str(RATE)],
+        stdout=subprocess.PIPE, text=True, env=env,
+    )
+    try:
+        line = proc.stdout.readline()
+        assert link in line
+        backend = _backend(link, "express")
+        backend.open()
+        scan = backend.read_scan(2.0)
+        backend.close()
+        _assert_matches(scan, synthetic_room(), "express")
+    finally:
+        proc.terminate()
+        proc.wait(timeout=5)

@@ -1,0 +1,129 @@
+"""The recorder as a program over Zenoh on loopback: zero loss at 1 kHz, and a SIGKILL it recovers from.
+
+Every party is a new program (subprocess, never a fork), Zenoh peers on 127.0.0.1 with explicit
+endpoints and multicast scouting off. The sender is the transport benchmark's sender role: it
+waits for the recorder's liveliness token, then publishes numbered 720-beam scans
+(seq = 0, 1, ...) with Service.publish at absolute deadlines.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+from mcap.reader import make_reader
+
+from messages import Scan
+from services.tools.mcapfile import read_summary
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def program(*args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, *args], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+
+
+def stop(*procs: subprocess.Popen) -> None:
+    for p in procs:
+        if p is not None and p.poll() is None:
+            p.kill()
+            p.communicate(timeout=10)
+
+
+def scans_in(path: str) -> list[tuple[int, int, int]]:
+    """(seq, stamp, log time) of every scan, in file order."""
+    with open(path, "rb") as fh:
+        return [(Scan.decode(m.data).seq, Scan.decode(m.data).stamp, m.log_time)
+                for _s, c, m in make_reader(fh).iter_messages(log_time_order=False) if c.topic.endswith("/scan")]
+
+
+def start_pair(tmp_path, robot: str, count: int, rate: float, recorder_args=()):
+    port = free_port()
+    out = str(tmp_path / f"{robot}.mcap")
+    net = ["--robot", robot, "--multicast", "off"]
+    rec = program("-m", "services.recorder.service", out, *recorder_args, *net, "--listen", f"tcp/127.0.0.1:{port}")
+    send = program("-m", "services.bench.transport", "--role", "antnav-send", "--count", str(count),
+                   "--rate", str(rate), "--topic", "scan", "--wait-for", "recorder", "--timeout", "15",
+                   *net, "--connect", f"tcp/127.0.0.1:{port}")
+    return out, rec, send
+
+
+def test_10000_messages_at_1khz_recorded_without_loss(tmp_path):
+    out, rec, send = start_pair(tmp_path, f"zl{os.getpid()}", 10000, 1000.0)
+    try:
+        s_out, s_err = send.communicate(timeout=40)
+        assert send.returncode == 0, s_err[-2000:]
+        sent = json.loads(s_out.strip().splitlines()[-1])["steps"][0]
+        assert sent["sent"] == 10000
+        time.sleep(0.5)
+        rec.send_signal(signal.SIGTERM)
+        r_out, r_err = rec.communicate(timeout=20)
+        assert rec.returncode == 0, r_err[-2000:]
+    finally:
+        stop(send, rec)
+    assert "received 10000, written 10000, dropped 0" in r_out
+    rows = scans_in(out)
+    assert [seq for seq, _s, _t in rows] == list(range(10000))  # every number once, in order
+    assert all(b[2] >= a[2] for a, b in zip(rows, rows[1:]))  # log time never goes back
+
+    info = subprocess.run([sys.executable, "-m", "services.tools.info", out, "--json"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=30)
+    assert info.returncode == 0, info.stderr
+    d = json.loads(info.stdout)
+    assert d["indexed"] and d["message_count"] == 10000
+    (ch,) = d["channels"]
+    assert ch["topic"].endswith("/scan") and ch["schema"] == "antnav.Scan" and ch["count"] == 10000
+    assert ch["rate_hz"] == pytest.approx(1000.0, rel=0.05)
+    assert d["duration_s"] == pytest.approx(10.0, rel=0.05)
+    assert d["metadata"]["antnav"]["robot"] == f"zl{os.getpid()}"
+
+
+def test_sigkill_leaves_a_file_recover_gets_everything_older_than_the_flush_period(tmp_path):
+    flush, margin = 0.5, 0.25
+    out, rec, send = start_pair(tmp_path, f"kl{os.getpid()}", 2500, 500.0, ("--flush-period", str(flush)))
+    try:
+        # let the sender find the recorder and publish for about 2.5 s, then kill the recorder outright
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline and not (os.path.exists(out) and os.path.getsize(out) > 150_000):
+            time.sleep(0.05)
+        time.sleep(0.5)
+        assert send.poll() is None, "the sender finished before the kill"
+        rec.send_signal(signal.SIGKILL)
+        kill_ns = time.time_ns()
+        rec.communicate(timeout=10)
+    finally:
+        stop(send, rec)
+    assert read_summary(out) is None  # killed: no summary, the seeking reader has nothing to go on
+
+    fixed = str(tmp_path / "fixed.mcap")
+    res = subprocess.run([sys.executable, "-m", "services.tools.recover", out, fixed], cwd=ROOT,
+                         capture_output=True, text=True, timeout=30)
+    assert res.returncode == 0, res.stderr
+    assert "kept:" in res.stdout and "lost:" in res.stdout
+    rows = scans_in(fixed)
+    assert len(rows) > 500
+    seqs = [seq for seq, _s, _t in rows]
+    assert seqs == list(range(len(seqs)))  # a gap-free prefix of what was sent
+    # the sender's stamps increase, so with a gap-free prefix every message stamped before the last
+    # one kept is in the file; the last one kept must be within flush period + margin of the kill
+    last_stamp = rows[-1][1]
+    assert last_stamp >= kill_ns - (flush + margin) * 1e9, (kill_ns - last_stamp) / 1e9
+
+    info = subprocess.run([sys.executable, "-m", "services.tools.info", fixed, "--json"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=30)
+    d = json.loads(info.stdout)
+    assert d["indexed"] and d["message_count"] == len(rows)
+    assert d["channels"][0]["rate_hz"] == pytest.approx(500.0, rel=0.05)
+    assert d["metadata"]["antnav"]["robot"] == f"kl{os.getpid()}"
