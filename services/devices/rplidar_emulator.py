@@ -148,6 +148,7 @@ class RplidarEmulator:
         self._packets: list[bytes] = []
         self._packet_times: list[int] = []
         self._next_packet = 0
+        self._t_rev = 0
         self._first_capsule = False
         self._corrupt = 0
         self._partial = 0
@@ -278,6 +279,8 @@ class RplidarEmulator:
     def _next_revolution(self) -> None:
         """Encode the source's next revolution into packets with their send times."""
         angles, ranges = self.range_source()
+        if len(angles) == 0 or len(angles) != len(ranges):
+            raise ValueError(f"range source gave {len(angles)} angles and {len(ranges)} ranges")
         deg, mm = to_device_units(angles, ranges)
         p = self.params
         if self._mode == "express":

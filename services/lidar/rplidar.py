@@ -549,13 +549,3 @@ class ScanParser:
             self._prev_stamp = stamp
         del buf[:i]
 
-
-def revolution_nodes(
-    angle_deg: np.ndarray, distance_mm: np.ndarray, quality: np.ndarray | int = 47
-) -> bytes:
-    """Encode one revolution as standard nodes, the first flagged as start of scan."""
-    q = np.broadcast_to(np.asarray(quality), np.shape(angle_deg))
-    return b"".join(
-        encode_node(k == 0, int(q[k]), float(a), float(d))
-        for k, (a, d) in enumerate(zip(angle_deg, distance_mm))
-    )

@@ -13,7 +13,7 @@ import serial
 
 from services.lidar import rplidar as rp
 from services.lidar.backends import LidarDeviceError, RawScan, raw_scan_from_device
-from services.lidar.serial_link import LINK_ERRORS, SerialFactory, SerialLidarLink, SerialParams
+from services.lidar.serial_link import SerialFactory, SerialLidarLink, SerialParams
 
 MOTOR_CONTROLS = ("dtr", "pwm", "none")
 
@@ -115,4 +115,4 @@ class RplidarBackend(SerialLidarLink):
         ]
 
 
-__all__ = ["RplidarBackend", "RplidarParams", "SerialParams", "LINK_ERRORS"]
+__all__ = ["RplidarBackend", "RplidarParams", "SerialParams"]

@@ -91,6 +91,7 @@ class SerialLidarLink:
             "disconnects": 0,
             "timeouts": 0,
             "revolutions": 0,
+            "stale_dropped": 0,
         }
 
     # -- subclass hooks -------------------------------------------------------------
@@ -167,7 +168,7 @@ class SerialLidarLink:
 
     # -- reading --------------------------------------------------------------------
     def read_scan(self, timeout: float) -> RawScan | None:
-        """The next complete revolution, or None after ``timeout`` seconds without one.
+        """The newest complete revolution, or None after ``timeout`` seconds without one.
 
         Raises LidarDisconnected when the port is lost (once per loss) or, while it
         stays lost, when the reopen attempt in this call fails.
@@ -190,7 +191,11 @@ class SerialLidarLink:
             if data:
                 self._pending.extend(self._parse(data, self._clock()))
         self.health["revolutions"] += 1
-        return self._pending.pop(0)
+        if len(self._pending) > 1:
+            # A caller that fell behind gets the freshest revolution, not a backlog.
+            self.health["stale_dropped"] += len(self._pending) - 1
+            del self._pending[:-1]
+        return self._pending.pop()
 
     # -- request / reply helpers for subclasses ------------------------------------------
     def _write(self, data: bytes) -> None:

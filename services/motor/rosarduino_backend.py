@@ -17,11 +17,14 @@ from typing import Callable
 
 import serial
 
-from services.lidar.serial_link import LINK_ERRORS  # serial, OS and termios errors
 from services.motor import rosarduino as ra
 from services.motor.rosarduino import MotorDisconnected, MotorProtocolError, MotorTimeout
 
-
+try:
+    from termios import error as _TermiosError  # tcdrain on a vanished pty raises this, not OSError
+except ImportError:  # not a POSIX system
+    _TermiosError = OSError
+LINK_ERRORS = (serial.SerialException, OSError, _TermiosError)
 
 
 @dataclass(frozen=True)

@@ -92,7 +92,7 @@ class DiffDriveOdometry:
             m = 1 << p.counter_bits
             raw = ((raw + m // 2) % m) - m // 2
         if dt_s is None:
-            return raw
+            return raw  # two samples with one stamp: no time base to judge plausibility
         limit = p.max_wheel_speed * dt_s / (2.0 * math.pi) * p.ticks_per_rev + 1.0
         if abs(raw) <= limit:
             return raw

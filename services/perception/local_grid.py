@@ -197,6 +197,7 @@ def rasterise(
     angle_increment: float,
     sign: int,
     gap_fill_cells: float,
+    nudge_cells: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Cell states of the local grid and the cells of every return.
 
@@ -212,6 +213,14 @@ def rasterise(
     # whose tie rule can put a robot exactly on a cell wall on the far side of it.
     u0 = min(max((x - origin_x) / resolution + 0.5, centre), np.nextafter(centre + 1.0, 0.0))
     v0 = min(max((y - origin_y) / resolution + 0.5, centre), np.nextafter(centre + 1.0, 0.0))
+    # A return lies on the obstacle's surface; when that surface coincides with a cell wall (maps
+    # whose cells align with the grid), rounding and small pose errors may put the return in the
+    # free cell in front of it. Nudge each return `nudge_cells` further along its beam so that it
+    # lands in the cell behind the surface, where the obstacle is.
+    rel = ends - np.array([x, y])
+    dist = np.hypot(rel[:, 0], rel[:, 1])
+    nudge = np.where(is_return & (dist > 0), nudge_cells * resolution / np.where(dist > 0, dist, 1.0), 0.0)
+    ends = ends + rel * nudge[:, None]
     ue = np.ascontiguousarray((ends[:, 0] - origin_x) / resolution + 0.5)
     ve = np.ascontiguousarray((ends[:, 1] - origin_y) / resolution + 0.5)
     crossed = np.zeros((n, n), dtype=np.uint8)

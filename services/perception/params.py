@@ -43,6 +43,10 @@ class PerceptionParams:
     max_range: the scan radius R in metres when it should be smaller than the sensor's
         ``range_max`` (the paper used a 1.2 m radius); None uses ``range_max``. The effective
         radius is ``min(range_max, max_range)``.
+    return_nudge_cells: each return is moved this fraction of a cell further along its beam
+        before its cell is found, so that a surface lying on a cell wall (maps whose cells align
+        with the grid, as in the paper's simulation) falls in the cell behind it despite small
+        pose errors; 0.05 of a 0.1 m cell is 5 mm.
     gap_fill_cells: a cell that no beam touches is still made free when it lies between two
         adjacent valid beams that both pass it and are at most this many cells apart at its
         distance; 0 turns the gap pass off.
@@ -57,6 +61,7 @@ class PerceptionParams:
     expansion_metric: str = "euclidean"
     max_range: float | None = None
     gap_fill_cells: float = 2.0
+    return_nudge_cells: float = 0.05
 
     def __post_init__(self) -> None:
         _positive("resolution", self.resolution)
@@ -86,3 +91,6 @@ class PerceptionParams:
         if self.max_range is not None:
             _positive("max_range", self.max_range)
         _non_negative("gap_fill_cells", self.gap_fill_cells)
+        _non_negative("return_nudge_cells", self.return_nudge_cells)
+        if self.return_nudge_cells >= 0.5:
+            raise PerceptionError(f"return_nudge_cells must be < 0.5, got {self.return_nudge_cells}")

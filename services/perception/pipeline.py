@@ -104,7 +104,7 @@ def build_grid(
     origin_x, origin_y, centre = grid_frame(x, y, params.resolution, n)
     cells, hit_rc = rasterise(
         n, params.resolution, origin_x, origin_y, (x, y, yaw), ends, is_return, free_range,
-        a0, da, sign, params.gap_fill_cells,
+        a0, da, sign, params.gap_fill_cells, params.return_nudge_cells,
     )
     r_cells = radius_cells(params.robot_radius, params.safety_distance, params.resolution)
     cells = expand_obstacles(cells, r_cells, params.expansion_metric, sources=hit_rc)

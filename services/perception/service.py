@@ -9,11 +9,13 @@ with odometry older than this).
 from __future__ import annotations
 
 import collections
+import logging
 from dataclasses import dataclass
 
 import numpy as np
 
 from messages import Grid, Odometry, Scan
+from services.perception.errors import PerceptionError
 from services.perception.params import PerceptionParams
 from services.perception.pipeline import build_grid, warmup
 from services.runtime import Service
@@ -102,6 +104,7 @@ class PerceptionService(Service):
 
     def setup(self) -> None:
         self.stage = stage_from_params(self.config.params)
+        self.bad_scans = 0
         warmup()
         self.subscribe("odom", Odometry, self.on_odom)
         self.subscribe("scan", Scan, self.on_scan, latest_only=self.stage.stage.pairing == "latest")
@@ -111,11 +114,18 @@ class PerceptionService(Service):
             self.publish("grid", grid)
 
     def on_scan(self, scan: Scan) -> None:
-        for grid in self.stage.add_scan(scan, self.now_ns()):
+        try:
+            grids = self.stage.add_scan(scan, self.now_ns())
+        except PerceptionError as exc:  # a scan that decodes but cannot be used (e.g. bad limits)
+            self.bad_scans += 1
+            self.log(logging.WARNING, "bad_scan", f"perception: dropped scan {scan.seq}: {exc}")
+            return
+        for grid in grids:
             self.publish("grid", grid)
 
     def health_extra(self) -> dict:
-        return {"pending_scans": len(self.stage.pending), "unpaired_scans": self.stage.unpaired}
+        return {"pending_scans": len(self.stage.pending), "unpaired_scans": self.stage.unpaired,
+                "bad_scans": self.bad_scans}
 
 
 if __name__ == "__main__":

@@ -20,9 +20,13 @@ neighbour: with repulsion from cells next to the goal its own potential may
 exceed a neighbour's, and arrival within one step is the usual termination of a
 discrete field. When no unvisited neighbour has a lower potential than the
 current cell, the robot sits in a local minimum: the method's known weakness
-(paper section 2). It is reported as the typed failure ``NO_PATH`` with the
-reason "local minimum", and deliberately not repaired by a search of another
-kind; the partial descent is returned in ``info["partial"]`` for plots.
+(paper section 2). It is reported as a typed failure with the reason "local
+minimum at (r, c)", and deliberately not repaired by a search of another kind;
+the partial descent is returned in ``info["partial"]`` for plots. The status
+follows the contract of ``services.planner.base``: ``BUDGET_EXCEEDED`` when the
+goal was reachable (the method failed to find it), ``NO_PATH`` only when it is
+not reachable at all (checked with the flood fill of
+``services.subgoal.frontier.reachable``, no corner cutting).
 
 APF is deterministic: ``rng`` is accepted for the Planner interface and unused.
 Pure numpy; no transport imports.
@@ -42,6 +46,7 @@ from services.planner.base import (
     traversable,
     validate_endpoints,
 )
+from services.subgoal.frontier import reachable
 
 ATTRACTIVE_FORMS = ("quadratic", "conic")
 
@@ -119,6 +124,16 @@ def potential_field(cells: np.ndarray, goal: tuple[int, int], params: APFParams)
     return u_att + u_rep
 
 
+def failure_status(mask: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> PlanStatus:
+    """The status of a walk that stopped short of the goal (the PlanStatus contract of base.py).
+
+    ``NO_PATH`` only when the goal is not reachable at all; a goal that is reachable
+    but that the method failed to find (a local minimum, a dead end of its own
+    making) is ``BUDGET_EXCEEDED``. The reason string says which it was.
+    """
+    return PlanStatus.BUDGET_EXCEEDED if reachable(mask, start)[goal] else PlanStatus.NO_PATH
+
+
 class APF:
     """Greedy descent of a discrete artificial potential field, in the Planner interface."""
 
@@ -158,7 +173,7 @@ class APF:
                     best, best_u = (r, c), float(field[r, c])
             if best is None or best_u >= field[here]:
                 return PlanResult.failure(
-                    PlanStatus.NO_PATH,
+                    failure_status(mask, start, goal),
                     f"local minimum at {here}: no unvisited neighbour has a lower potential",
                     iterations=step,
                     info={"partial": np.array(path, dtype=np.int64)},

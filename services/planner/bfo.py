@@ -27,8 +27,11 @@ result is mapped to the 8-connected grid:
 * the best point found becomes the next path cell: the traversable, unvisited
   8-neighbour (no corner cutting) whose centre is nearest to it; the goal is
   entered as soon as it is such a neighbour;
-* a cell with no such neighbour is a dead end (``NO_PATH``); ``max_steps``
-  path steps without reaching the goal is ``BUDGET_EXCEEDED``.
+* a cell with no such neighbour is a dead end, since the walk never revisits a
+  cell. As in ``apf.py`` (``failure_status``), that is ``NO_PATH`` when the goal
+  is not reachable at all and ``BUDGET_EXCEEDED`` when it was (the walk trapped
+  itself); ``max_steps`` path steps without reaching the goal is
+  ``BUDGET_EXCEEDED`` too. The reason string says which.
 
 Random numbers: the passed ``numpy.random.Generator`` draws one 32-bit seed per
 call, which seeds numba's generator inside the kernel, so the same rng seed
@@ -43,6 +46,7 @@ import numpy as np
 from numba import njit
 
 from services.common.grid import EXPANDED, OCCUPIED
+from services.planner.apf import failure_status
 from services.planner.base import (
     PlanInputError,
     PlannerParamsError,
@@ -91,7 +95,9 @@ class BFOParams:
                 raise PlannerParamsError(f"BFOParams.{name} must be an integer >= 1, got {value!r}")
         if isinstance(self.swim_length, bool) or not isinstance(self.swim_length, int) \
                 or self.swim_length < 0:
-            raise PlannerParamsError(f"BFOParams.swim_length must be an integer >= 0, got {self.swim_length!r}")
+            raise PlannerParamsError(
+                f"BFOParams.swim_length must be an integer >= 0, got {self.swim_length!r}"
+            )
         if self.n_bacteria < 2:
             raise PlannerParamsError(
                 f"BFOParams.n_bacteria must be >= 2 (reproduction splits the colony), got {self.n_bacteria}"
@@ -103,7 +109,9 @@ class BFOParams:
                 raise PlannerParamsError(f"BFOParams.{name} must be a finite number > 0, got {value!r}")
         if not (isinstance(self.k_obstacle, (int, float)) and math.isfinite(self.k_obstacle)
                 and self.k_obstacle >= 0):
-            raise PlannerParamsError(f"BFOParams.k_obstacle must be a finite number >= 0, got {self.k_obstacle!r}")
+            raise PlannerParamsError(
+                f"BFOParams.k_obstacle must be a finite number >= 0, got {self.k_obstacle!r}"
+            )
         if not (0.0 <= self.elimination_prob <= 1.0):
             raise PlannerParamsError(
                 f"BFOParams.elimination_prob must lie in [0, 1], got {self.elimination_prob!r}"
@@ -306,7 +314,8 @@ class BFO:
         if code == _DEAD_END:
             here = (int(path[-1, 0]), int(path[-1, 1]))
             return PlanResult.failure(
-                PlanStatus.NO_PATH, f"dead end at {here}: no unvisited traversable neighbour",
+                failure_status(mask, start, goal),
+                f"dead end at {here}: no unvisited traversable neighbour",
                 iterations=k - 1, info=info,
             )
         return PlanResult.failure(

@@ -132,10 +132,10 @@ def load_occupancy(path: str | Path) -> np.ndarray:
     return np.ascontiguousarray(~read_map(path).world_passable())
 
 
-def _sight_lines(radius: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _sight_lines(radius: int) -> tuple[np.ndarray, np.ndarray]:
     """For every offset of the square: the offsets a ray from the centre crosses before it.
 
-    Returns ``(targets (n, 2), crossed (n, m, 2), counts (n,))``; rows of
+    Returns ``(targets (n, 2), crossed (n, m, 2))``; rows of
     ``crossed`` are padded with ``(0, 0)``, the robot's own cell, which is never
     an obstacle while the episode runs.
     """
@@ -157,7 +157,7 @@ def _sight_lines(radius: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     pad = np.zeros((len(crossed), width, 2), dtype=np.int64)
     for i, c in enumerate(crossed):
         pad[i, :len(c)] = c
-    return np.array(targets, dtype=np.int64), pad, np.array([len(c) for c in crossed])
+    return np.array(targets, dtype=np.int64), pad
 
 
 class GridLidar:
@@ -170,7 +170,7 @@ class GridLidar:
         # The map padded with walls, so windows near the edge need no special case.
         self._walls = np.pad(np.asarray(occupancy, dtype=bool), r, constant_values=True)
         self._inside = np.pad(np.ones(occupancy.shape, dtype=bool), r, constant_values=False)
-        self._targets, self._crossed, _ = _sight_lines(r)
+        self._targets, self._crossed = _sight_lines(r)
 
     def is_wall(self, row: int, col: int) -> bool:
         """Whether map cell ``(row, col)`` is an obstacle; cells outside the map are walls."""

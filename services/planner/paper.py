@@ -46,7 +46,7 @@ from services.planner.episode import (
     load_occupancy,
     run_episode,
 )
-from services.planner.fullmap import full_map_optimum
+from services.planner.fullmap import expand_obstacles, full_map_optimum
 from services.planner.registry import make_planner
 from services.subgoal.cost import SubgoalParams
 
@@ -96,7 +96,8 @@ def run_table2(occ, runs: int, params: EpisodeParams) -> tuple[dict, dict]:
     table, firsts = {}, {}
     for group, (alpha, beta, omega, delta, zeta) in GROUPS.items():
         planner = make_planner("improved_aco", delta=delta, zeta=zeta)
-        results = [run_episode(occ, PAPER40_START, PAPER40_GOAL, planner, _subgoal_params(group), seed, params)
+        subgoal = _subgoal_params(group)
+        results = [run_episode(occ, PAPER40_START, PAPER40_GOAL, planner, subgoal, seed, params)
                    for seed in range(runs)]
         reached = [r for r in results if r.reached]
         table[group] = {
@@ -162,17 +163,18 @@ def table2_markdown(table: dict) -> str:
     for g in groups:
         reached += [f"{table[g]['reached']}/{table[g]['runs']}", ""]
     rows.append("| Reached | " + " | ".join(reached) + " |")
-    params = "; ".join(
-        f"{g}: (alpha, beta, omega, delta, zeta) = ({', '.join(_fmt(v, 2).rstrip('0').rstrip('.') for v in table[g]['params'].values())})"
-        for g in groups
+    params = "; ".join(f"{g} ({', '.join(f'{v:g}' for v in table[g]['params'].values())})" for g in groups)
+    return (
+        "Table 2: improved ACO, path length and corners over the runs that reached the goal\n\n"
+        + "\n".join(rows)
+        + f"\n\n(alpha, beta, omega, delta, zeta): {params}\n"
     )
-    return "Table 2: improved ACO, path length and corners over the runs that reached the goal\n\n" \
-        + "\n".join(rows) + f"\n\n{params}\n"
 
 
 def table3_markdown(table: dict) -> str:
     rows = [
-        "| Algorithm | Success | Best length (m) | Average length (m) | Corners | Steps | Plan ms/step | Full-map optimum (m) |",
+        "| Algorithm | Success | Best length (m) | Average length (m) | Corners | Steps | Plan ms/step "
+        "| Full-map optimum (m) |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for label, row in table.items():
@@ -183,13 +185,15 @@ def table3_markdown(table: dict) -> str:
             f"{_fmt(row['full_map_optimum_m'])} |"
         )
     notes = [f"- {label}: {', '.join(row['failures'])}" for label, row in table.items() if row["failures"]]
-    text = "Table 3: planners behind the same sub-goal selection (group 2) and one-cell motion\n\n" + "\n".join(rows)
+    text = "Table 3: planners behind the same sub-goal selection (group 2) and one-cell motion\n\n"
+    text += "\n".join(rows)
     if notes:
         text += "\n\nFailures:\n" + "\n".join(notes)
     return text + "\n"
 
 
-def plot_paths(occ: np.ndarray, firsts: dict, optimum_cells: np.ndarray, cell_size: float, path: Path) -> None:
+def plot_paths(occ: np.ndarray, firsts: dict, optimum_cells: np.ndarray, cell_size: float,
+               path: Path) -> None:
     """Fig. 5a/5b: trajectories on the map and the distance to the goal per step."""
     import matplotlib
 
@@ -199,7 +203,10 @@ def plot_paths(occ: np.ndarray, firsts: dict, optimum_cells: np.ndarray, cell_si
     fig, (ax_map, ax_dist) = plt.subplots(1, 2, figsize=(13, 6))
     h, w = occ.shape
     extent = (-0.5 * cell_size, (w - 0.5) * cell_size, -0.5 * cell_size, (h - 0.5) * cell_size)
-    ax_map.imshow(occ, origin="lower", cmap="Greys", extent=extent, interpolation="nearest")
+    # Obstacles black, their expanded margin (the cells no planner may enter) light grey.
+    shade = np.where(occ, 1.0, np.where(expand_obstacles(occ), 0.25, 0.0))
+    ax_map.imshow(shade, origin="lower", cmap="Greys", vmin=0.0, vmax=1.0, extent=extent,
+                  interpolation="nearest")
     if len(optimum_cells):
         ax_map.plot(optimum_cells[:, 1] * cell_size, optimum_cells[:, 0] * cell_size, ":", color="0.5",
                     label="full-map optimum")

@@ -11,6 +11,7 @@ service's own loop thread (DESIGN.md: keep callbacks short).
 """
 from __future__ import annotations
 
+import collections
 import logging
 import os
 import queue
@@ -88,6 +89,7 @@ class Service:
         self.handler_errors = 0
         self.last_proc_ms = 0.0
         self.max_proc_ms = 0.0
+        self._proc_ms: collections.deque[float] = collections.deque(maxlen=2048)  # recent handler times
         self.state = "ok"
         self.logger = logging.getLogger(f"antnav.{self.name}")
         self.log = RateLimitedLog(self.logger, config.log_period_s)
@@ -168,8 +170,15 @@ class Service:
             uptime_s=time.monotonic() - self._started_mono, msgs_in=dict(self.msgs_in),
             msgs_out=dict(self.msgs_out), decode_errors=self.decode_errors, stale_drops=self.stale_drops,
             last_proc_ms=self.last_proc_ms, max_proc_ms=self.max_proc_ms, state=self.state,
-            extra={"superseded": self.superseded, "handler_errors": self.handler_errors, **self.health_extra()},
+            extra={"superseded": self.superseded, "handler_errors": self.handler_errors, **self._proc_percentiles(),
+                   **self.health_extra()},
         )
+
+    def _proc_percentiles(self) -> dict:
+        if not self._proc_ms:
+            return {}
+        times = sorted(self._proc_ms)
+        return {"proc_p50_ms": times[len(times) // 2], "proc_p99_ms": times[min(len(times) - 1, int(0.99 * len(times)))]}
 
     def _declare_shell(self) -> None:
         robot, name = self.config.robot, self.name
@@ -209,6 +218,7 @@ class Service:
         ms = (time.perf_counter() - t0) * 1e3
         self.last_proc_ms = ms
         self.max_proc_ms = max(self.max_proc_ms, ms)
+        self._proc_ms.append(ms)
 
     def _run_timers(self) -> float:
         """Run due timers; return the seconds until the next one is due."""

@@ -80,8 +80,10 @@ def slowest_service(transport: ZenohTransport, robot: str) -> dict | None:
             continue
         if h.service in ("recorder", "sim"):
             continue
-        if worst is None or h.max_proc_ms > worst["max_proc_ms"]:
-            worst = {"service": h.service, "max_proc_ms": h.max_proc_ms, "last_proc_ms": h.last_proc_ms}
+        p99 = float(h.extra.get("proc_p99_ms", h.max_proc_ms))
+        if worst is None or p99 > worst["proc_p99_ms"]:
+            worst = {"service": h.service, "proc_p50_ms": float(h.extra.get("proc_p50_ms", 0.0)),
+                     "proc_p99_ms": p99, "max_proc_ms": h.max_proc_ms}
     return worst
 
 
@@ -129,8 +131,6 @@ def run(args) -> dict:
     summary["wall_time_s"] = wall
     summary["recording"] = record
     summary["slowest_service"] = slowest
-    if summary.get("sim_time_s") and wall > 0:
-        summary["speedup"] = summary["sim_time_s"] / wall
     if args.plot:
         try:
             from services.tools.plot import plot_recording
@@ -155,10 +155,11 @@ def render(s: dict) -> str:
         f"collisions    {s.get('collisions')}",
         f"path length   {f(s.get('path_length_m'), ' m')}",
         f"sim time      {f(s.get('sim_time_s'), ' s', 1)}   wall time {f(s.get('wall_time_s'), ' s', 1)}"
-        + (f"   ({s['speedup']:.1f}x real time)" if s.get("speedup") else ""),
+        + (f"   (the run itself {s['run_wall_s']:.1f} s: {s['speedup']:.1f}x real time)" if s.get("speedup") else ""),
         f"cycles        {s.get('cycles')}",
         f"scan->cmd     p50 {f(s.get('scan_to_cmd_ms_p50'), ' ms')}   p99 {f(s.get('scan_to_cmd_ms_p99'), ' ms')}",
-        f"slowest       {slow.get('service', '-')} (max {f(slow.get('max_proc_ms'), ' ms')} per message)",
+        f"slowest       {slow.get('service', '-')} (per message p50 {f(slow.get('proc_p50_ms'), ' ms')}, "
+        f"p99 {f(slow.get('proc_p99_ms'), ' ms')}, max {f(slow.get('max_proc_ms'), ' ms')})",
         f"recording     {s['recording']}",
     ]
     if s.get("plot"):

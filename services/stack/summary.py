@@ -38,17 +38,23 @@ def latencies_ms(run: dict) -> np.ndarray:
 def run_summary(path: str, robot: str) -> dict:
     run = read_run(path, robot)
     finished = [msg for _t, msg in run["event"] if msg.kind == "run_finished"]
+    finished_at = [t for t, msg in run["event"] if msg.kind == "run_finished"]
     collisions = [msg for _t, msg in run["event"] if msg.kind == "collision"]
     states = [msg for _t, msg in run["sim/state"]]
     lat = latencies_ms(run)
     data = finished[-1].data if finished else {}
     last = states[-1] if states else None
+    # the run proper: first scan to the first end-of-run event (start-up excluded)
+    run_wall = (finished_at[0] - run["scan"][0][0]) / 1e9 if finished_at and run["scan"] else None
+    sim_time = float(data.get("sim_time_s", (last.stamp / 1e9) if last else 0.0))
     return {
+        "run_wall_s": run_wall,
+        "speedup": sim_time / run_wall if run_wall else None,
         "reached": bool(data.get("reached", False)),
         "reason": data.get("reason", "unfinished"),
         "collisions": int(data.get("collisions", len(collisions))),
         "path_length_m": float(data.get("path_length_m", last.path_length if last else 0.0)),
-        "sim_time_s": float(data.get("sim_time_s", (last.stamp / 1e9) if last else 0.0)),
+        "sim_time_s": sim_time,
         "distance_to_goal_m": float(data.get("distance_to_goal_m", last.distance_to_goal if last else float("nan"))),
         "cycles": len(run["cmd_vel"]),
         "scan_to_cmd_ms_p50": float(np.percentile(lat, 50)) if lat.size else None,

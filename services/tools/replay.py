@@ -159,6 +159,29 @@ def _wait_for(transport, robot: str, services: Sequence[str], timeout_s: float) 
     return missing
 
 
+def _declared_publishers(transport, opts: ReplayOptions, settle_s: float = 0.5) -> Callable[[str, bytes], None]:
+    """Declare a publisher for every key of the replay before the clock starts: the first put on an
+    undeclared key costs a declaration and a route computation (milliseconds), which would otherwise
+    delay the first message of each topic."""
+    import zenoh
+
+    publishers = {}
+    for _offset, key, _payload in schedule(opts):
+        if key not in publishers:
+            publishers[key] = transport.session.declare_publisher(
+                key, congestion_control=zenoh.CongestionControl.BLOCK)
+    # Give the declarations a moment to reach the subscribers (at most `settle_s`; keys nobody
+    # subscribes to never match, so this is bounded rather than waited out).
+    deadline = time.monotonic() + settle_s
+    while time.monotonic() < deadline and not all(p.matching_status.matching for p in publishers.values()):
+        time.sleep(0.01)
+
+    def publish(key: str, payload: bytes) -> None:
+        publishers[key].put(payload)
+
+    return publish
+
+
 def _robot_of_file(path: str) -> str | None:
     for channel, _message in iter_messages(path):
         parts = channel.topic.split("/", 2)
@@ -222,7 +245,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"antnav replay: not alive after {args.wait_timeout} s: {', '.join(missing)}", file=sys.stderr)
             return 1
         try:
-            result = replay(opts, transport.publish, stop=stop)
+            publish = _declared_publishers(transport, opts)
+            result = replay(opts, publish, stop=stop)
         except (ReplayError, McapFileError) as exc:
             print(f"antnav replay: {exc}", file=sys.stderr)
             return 2

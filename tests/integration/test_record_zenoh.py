@@ -19,7 +19,7 @@ import pytest
 from mcap.reader import make_reader
 
 from messages import Scan
-from services.tools.mcapfile import read_summary
+from services.tools.mcapfile import McapFileError, ScanReport, read_summary, scan_records
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -47,6 +47,18 @@ def scans_in(path: str) -> list[tuple[int, int, int]]:
     with open(path, "rb") as fh:
         return [(Scan.decode(m.data).seq, Scan.decode(m.data).stamp, m.log_time)
                 for _s, c, m in make_reader(fh).iter_messages(log_time_order=False) if c.topic.endswith("/scan")]
+
+
+def flushed_messages(path: str) -> int:
+    if not os.path.exists(path):
+        return 0
+    report = ScanReport(path)
+    try:
+        for _ in scan_records(path, report):
+            pass
+    except McapFileError:
+        return 0  # not even the magic is on disk yet
+    return report.messages
 
 
 def start_pair(tmp_path, robot: str, count: int, rate: float, recorder_args=()):
@@ -94,11 +106,11 @@ def test_sigkill_leaves_a_file_recover_gets_everything_older_than_the_flush_peri
     flush, margin = 0.5, 0.25
     out, rec, send = start_pair(tmp_path, f"kl{os.getpid()}", 2500, 500.0, ("--flush-period", str(flush)))
     try:
-        # let the sender find the recorder and publish for about 2.5 s, then kill the recorder outright
+        # wait for the first flushed scans, let the sender go on for 1.5 s, then kill the recorder outright
         deadline = time.monotonic() + 20
-        while time.monotonic() < deadline and not (os.path.exists(out) and os.path.getsize(out) > 150_000):
+        while time.monotonic() < deadline and not flushed_messages(out):
             time.sleep(0.05)
-        time.sleep(0.5)
+        time.sleep(1.5)
         assert send.poll() is None, "the sender finished before the kill"
         rec.send_signal(signal.SIGKILL)
         kill_ns = time.time_ns()

@@ -30,7 +30,8 @@ def test_files_are_written(outputs):
 def test_json_structure(outputs, capsys):
     doc = json.loads((outputs / "tables.json").read_text())
     assert doc["setup"]["runs"] == 2 and doc["setup"]["cell_size_m"] == 1.5
-    assert doc["setup"]["lidar_radius_cells"] == 4 and (doc["setup"]["rows"], doc["setup"]["cols"]) == (27, 27)
+    assert doc["setup"]["lidar_radius_cells"] == 4
+    assert (doc["setup"]["rows"], doc["setup"]["cols"]) == (27, 27)
     assert set(doc["table2"]) == set(paper.GROUPS)
     for group, row in doc["table2"].items():
         assert tuple(row["params"].values()) == paper.GROUPS[group]

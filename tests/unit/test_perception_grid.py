@@ -308,9 +308,10 @@ def test_any_float32_scan_is_safe(ranges, x, y, yaw, resolution, range_max, conv
     assert res.points.shape == (int(np.count_nonzero((d >= 0.05) & (d <= range_max))), 2)
     dist = np.hypot(res.points[:, 0] - x, res.points[:, 1] - y)
     assert np.all((dist >= 0.05 - 1e-9) & (dist <= range_max + 1e-9))
-    # No phantom obstacle: every OCCUPIED cell contains one of those returns.
+    # No phantom obstacle: every OCCUPIED cell contains one of those returns (each return may be
+    # nudged by return_nudge_cells along its beam, so allow that much slack).
     occ_r, occ_c = np.nonzero(cells == OCCUPIED)
     cx, cy = res.grid.cell_center(occ_r, occ_c)
-    half = resolution / 2 + 1e-9
+    half = resolution / 2 + params.return_nudge_cells * resolution + 1e-9
     for px, py in zip(cx, cy):
         assert np.any((np.abs(res.points[:, 0] - px) <= half) & (np.abs(res.points[:, 1] - py) <= half))

@@ -75,11 +75,22 @@ def test_wall_in_front_is_a_local_minimum():
     start, goal = (5, 1), (5, 10)
     assert astar(cells == FREE, start, goal) is not None  # a path exists around the wall
     result = APF().plan(cells, start, goal, RNG)
-    assert result.status is PlanStatus.NO_PATH
+    # Reachable but not found: BUDGET_EXCEEDED (base.py's contract), the reason says why.
+    assert result.status is PlanStatus.BUDGET_EXCEEDED
     assert result.reason.startswith("local minimum")
     partial = result.info["partial"]
     assert tuple(partial[0]) == start and tuple(partial[-1]) == (5, 4)
     assert len(result.cells) == 0
+
+
+def test_local_minimum_with_unreachable_goal_is_no_path():
+    cells = np.zeros((11, 11), dtype=np.int8)
+    cells[:, 6] = OCCUPIED  # a full wall: the goal is in another component
+    cells[:, 5] = EXPANDED
+    cells[:, 7] = EXPANDED
+    result = APF().plan(cells, (5, 1), (5, 10), RNG)
+    assert result.status is PlanStatus.NO_PATH
+    assert result.reason.startswith("local minimum at (5, 4)")
 
 
 def test_paths_are_valid_and_never_shorter_than_astar():

@@ -109,7 +109,8 @@ def test_capsule_interpolation_as_sdk():
 def _revolutions(n_rev, n=360):
     ang = np.arange(n) * 360.0 / n
     dist = 500.0 + 10.0 * np.arange(n)
-    return ang, dist, b"".join(rp.revolution_nodes(ang, dist) for _ in range(n_rev))
+    one = b"".join(rp.encode_node(k == 0, 47, ang[k], dist[k]) for k in range(n))
+    return ang, dist, one * n_rev
 
 
 def test_standard_parser_chunks_and_revolutions():
