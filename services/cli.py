@@ -17,6 +17,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "info": ("services.tools.info", "main", "summarise an MCAP recording"),
     "recover": ("services.tools.recover", "main", "salvage a recording whose writer was killed"),
     "replay": ("services.tools.replay", "main", "republish a recording, or re-run one stage against it"),
+    "clip": ("services.tools.clip", "main", "cut a time window out of a recording (for golden clips)"),
     "plot": ("services.tools.plot", "main", "draw the map, trajectory and distance-to-goal of a recording"),
     "import": ("services.importers.cli", "main", "convert a laser log (CARMEN) to MCAP"),
     "paper": ("services.planner.paper", "main", "reproduce the paper's Tables 2 and 3 in the grid world"),

@@ -1,1 +1,1 @@
-"""Device emulators on pseudo-terminals: an RPLIDAR and a ROSArduinoBridge motor controller."""
+"""Device emulators on pseudo-terminals: RPLIDAR, YDLIDAR and a ROSArduinoBridge motor controller."""

@@ -105,12 +105,11 @@ def decode_command(line: str) -> tuple[str, list[str]]:
     parts = line.strip().split()
     if not parts:
         raise MotorProtocolError("empty command")
-    head = parts[0]
-    # The firmware takes the first character as the command and the rest of the
-    # first token (if any) as the start of the first argument.
-    cmd, rest = head[0], head[1:]
-    args = ([rest] if rest else []) + parts[1:]
-    return cmd, args
+    # The firmware overwrites its command byte with every character before the first
+    # space, so the last one counts. (It keeps two argument buffers and glues any
+    # further tokens onto the second; here they stay separate, and the emulator
+    # refuses a wrong argument count instead.)
+    return parts[0][-1], parts[1:]
 
 
 class CommandSplitter:

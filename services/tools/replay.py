@@ -230,7 +230,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if read_summary(args.file) is None:
         print(f"antnav replay: {args.file} has no summary; replaying its complete chunks in file order "
               f"(run antnav recover for an indexed copy)", file=sys.stderr)
-    from services.runtime.transport import ZenohTransport
+    import zenoh
+
+    from services.runtime.transport import ZenohTransport, zenoh_config
 
     stop = threading.Event()
 
@@ -239,7 +241,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    with ZenohTransport(config) as transport:
+    zconf = zenoh_config(config)
+    if not config.zenoh_config:
+        # Zenoh's shared-memory path for payloads over 3 KB between local peers creates its pool
+        # lazily, stalling one put by 5 to 30 ms early in a session; that would show up as a
+        # distorted gap in the replayed timing. Without a configuration file, replay sends over
+        # the network path only.
+        zconf.insert_json5("transport/shared_memory/enabled", "false")
+    with ZenohTransport(config, session=zenoh.open(zconf)) as transport:
         missing = _wait_for(transport, robot, args.wait_for, args.wait_timeout)
         if missing:
             print(f"antnav replay: not alive after {args.wait_timeout} s: {', '.join(missing)}", file=sys.stderr)

@@ -24,9 +24,10 @@ class FakeClock:
         return self.t
 
 
-def _backend(path, **kw):
+def _backend(path, reply_timeout_s=1.0):
+    # A generous reply timeout: the 2 shared cores may be busy; only the timeout test wants it short.
     return RosArduinoBackend(RosArduinoParams(path, ticks_per_rev=1920, pid_rate_hz=30, boot_wait_s=0.0,
-                                              reply_timeout_s=0.3, **kw))
+                                              reply_timeout_s=reply_timeout_s))
 
 
 @pytest.fixture
@@ -100,7 +101,7 @@ def test_unplug_then_reconnect(rig):
 def test_timeout_and_bad_reply():
     port = PtyPort()
     try:
-        backend = _backend(port.path)
+        backend = _backend(port.path, reply_timeout_s=0.2)
         backend.open()
         with pytest.raises(MotorTimeout):
             backend.read_encoders()  # nobody answers

@@ -41,6 +41,7 @@ def test_command_splitter_and_decoder():
     assert sp.feed(b"-10\re\r\nb\r") == ["m 10 -10", "e", "b"]
     assert ra.decode_command("m 10 -10") == ("m", ["10", "-10"])
     assert ra.decode_command("u 1:2:3:4") == ("u", ["1:2:3:4"])
+    assert ra.decode_command("xe") == ("e", [])  # the last letter before the first space
 
 
 def test_wrap_int32():

@@ -1,0 +1,48 @@
+"""`antnav clip IN OUT [--start S] [--end S] [--topics ...]`: cut a time window out of a recording.
+
+Keeps the messages whose log time lies in the window (seconds from the start of the file), with
+their channels, schemas and the metadata, as a new indexed MCAP. Clips cut from the start of a
+run keep every output's inputs, so `antnav replay --stage` can check them (recordings/).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from services.recorder.writer import RecordingWriter, WriterOptions
+from services.tools.mcapfile import iter_messages, read_metadata, read_summary
+
+
+def clip(src: str, dst: str, start_s: float = 0.0, end_s: float | None = None, topics=None) -> int:
+    summary = read_summary(src)
+    meta = read_metadata(src, summary)
+    t0 = None
+    kept = 0
+    with RecordingWriter(WriterOptions(path=dst), metadata=meta.get("antnav", {})) as out:
+        for channel, message in iter_messages(src, topics):
+            t0 = message.log_time if t0 is None else t0
+            rel = (message.log_time - t0) / 1e9
+            if rel < start_s:
+                continue
+            if end_s is not None and rel > end_s:
+                break
+            out.write(channel.topic, message.data, message.log_time)
+            kept += 1
+    return kept
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="antnav clip", description=__doc__.split("\n\n")[0])
+    parser.add_argument("src")
+    parser.add_argument("dst")
+    parser.add_argument("--start", type=float, default=0.0)
+    parser.add_argument("--end", type=float, default=None)
+    parser.add_argument("--topics", nargs="*", default=None)
+    args = parser.parse_args(argv)
+    n = clip(args.src, args.dst, args.start, args.end, args.topics)
+    print(f"{n} messages -> {args.dst}")
+    return 0 if n else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,144 @@
+"""The whole stack as separate processes over Zenoh on 127.0.0.1: `antnav sim` end to end."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from services.sim.scenario import list_scenarios
+from services.stack.inprocess import run_inprocess
+from services.stack.summary import read_run
+from services.tools.stage_replay import TIMING_FIELDS, first_difference, run_stage
+
+ROBOT = "sim"
+
+
+def antnav_sim(tmp_path, *args, timeout=400):
+    """Run `antnav sim ... --json` as a user would; returns (exit code, summary)."""
+    cmd = [sys.executable, "-m", "services.cli", "sim", "--json", "--quiet", *args]
+    out = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=timeout)
+    lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
+    assert lines, f"no JSON summary; stdout={out.stdout!r} stderr={out.stderr[-3000:]!r}"
+    return out.returncode, json.loads(lines[-1])
+
+
+@pytest.fixture(scope="module")
+def lockstep_runs(tmp_path_factory):
+    """One lockstep run of every shipped scenario with the default planner."""
+    runs = {}
+    for name in list_scenarios():
+        folder = tmp_path_factory.mktemp(f"ls-{name}")
+        code, summary = antnav_sim(folder, "--scenario", name, "--lockstep", "--no-plot",
+                                   "--record", str(folder / f"{name}.mcap"))
+        runs[name] = (code, summary)
+    return runs
+
+
+@pytest.mark.parametrize("name", list_scenarios())
+def test_every_shipped_scenario_reaches_its_goal_in_lockstep(lockstep_runs, name):
+    code, s = lockstep_runs[name]
+    assert s["reached"] is True, s
+    assert s["collisions"] == 0
+    assert code == 0
+    assert s["cycles"] > 10 and s["path_length_m"] > 1.0
+
+
+def test_summary_has_the_documented_fields(lockstep_runs):
+    _code, s = lockstep_runs["corridor"]
+    for key in ("reached", "collisions", "path_length_m", "sim_time_s", "wall_time_s", "scan_to_cmd_ms_p50",
+                "scan_to_cmd_ms_p99", "recording", "cycles", "slowest_service"):
+        assert key in s, key
+    assert 0 < s["scan_to_cmd_ms_p50"] <= s["scan_to_cmd_ms_p99"]
+    assert s["slowest_service"]["service"] in ("lidar", "motor", "odometry", "perception", "subgoal", "planner")
+
+
+@pytest.mark.parametrize("name", ["corridor", "moving"])
+def test_lockstep_run_matches_the_in_process_runner(lockstep_runs, name):
+    _code, s = lockstep_runs[name]
+    rec = read_run(s["recording"], ROBOT)
+    over_zenoh = np.array([(m.stamp, m.x, m.y, m.yaw) for _t, m in rec["sim/state"]])
+    in_process = np.array([(m.stamp, m.x, m.y, m.yaw) for m in run_inprocess(name, seed=0).states])
+    assert over_zenoh.shape == in_process.shape
+    np.testing.assert_array_equal(over_zenoh, in_process)
+
+
+def test_the_same_lockstep_run_twice_gives_identical_algorithm_outputs(lockstep_runs, tmp_path):
+    _code, first = lockstep_runs["corridor"]
+    code, second = antnav_sim(tmp_path, "--scenario", "corridor", "--lockstep", "--no-plot",
+                              "--record", str(tmp_path / "again.mcap"))
+    assert code == 0
+    a, b = read_run(first["recording"], ROBOT), read_run(second["recording"], ROBOT)
+    for topic in ("grid", "subgoal", "path", "cmd_vel"):
+        assert len(a[topic]) == len(b[topic]) > 10
+        for (_ta, ma), (_tb, mb) in zip(a[topic], b[topic]):
+            assert first_difference(ma, mb, TIMING_FIELDS) is None, topic
+
+
+@pytest.mark.parametrize("stage", ["perception", "subgoal", "planner"])
+def test_stage_replay_reports_no_mismatch_on_a_fresh_recording(lockstep_runs, stage):
+    _code, s = lockstep_runs["default"]
+    report = run_stage(s["recording"], stage)
+    assert report["ok"], report["first_mismatch"]
+    assert report["outputs"] >= s["cycles"] and report["mismatches"] == 0
+
+
+@pytest.mark.parametrize("stage,override", [
+    ("perception", "safety_distance=0.35"),
+    ("subgoal", "alpha=0.5"),
+    ("planner", "planner_params.gamma=1.0"),
+])
+def test_stage_replay_catches_a_changed_parameter(lockstep_runs, stage, override):
+    _code, s = lockstep_runs["default"]
+    report = run_stage(s["recording"], stage, overrides=[override])
+    assert not report["ok"]
+    assert report["mismatches"] > 0 and report["first_mismatch"]["diff"]
+
+
+def test_stage_replay_command_exit_codes(lockstep_runs):
+    _code, s = lockstep_runs["u_shape"]
+    ok = subprocess.run([sys.executable, "-m", "services.cli", "replay", s["recording"], "--stage", "planner"],
+                        capture_output=True, text=True, timeout=300)
+    assert ok.returncode == 0, ok.stdout + ok.stderr
+    assert "0 mismatch" in ok.stdout
+    bad = subprocess.run([sys.executable, "-m", "services.cli", "replay", s["recording"], "--stage", "subgoal",
+                          "--param", "beta=9", "--json"], capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 1
+    assert json.loads(bad.stdout)["mismatches"] > 0
+
+
+def test_readme_main_command_runs_the_default_scenario_in_real_time(tmp_path):
+    """`antnav sim` with no arguments: the default scenario, in real time, recording and plot here."""
+    cmd = [sys.executable, "-m", "services.cli", "sim", "--json"]
+    out = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=400)
+    s = json.loads([ln for ln in out.stdout.splitlines() if ln.startswith("{")][-1])
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert s["reached"] and s["collisions"] == 0 and not s["lockstep"]
+    assert (tmp_path / "antnav-default.mcap").stat().st_size > 10_000
+    png = tmp_path / "antnav-default.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    # real time: simulated time and the run's wall time agree to within a few percent
+    assert s["run_wall_s"] == pytest.approx(s["sim_time_s"], rel=0.15)
+    assert s["scan_to_cmd_ms_p50"] is not None
+
+
+def test_plot_command_draws_any_recording(lockstep_runs, tmp_path):
+    _code, s = lockstep_runs["moving"]
+    out = tmp_path / "moving.png"
+    res = subprocess.run([sys.executable, "-m", "services.cli", "plot", s["recording"], "-o", str(out)],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert out.read_bytes()[:4] == b"\x89PNG" and out.stat().st_size > 20_000
+
+
+@pytest.mark.parametrize("planner", ["aco", "astar", "apf", "bfo"])
+def test_every_planner_can_be_picked_by_name(tmp_path, planner):
+    code, s = antnav_sim(tmp_path, "--scenario", "u_shape", "--lockstep", "--no-plot", "--planner", planner,
+                         "--record", str(tmp_path / "p.mcap"))
+    rec = read_run(s["recording"], ROBOT)
+    assert {p.planner for _t, p in rec["path"]} == {planner}
+    assert s["cycles"] > 10
+    if planner in ("aco", "astar"):
+        assert s["reached"] and code == 0
