@@ -87,48 +87,66 @@ def slowest_service(transport: ZenohTransport, robot: str) -> dict | None:
     return worst
 
 
+class Stack:
+    """The simulated stack launched in the background: profile, launcher thread, router port."""
+
+    def __init__(self, scenario, planner: str, lockstep: bool, seed: int, record: str, robot: str = "sim",
+                 port: int = 0, log_dir: str | None = None, scenario_ref: str | None = None,
+                 edit_profile=None):
+        self.scenario, self.robot, self.record = scenario, robot, os.path.abspath(record)
+        self.port = port or free_port()
+        self.work = tempfile.mkdtemp(prefix="antnav-sim-")
+        self.log_dir = log_dir or os.path.join(self.work, "logs")
+        os.makedirs(self.log_dir, exist_ok=True)
+        self.profile_path = os.path.join(self.work, "profile.yaml")
+        profile = sim_profile(scenario, planner, lockstep, seed, self.record, self.port, robot,
+                              scenario_ref or (str(scenario.source) if scenario.source else scenario.name))
+        if edit_profile is not None:
+            edit_profile(profile)
+        dump_profile(profile, self.profile_path)
+        self.launcher = Launcher(parse_profile(self.profile_path), "all", self.log_dir, out=open(os.devnull, "w"),
+                                 table_period_s=0)
+        self.thread = threading.Thread(target=self.launcher.run, name="launcher", daemon=True)
+
+    def __enter__(self) -> "Stack":
+        self.t0 = time.monotonic()
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.wall = time.monotonic() - self.t0
+        self.launcher.stop()
+        self.thread.join(timeout=15)
+
+    def child(self, name: str):
+        return next(c for c in self.launcher.children if c.entry.name == name)
+
+
 def run(args) -> dict:
     scenario = load_scenario(args.scenario)
     robot = args.robot
-    record = os.path.abspath(args.record)
-    port = args.port or free_port()
-    work = tempfile.mkdtemp(prefix="antnav-sim-")
-    log_dir = args.log_dir or os.path.join(work, "logs")
-    os.makedirs(log_dir, exist_ok=True)
-    profile_path = os.path.join(work, "profile.yaml")
-    scenario_ref = str(scenario.source) if scenario.source else args.scenario
-    dump_profile(sim_profile(scenario, args.planner, args.lockstep, args.seed, record, port, robot, scenario_ref),
-                 profile_path)
     say = (lambda text: print(f"[sim] {text}", file=sys.stderr, flush=True)) if not args.quiet else None
-    if say:
-        say(f"scenario {scenario.name}, planner {args.planner}, {'lockstep' if args.lockstep else 'real time'}, "
-            f"seed {args.seed}; logs in {log_dir}")
-    launcher = Launcher(parse_profile(profile_path), "all", log_dir, out=open(os.devnull, "w"), table_period_s=0)
-    thread = threading.Thread(target=launcher.run, name="launcher", daemon=True)
-    t0 = time.monotonic()
-    thread.start()
     result: dict = {}
     slowest = None
-    try:
-        with connect(port, robot) as transport:
+    with Stack(scenario, args.planner, args.lockstep, args.seed, args.record, robot, args.port, args.log_dir) as stack:
+        if say:
+            say(f"scenario {scenario.name}, planner {args.planner}, {'lockstep' if args.lockstep else 'real time'}, "
+                f"seed {args.seed}; logs in {stack.log_dir}")
+        with connect(stack.port, robot) as transport:
             watch = RunWatch(transport, robot, say)
             wall_limit = args.wall_limit or max(120.0, 4.0 * scenario.time_limit_s)
-            if not watch.finished.wait(wall_limit):
-                if say:
-                    say(f"no end of run within {wall_limit:.0f} s of wall time: stopping")
+            if not watch.finished.wait(wall_limit) and say:
+                say(f"no end of run within {wall_limit:.0f} s of wall time: stopping")
             result = watch.result
             slowest = slowest_service(transport, robot)
-    finally:
-        wall = time.monotonic() - t0
-        launcher.stop()
-        thread.join(timeout=15)
+    record = stack.record
     summary = {"scenario": scenario.name, "planner": args.planner, "lockstep": bool(args.lockstep), "seed": args.seed}
     try:
         summary.update(run_summary(record, robot))
     except Exception as exc:  # a recording that cannot be read is reported, not hidden
         summary.update({"reached": bool(result.get("reached")), "collisions": int(result.get("collisions", 0)),
                         "recording_error": repr(exc)})
-    summary["wall_time_s"] = wall
+    summary["wall_time_s"] = stack.wall
     summary["recording"] = record
     summary["slowest_service"] = slowest
     if args.plot:
@@ -139,7 +157,7 @@ def run(args) -> dict:
             summary["plot"] = os.path.abspath(args.plot)
         except Exception as exc:
             summary["plot_error"] = repr(exc)
-    summary["logs"] = log_dir
+    summary["logs"] = stack.log_dir
     return summary
 
 

@@ -15,6 +15,7 @@ fed in, its outputs compared); every other flag then belongs to that mode.
 from __future__ import annotations
 
 import argparse
+import collections
 import signal
 import sys
 import threading
@@ -27,6 +28,10 @@ from services.runtime.config import ConfigError, add_common_args, config_from_ar
 from services.runtime.transport import keyexpr_matches
 
 from .mcapfile import McapFileError, iter_messages, read_summary
+
+
+_READ_AHEAD = 10000  # messages read ahead of their deadline at most
+_SLACK_NS = 2_000_000  # read ahead only while the next deadline is more than 2 ms away
 
 
 class ReplayError(ValueError):
@@ -121,15 +126,37 @@ def replay(opts: ReplayOptions, publish: Callable[[str, bytes], None],
     sent = passes = 0
     max_late = 0
     t_start = clock()
-    t0 = t_start
+    t0 = None
     while not stop.is_set():
+        items = schedule(opts)
+        ahead: collections.deque = collections.deque()
+        exhausted = False
+
+        def pull() -> bool:
+            nonlocal exhausted
+            if exhausted:
+                return False
+            try:
+                ahead.append(next(items))
+                return True
+            except StopIteration:
+                exhausted = True
+                return False
+
+        if not pull():
+            break  # nothing selected
+        if t0 is None or opts.max_speed:
+            t0 = clock()  # the clock starts once the first message is read, not before
         last_due = t0
-        any_sent = False
-        for offset, key, payload in schedule(opts):
-            if stop.is_set():
-                break
+        while ahead and not stop.is_set():
+            offset, key, payload = ahead.popleft()
+            if not ahead:
+                pull()
             if not opts.max_speed:
                 due = t0 + int(offset / opts.rate)
+                # read ahead (chunks are decompressed as they are reached) while there is slack
+                while len(ahead) < _READ_AHEAD and due - clock() > _SLACK_NS and pull():
+                    pass
                 wait = due - clock()
                 if wait > 0:
                     sleep(wait / 1e9)
@@ -139,11 +166,10 @@ def replay(opts: ReplayOptions, publish: Callable[[str, bytes], None],
                 last_due = due
             publish(key, payload)
             sent += 1
-            any_sent = True
         passes += 1
-        if not opts.loop or not any_sent:
+        if not opts.loop:
             break
-        t0 = last_due if not opts.max_speed else clock()  # the next pass starts where this one ended
+        t0 = last_due  # the next pass starts where this one ended
     return {"messages": sent, "passes": passes, "elapsed_s": (clock() - t_start) / 1e9,
             "max_late_ms": max_late / 1e6}
 
