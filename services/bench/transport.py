@@ -244,8 +244,8 @@ def _kill(*procs: subprocess.Popen) -> None:
             p.wait(timeout=5)
 
 
-def one_hop(kind: str, count: int, rate: float, robot: str) -> dict:
-    """Latency of `count` scans at `rate` between a sender and a receiver process."""
+def one_hop(kind: str, count: int, rate: float, robot: str) -> list[int]:
+    """Latencies (ns) of `count` scans at `rate` between a sender and a receiver process."""
     port = free_port()
     net = ["--robot", robot, "--multicast", "off"]
     common = ["--count", str(count + WARMUP), "--rate", str(rate), "--timeout", str(10 + 2 * count / rate)]
@@ -261,10 +261,25 @@ def one_hop(kind: str, count: int, rate: float, robot: str) -> dict:
         _kill(send, recv)
     if "error" in sent:
         raise RuntimeError(f"{kind} sender: {sent['error']}")
-    lat = got["latencies_ns"][WARMUP:]
-    out = percentiles(lat)
-    out.update(sent=count + WARMUP, received=got["received"], warmup=WARMUP)
-    return out
+    if got["received"] < count + WARMUP:
+        raise RuntimeError(f"{kind} receiver got {got['received']} of {count + WARMUP} scans")
+    return got["latencies_ns"][WARMUP:]
+
+
+def interleaved_hops(count: int, rate: float, rounds: int) -> tuple[dict, dict]:
+    """antnav and raw one-hop runs taken in alternation, `rounds` each, samples pooled: on a shared
+    machine the load drifts, and alternating keeps the drift out of the ratio."""
+    per = max(1, count // rounds)
+    pooled: dict[str, list[int]] = {"antnav": [], "raw": []}
+    for k in range(rounds):
+        for kind in ("antnav", "raw"):
+            pooled[kind] += one_hop(kind, per, rate, f"bench_{kind[0]}{k}")
+    out = []
+    for kind in ("antnav", "raw"):
+        row = percentiles(pooled[kind])
+        row.update(rounds=rounds, warmup_per_round=WARMUP)
+        out.append(row)
+    return out[0], out[1]
 
 
 def recorder_steps(steps: Sequence[float], step_seconds: float, robot: str, workdir: str) -> dict:
@@ -307,12 +322,12 @@ def recorder_steps(steps: Sequence[float], step_seconds: float, robot: str, work
             "file_bytes": os.path.getsize(path), "max_sustained_hz": best, "max_sustained_achieved_hz": best_achieved}
 
 
-def run_bench(count: int, rate: float, steps: Sequence[float], step_seconds: float, workdir: str) -> dict:
-    antnav = one_hop("antnav", count, rate, "bench_a")
-    raw = one_hop("raw", count, rate, "bench_r")
+def run_bench(count: int, rate: float, steps: Sequence[float], step_seconds: float, workdir: str,
+              rounds: int = 3) -> dict:
+    antnav, raw = interleaved_hops(count, rate, rounds)
     rec = recorder_steps(steps, step_seconds, "bench_rec", workdir) if steps else None
     out: dict[str, Any] = {
-        "scan_bytes": scan_payload_size(), "beams": BEAMS, "rate_hz": rate, "count": count,
+        "scan_bytes": scan_payload_size(), "beams": BEAMS, "rate_hz": rate, "count": antnav["count"],
         "antnav": antnav, "raw": raw,
         "ratio_p50": antnav["p50_ms"] / raw["p50_ms"] if raw["p50_ms"] > 0 else float("nan"),
         "ratio_p99": antnav["p99_ms"] / raw["p99_ms"] if raw["p99_ms"] > 0 else float("nan"),
@@ -328,11 +343,12 @@ def run_bench(count: int, rate: float, steps: Sequence[float], step_seconds: flo
 
 def format_text(r: dict) -> str:
     a, w = r["antnav"], r["raw"]
-    lines = [f"one hop, {r['beams']}-beam Scan ({r['scan_bytes']} bytes) at {r['rate_hz']:g} Hz, {r['count']} samples:",
+    lines = [f"one hop, {r['beams']}-beam Scan ({r['scan_bytes']} bytes) at {r['rate_hz']:g} Hz, {r['count']} samples "
+             f"each, {a['rounds']} alternating rounds:",
              f"  antnav (Service.publish -> Service decode): p50 {a['p50_ms']:.3f} ms  p99 {a['p99_ms']:.3f} ms  "
-             f"mean {a['mean_ms']:.3f} ms  max {a['max_ms']:.3f} ms  ({a['received']}/{a['sent']} received)",
+             f"mean {a['mean_ms']:.3f} ms  max {a['max_ms']:.3f} ms",
              f"  raw zenoh (put bytes -> callback):         p50 {w['p50_ms']:.3f} ms  p99 {w['p99_ms']:.3f} ms  "
-             f"mean {w['mean_ms']:.3f} ms  max {w['max_ms']:.3f} ms  ({w['received']}/{w['sent']} received)",
+             f"mean {w['mean_ms']:.3f} ms  max {w['max_ms']:.3f} ms",
              f"  ratio antnav / raw: p50 {r['ratio_p50']:.2f}x  p99 {r['ratio_p99']:.2f}x  "
              f"(target p50 <= {TARGET_RATIO}x: {'met' if r['targets']['ratio_p50_met'] else 'MISSED'})"]
     rec = r["recorder"]
@@ -377,15 +393,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--rate", type=float, default=200.0, help="scans/s of the latency runs (default 200)")
     parser.add_argument("--steps", default="1000,2000,4000,8000", help="recorder offered rates, scans/s")
     parser.add_argument("--step-seconds", type=float, default=2.0, help="seconds per recorder step (default 2)")
+    parser.add_argument("--rounds", type=int, default=3, help="alternating antnav / raw latency rounds (default 3)")
     args = parser.parse_args(argv)
-    if args.count < 1 or not (args.rate > 0) or not (args.step_seconds > 0):
-        parser.error("--count, --rate and --step-seconds must be positive")
+    if args.count < 1 or args.rounds < 1 or not (args.rate > 0) or not (args.step_seconds > 0):
+        parser.error("--count, --rounds, --rate and --step-seconds must be positive")
     try:
         steps = [float(s) for s in args.steps.split(",") if s.strip()]
     except ValueError:
         parser.error(f"--steps: expected comma-separated rates, got {args.steps!r}")
     with tempfile.TemporaryDirectory(prefix="antnav-bench-") as workdir:
-        result = run_bench(args.count, args.rate, steps, args.step_seconds, workdir)
+        result = run_bench(args.count, args.rate, steps, args.step_seconds, workdir, rounds=args.rounds)
     if args.json:
         print(json.dumps(result, sort_keys=True))
     else:

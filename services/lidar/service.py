@@ -47,8 +47,15 @@ class LidarServiceParams:
 
 
 def scan_from_raw(raw: RawScan, params: LidarServiceParams, seq: int, stamp: int) -> Scan:
-    """A device revolution -> the uniform `Scan` message (ranges outside the limits per conventions)."""
-    angle_min, inc, ranges, intens = bin_uniform(raw, params.beams)
+    """A device revolution -> the uniform `Scan` message (ranges outside the limits per conventions).
+
+    The beams sit on the simulator's full-circle lattice (`services.sim.scenario.LidarParams`):
+    beam i at `-pi + i * 2 pi / beams`, so that a device and the `sim` backend publish the same
+    angle for the same beam index. `bin_uniform` numbers its beams from `-pi + increment` to
+    `+pi`; `+pi` and `-pi` are one direction, so its last beam becomes beam 0.
+    """
+    _angle_min, inc, ranges, intens = bin_uniform(raw, params.beams)
+    angle_min, ranges, intens = -np.pi, np.roll(ranges, 1), np.roll(intens, 1)
     ranges = np.where(np.isfinite(ranges) & (ranges > params.range_max), np.inf, ranges).astype(np.float32)
     return Scan(stamp=stamp, seq=seq, angle_min=angle_min, angle_increment=inc, range_min=params.range_min,
                 range_max=params.range_max, ranges=ranges, intensities=intens.astype(np.float32),
