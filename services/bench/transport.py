@@ -10,7 +10,7 @@ peers on 127.0.0.1 with explicit endpoints and multicast scouting off:
    first 8 bytes, read back in the subscriber callback; no antnav code on either side.
 3. the ratio of the two.
 4. the recorder: a recorder process and a sender stepping the offered rate (default 1000,
-   2000, 4000, 8000 scans/s, a few seconds each, one topic per step); the file is read back
+   2000, 4000, 8000, 16000 scans/s, two seconds each, one topic per step); the file is read back
    and what was written per step is counted against what was sent. A step is sustained when
    nothing was lost and the sender reached 90 % of the offered rate; the result is the highest
    offered rate of a sustained step (with the rate the sender actually achieved in it).
@@ -391,7 +391,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--count", type=int, default=1000, help="latency samples per one-hop run (default 1000)")
     parser.add_argument("--rate", type=float, default=200.0, help="scans/s of the latency runs (default 200)")
-    parser.add_argument("--steps", default="1000,2000,4000,8000", help="recorder offered rates, scans/s")
+    parser.add_argument("--steps", default="1000,2000,4000,8000,16000", help="recorder offered rates, scans/s")
     parser.add_argument("--step-seconds", type=float, default=2.0, help="seconds per recorder step (default 2)")
     parser.add_argument("--rounds", type=int, default=3, help="alternating antnav / raw latency rounds (default 3)")
     args = parser.parse_args(argv)

@@ -10,11 +10,17 @@ Clocks:
   lockstep   the world advances one LiDAR period only when the wheel command answering the
              last scan has arrived (matched by its `scan_stamp`); stamps are simulation time,
              so a run is deterministic for a seed and as fast as the pipeline.
+
+Emulated devices (`emulate_devices`, real time only): the process also hosts an RPLIDAR and a
+ROSArduinoBridge controller on ptys under `device_dir` (`services.sim.devices`), fed by the world,
+for lidar and motor services with their serial backends. The world's scan and encoder counts then
+reach the stack through the devices only, so `sim/scan` and `sim/wheel_ticks` are not published.
 """
 from __future__ import annotations
 
 import logging
 import math
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,11 +50,18 @@ class SimParams:
     start_delay_s: float = 0.5  # after they are alive, let their subscriptions settle
     time_limit_s: float = 0.0  # 0: the scenario's
     stop_on_collision: bool = True
+    emulate_devices: bool = False  # host the RPLIDAR and motor-controller emulators (services.sim.devices)
+    device_dir: str = ""  # folder of the emulated ports' symlinks
 
     def __post_init__(self):
         for name in ("physics_dt", "ticks_hz", "state_hz", "speedup", "lockstep_timeout_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0")
+        if self.emulate_devices and self.lockstep:
+            raise ValueError("emulate_devices runs in real time only: the emulated devices keep wall-clock "
+                             "time, so they cannot wait for the pipeline as lockstep does")
+        if self.emulate_devices and (self.speedup != 1.0 or not self.device_dir):
+            raise ValueError("emulate_devices needs speedup 1 (the devices run on the wall clock) and a device_dir")
         object.__setattr__(self, "wait_for", tuple(self.wait_for))
 
 
@@ -151,7 +164,19 @@ class SimService(Service):
         self.commands = 0
         self.subscribe("sim/wheel_cmd", WheelCmd, self.on_wheel_cmd, check_age=False)
         self._t_ready = None
+        # The emulated devices read and drive the world from their own threads.
+        self.world_lock = threading.Lock()
+        self.devices = None
+        if p.emulate_devices:
+            from services.sim.devices import SimDevices
+
+            self.devices = SimDevices(self.scenario, lambda: self.core.world, self.on_device_wheels,
+                                      self.world_lock, p.device_dir).start()
         self.every(0.05, self.tick_start)
+
+    def teardown(self) -> None:
+        if self.devices is not None:
+            self.devices.stop()
 
     # ------------------------------------------------------------------ start and finish
     def stamp(self) -> int:
@@ -187,7 +212,8 @@ class SimService(Service):
         if self.finished_reason is not None:
             return
         self.finished_reason = reason
-        self.core.wheels = (0.0, 0.0)
+        with self.world_lock:
+            self.core.wheels = (0.0, 0.0)
         self.repeat_finish()
 
     def repeat_finish(self) -> None:
@@ -241,6 +267,13 @@ class SimService(Service):
     def tick_realtime(self) -> None:
         if self.finished_reason is not None:
             return
+        with self.world_lock:
+            reason = self._step_realtime()
+        if reason is not None:
+            self.finish(reason)
+
+    def _step_realtime(self) -> str | None:
+        """Advance the world to the wall clock and publish what falls due; the run's end reason, if any."""
         core, p = self.core, self.params
         target = (time.monotonic() - self._wall0) * p.speedup
         behind = target - core.world.time_s
@@ -251,8 +284,10 @@ class SimService(Service):
             self._publish_collisions()
         t = core.world.time_s
         stamp = self.stamp()
+        sensors = self.devices is None  # else the emulated devices carry the ticks and the scans
         if t >= self._sim_next_ticks:
-            self.publish("sim/wheel_ticks", core.ticks_msg(stamp))
+            if sensors:
+                self.publish("sim/wheel_ticks", core.ticks_msg(stamp))
             self._sim_next_ticks = t + 1.0 / p.ticks_hz
         if t >= self._sim_next_state:
             self.publish("sim/state", core.state_msg(stamp))
@@ -261,12 +296,13 @@ class SimService(Service):
             self.publish("goal", core.goal_msg(stamp))
             self._last_goal_wall = time.monotonic()
         if t >= self._sim_next_scan:
-            self.publish("sim/scan", core.scan_msg(stamp))
+            if sensors:
+                self.publish("sim/scan", core.scan_msg(stamp))
             self._sim_next_scan = t + core.scan_period
         reason = core.finished()
         if reason is not None:
             self.publish("sim/state", core.state_msg(stamp))
-            self.finish(reason)
+        return reason
 
     # ------------------------------------------------------------------ commands
     def on_wheel_cmd(self, cmd: WheelCmd) -> None:
@@ -277,11 +313,20 @@ class SimService(Service):
         if self.params.lockstep and self.awaiting_scan is not None and cmd.scan_stamp == self.awaiting_scan:
             self.lockstep_step()
 
+    def on_device_wheels(self, left: float, right: float) -> None:
+        """The emulated controller's wheel speeds (called on its thread, with `world_lock` held)."""
+        self.commands += 1
+        if self.finished_reason is None:
+            self.core.wheels = (left, right)
+
     def health_extra(self) -> dict:
         s = self.core.summary()
-        return {"sim_time_s": s["sim_time_s"], "collisions": s["collisions"], "started": self.started,
-                "finished": self.finished_reason or "", "lockstep_timeouts": self.lockstep_timeouts,
-                "commands": self.commands}
+        extra = {"sim_time_s": s["sim_time_s"], "collisions": s["collisions"], "started": self.started,
+                 "finished": self.finished_reason or "", "lockstep_timeouts": self.lockstep_timeouts,
+                 "commands": self.commands}
+        if self.devices is not None:
+            extra.update(self.devices.health())
+        return extra
 
 
 if __name__ == "__main__":

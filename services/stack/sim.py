@@ -5,6 +5,10 @@ recorder) with the launcher, waits until the goal is reached, a collision, or th
 stops everything, and prints a summary (with --json, one JSON object). The exit code is 0 only
 if the goal was reached without collision. With no arguments it runs the default scenario and
 writes the recording and the plot to the current folder.
+
+With --emulate-devices (real time only) the simulator also hosts an RPLIDAR and a motor
+controller on pseudo-terminals, and the lidar and motor services drive them with their serial
+backends, as on the robot (services/sim/devices.py).
 """
 from __future__ import annotations
 
@@ -92,15 +96,18 @@ class Stack:
 
     def __init__(self, scenario, planner: str, lockstep: bool, seed: int, record: str, robot: str = "sim",
                  port: int = 0, log_dir: str | None = None, scenario_ref: str | None = None,
-                 edit_profile=None):
+                 edit_profile=None, emulate_devices: bool = False):
         self.scenario, self.robot, self.record = scenario, robot, os.path.abspath(record)
         self.port = port or free_port()
         self.work = tempfile.mkdtemp(prefix="antnav-sim-")
         self.log_dir = log_dir or os.path.join(self.work, "logs")
         os.makedirs(self.log_dir, exist_ok=True)
         self.profile_path = os.path.join(self.work, "profile.yaml")
+        # Emulated devices: the ports' symlinks live here (created by the simulator process).
+        self.device_dir = os.path.join(self.work, "dev") if emulate_devices else None
         profile = sim_profile(scenario, planner, lockstep, seed, self.record, self.port, robot,
-                              scenario_ref or (str(scenario.source) if scenario.source else scenario.name))
+                              scenario_ref or (str(scenario.source) if scenario.source else scenario.name),
+                              emulate_devices, self.device_dir)
         if edit_profile is not None:
             edit_profile(profile)
         dump_profile(profile, self.profile_path)
@@ -128,10 +135,13 @@ def run(args) -> dict:
     say = (lambda text: print(f"[sim] {text}", file=sys.stderr, flush=True)) if not args.quiet else None
     result: dict = {}
     slowest = None
-    with Stack(scenario, args.planner, args.lockstep, args.seed, args.record, robot, args.port, args.log_dir) as stack:
+    emulate = bool(getattr(args, "emulate_devices", False))
+    with Stack(scenario, args.planner, args.lockstep, args.seed, args.record, robot, args.port, args.log_dir,
+               emulate_devices=emulate) as stack:
         if say:
             say(f"scenario {scenario.name}, planner {args.planner}, {'lockstep' if args.lockstep else 'real time'}, "
-                f"seed {args.seed}; logs in {stack.log_dir}")
+                f"seed {args.seed}{', emulated devices in ' + stack.device_dir if emulate else ''}; "
+                f"logs in {stack.log_dir}")
         with connect(stack.port, robot) as transport:
             watch = RunWatch(transport, robot, say)
             wall_limit = args.wall_limit or max(120.0, 4.0 * scenario.time_limit_s)
@@ -140,7 +150,8 @@ def run(args) -> dict:
             result = watch.result
             slowest = slowest_service(transport, robot)
     record = stack.record
-    summary = {"scenario": scenario.name, "planner": args.planner, "lockstep": bool(args.lockstep), "seed": args.seed}
+    summary = {"scenario": scenario.name, "planner": args.planner, "lockstep": bool(args.lockstep), "seed": args.seed,
+               "emulate_devices": emulate}
     try:
         summary.update(run_summary(record, robot))
     except Exception as exc:  # a recording that cannot be read is reported, not hidden
@@ -168,7 +179,7 @@ def render(s: dict) -> str:
     slow = s.get("slowest_service") or {}
     lines = [
         f"scenario      {s['scenario']} (planner {s['planner']}, {'lockstep' if s['lockstep'] else 'real time'}, "
-        f"seed {s['seed']})",
+        f"seed {s['seed']}{', emulated devices' if s.get('emulate_devices') else ''})",
         f"reached       {'yes' if s.get('reached') else 'no'} ({s.get('reason', '?')})",
         f"collisions    {s.get('collisions')}",
         f"path length   {f(s.get('path_length_m'), ' m')}",
@@ -203,7 +214,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--log-dir", default=None)
     parser.add_argument("--wall-limit", type=float, default=None, help="give up after this many wall seconds")
     parser.add_argument("--quiet", action="store_true")
+    parser.add_argument("--emulate-devices", action="store_true",
+                        help="real time only: drive an emulated RPLIDAR and motor controller on ptys "
+                             "with the serial backends")
     args = parser.parse_args(argv)
+    if args.emulate_devices and args.lockstep:
+        print("antnav sim: --emulate-devices runs in real time only (the emulated devices keep wall-clock "
+              "time and cannot wait for the pipeline); drop --lockstep", file=sys.stderr)
+        return 2
     try:
         scenario = load_scenario(args.scenario)
     except ScenarioError as exc:

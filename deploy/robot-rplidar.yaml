@@ -1,0 +1,40 @@
+# A real robot: an RPLIDAR and a ROSArduinoBridge motor controller on the robot's computer,
+# the planning stages on the laptop. On the robot:   antnav launch deploy/robot-rplidar.yaml --host robot
+# On the laptop (same file, with zenoh.router pointing at the robot):
+#                                                    antnav launch deploy/robot-rplidar.yaml --host laptop
+# Both launchers run a router; the laptop's services reach the robot's through it (see
+# docs/deployment.md for a TLS setup across an untrusted network).
+robot: bot1
+zenoh:
+  router: tcp/0.0.0.0:7447
+  listen: tcp/0.0.0.0:0
+  multicast: true
+restart: {enabled: true, backoff_s: 0.5, max_backoff_s: 8.0, max_restarts: 50, stable_s: 10.0}
+services:
+  lidar:
+    host: robot
+    params: {backend: rplidar, port: /dev/ttyUSB0, baudrate: 115200, scan_mode: standard, motor: dtr,
+             beams: 720, range_max: 12.0}
+  motor:
+    host: robot
+    params: {backend: serial, port: /dev/ttyACM0, baudrate: 57600, ticks_per_rev: 1920, pid_rate_hz: 30,
+             wheel_radius: 0.0625, wheel_base: 0.35, max_forward: 0.2, max_omega: 1.0, deadline_s: 0.3}
+  odometry:
+    host: robot
+    params: {wheel_radius: 0.0625, wheel_base: 0.35, ticks_per_rev: 1920, counter_bits: 32}
+  perception:
+    host: laptop
+    params: {resolution: 0.1, robot_radius: 0.203, safety_distance: 0.2, max_range: 1.2, n_sectors: 36}
+  subgoal:
+    host: laptop
+    params: {alpha: 4.0, beta: 1.8, omega: 1.0}
+  planner:
+    host: laptop
+    params:
+      planner: improved_aco
+      planner_params: {ants: 20, iterations: 30, delta: 0.7, zeta: 0.3}
+      follower: {v_max: 0.2, omega_max: 1.0}
+  recorder:
+    host: laptop
+    restart: false
+    params: {path: recordings/bot1.mcap, split_duration: 600}
