@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import collections
 import datetime as _dt
+import gc
 import importlib.metadata
 import json
 import logging
@@ -38,6 +39,7 @@ from services.runtime.transport import Transport
 from .writer import RecordingError, RecordingWriter, WriterOptions
 
 _SHELL_KEYS = ("alive", "status", "param")
+SWITCH_INTERVAL_S = 0.0005  # GIL switch interval of the recorder program (see Recorder.cli)
 
 
 @dataclass(frozen=True)
@@ -120,6 +122,7 @@ class Recorder(Service):
         self._queue: collections.deque = collections.deque()
         self._count_lock = threading.Lock()
         self._writer_done = threading.Event()
+        self._wakeup = threading.Event()  # set by the callback when the writer may be asleep
         self._writer_thread: threading.Thread | None = None
         self._subscription = None
         self._writer: RecordingWriter | None = None
@@ -174,6 +177,8 @@ class Recorder(Service):
                 self.dropped += 1
                 return
         self._queue.append((key, payload, recv))
+        if not self._wakeup.is_set():  # a plain read; the lock of set() only when the writer sleeps
+            self._wakeup.set()
 
     def _write_loop(self) -> None:
         writer = self._writer
@@ -188,7 +193,9 @@ class Recorder(Service):
                 except IndexError:
                     if self._writer_done.is_set():
                         break
-                    time.sleep(0.002)
+                    self._wakeup.clear()
+                    if not queue:  # checked after clear(): a sample appended before it is seen here
+                        self._wakeup.wait(max(0.0, next_flush - time.monotonic()))
                 else:
                     depth = len(queue) + 1
                     if depth > self.peak_queue:
@@ -239,6 +246,7 @@ class Recorder(Service):
                 pass  # the session may already be closing; the queue is drained either way
             self._subscription = None
         self._writer_done.set()
+        self._wakeup.set()
         if self._writer_thread is not None:
             self._writer_thread.join()
         print(self.summary_line(), flush=True)
@@ -281,6 +289,25 @@ class Recorder(Service):
         g.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
 
     @classmethod
+    def cli(cls, argv: Sequence[str] | None = None) -> int:
+        """The recorder as a program: tune the process for receive times, then run as every service.
+
+        Receive times are taken on the Zenoh thread, which has to get the GIL from the writer
+        thread; at Python's default 5 ms switch interval that wait goes into the log times, so the
+        recorder switches every 0.5 ms. What is loaded now (modules, classes) lives as long as the
+        process: it is moved out of the collector's full passes, which otherwise hold the GIL for
+        milliseconds at a time.
+        """
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
+        gc.collect()
+        gc.freeze()
+        try:
+            return super().cli(argv)
+        except (ConfigError, RecordingError) as exc:  # raised before the loop: no path, cannot open
+            print(f"antnav record: error: {exc}", file=sys.stderr)
+            return 2
+
+    @classmethod
     def from_args(cls, config: ServiceConfig, args, transport: Transport) -> "Recorder":
         return cls(config, transport, params=RecorderParams.from_sources(config, args))
 
@@ -297,11 +324,7 @@ def _jsonable(value):
 
 def main(argv: Sequence[str] | None = None) -> int:
     """`antnav record OUT.mcap [flags]`."""
-    try:
-        return Recorder.cli(argv)
-    except (ConfigError, RecordingError) as exc:
-        print(f"antnav record: error: {exc}", file=sys.stderr)
-        return 2
+    return Recorder.cli(argv)
 
 
 if __name__ == "__main__":

@@ -220,6 +220,18 @@ class Service:
         self.max_proc_ms = max(self.max_proc_ms, ms)
         self._proc_ms.append(ms)
 
+    def _handle(self, item: tuple) -> None:
+        """One inbox item: a message, the newest message of a latest-only topic, or a posted call."""
+        kind, topic, payload, recv = item
+        if kind == "msg":
+            self._dispatch(topic, payload, recv)
+        elif kind == "latest":
+            with self._latest_lock:
+                payload, recv = self._latest.pop(topic)
+            self._dispatch(topic, payload, recv)
+        elif kind == "call":
+            payload()
+
     def _run_timers(self) -> float:
         """Run due timers; return the seconds until the next one is due."""
         now = time.monotonic()
@@ -251,17 +263,10 @@ class Service:
                         break
                     wait = min(wait, left)
                 try:
-                    kind, topic, payload, recv = self._inbox.get(timeout=max(wait, 0.0005))
+                    item = self._inbox.get(timeout=max(wait, 0.0005))
                 except queue.Empty:
                     continue
-                if kind == "msg":
-                    self._dispatch(topic, payload, recv)
-                elif kind == "latest":
-                    with self._latest_lock:
-                        payload, recv = self._latest.pop(topic)
-                    self._dispatch(topic, payload, recv)
-                elif kind == "call":
-                    payload()
+                self._handle(item)
         finally:
             self.teardown()
 
@@ -284,17 +289,10 @@ class Service:
         done = 0
         while done < max_items:
             try:
-                kind, topic, payload, recv = self._inbox.get_nowait()
+                item = self._inbox.get_nowait()
             except queue.Empty:
                 break
-            if kind == "msg":
-                self._dispatch(topic, payload, recv)
-            elif kind == "latest":
-                with self._latest_lock:
-                    payload, recv = self._latest.pop(topic)
-                self._dispatch(topic, payload, recv)
-            elif kind == "call":
-                payload()
+            self._handle(item)
             done += 1
         return done
 

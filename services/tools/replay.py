@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import gc
 import signal
 import sys
 import threading
@@ -32,6 +33,7 @@ from .mcapfile import McapFileError, iter_messages, read_summary
 
 _READ_AHEAD = 10000  # messages read ahead of their deadline at most
 _SLACK_NS = 2_000_000  # read ahead only while the next deadline is more than 2 ms away
+_SPIN_NS = 1_000_000  # yield instead of sleeping for the last millisecond before a deadline
 
 
 class ReplayError(ValueError):
@@ -157,9 +159,15 @@ def replay(opts: ReplayOptions, publish: Callable[[str, bytes], None],
                 # read ahead (chunks are decompressed as they are reached) while there is slack
                 while len(ahead) < _READ_AHEAD and due - clock() > _SLACK_NS and pull():
                     pass
-                wait = due - clock()
+                # Sleep to just before the deadline, then yield the CPU until it: waking from a
+                # sleep on a busy machine can take milliseconds, a runnable process is back sooner.
+                # The spin is at most a tenth of the gap, so a fast replay does not burn a core.
+                spin = min(_SPIN_NS, max(0, due - last_due) // 10)
+                wait = due - spin - clock()
                 if wait > 0:
                     sleep(wait / 1e9)
+                while clock() < due:
+                    sleep(0)
                 late = clock() - due
                 if late > max_late:
                     max_late = late
@@ -281,6 +289,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 1
         try:
             publish = _declared_publishers(transport, opts)
+            # Everything alive now (modules, the session) stays alive: keep it out of the garbage
+            # collector's full passes, which otherwise stall a publish by milliseconds.
+            gc.freeze()
             result = replay(opts, publish, stop=stop)
         except (ReplayError, McapFileError) as exc:
             print(f"antnav replay: {exc}", file=sys.stderr)

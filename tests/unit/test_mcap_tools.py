@@ -153,7 +153,7 @@ def test_replay_keeps_spacing_with_absolute_deadlines(tmp_path):
         due = t_first + (log - original[0][1]) / 2.0
         # lateness does not accumulate: each publish is within one oversleep of its own deadline
         assert due <= when <= due + 300_000 + 1
-    assert result["messages"] == len(original) and result["max_late_ms"] == pytest.approx(0.3, abs=0.01)
+    assert result["messages"] == len(original) and 0 < result["max_late_ms"] <= 0.3 + 1e-6
 
 
 def test_replay_start_end_topics_robot_and_loop(tmp_path):
