@@ -117,7 +117,9 @@ class LidarService(Service):
                 pass
 
     def _publish_raw(self, raw: RawScan) -> None:
-        self.publish("scan", scan_from_raw(raw, self.params, self.seq, self.now_ns()))
+        import time
+        age = time.monotonic_ns() - raw.t_start_ns
+        self.publish("scan", scan_from_raw(raw, self.params, self.seq, self.now_ns() - age))
         self.seq += 1
 
     def health_extra(self) -> dict:

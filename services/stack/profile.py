@@ -41,6 +41,7 @@ def stack_params(scenario: Scenario, planner: str = "improved_aco", lockstep: bo
 
         ports = device_paths(device_dir or "")
         sim.update({"emulate_devices": True, "device_dir": device_dir})
+        perception["pairing"] = "wait"
         # The device measures what the scenario's LiDAR does; a pty has no DTR line for the motor.
         lidar = {"backend": "rplidar", "port": ports.lidar, "motor": "none", "beams": device_lidar_beams(scenario),
                  "range_min": scenario.lidar.range_min, "range_max": scenario.lidar.range_max}
