@@ -4,25 +4,29 @@ Backends (`backend` parameter):
   sim      the simulator's ray-cast sweeps, received on `sim/scan` and republished on `scan`.
   rplidar  a Slamtec RPLIDAR on `port` (`scan_mode` standard or express, `motor` dtr/pwm/none).
   ydlidar  an EAI YDLIDAR (X4/G4 family point packets) on `port`.
+  replay   the scans of an MCAP recording (`file`; the first topic ending in `/scan`, or `topic`),
+           published with their original spacing (times `rate`), re-stamped with the current time
+           (`restamp`, default true, so that consumers judge their age as for a live sensor), and
+           `loop` to start again at the end. Real logs imported with `antnav import carmen` play here.
 A serial device is read on its own thread; each revolution is resampled onto `beams` uniform
 beams (nearest sample per beam, closest range kept) and published with the revolution's end
 time as its stamp. Read errors are counted in the health report and the backend reconnects.
-(Recorded scans are replayed with `antnav replay FILE --topics scan`.)
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import threading
 from dataclasses import dataclass
 
 import numpy as np
 
-from messages import Scan
+from messages import MessageError, Scan
 from services.lidar.backends import LidarError, RawScan, bin_uniform
 from services.runtime import Service
 from services.runtime.params import build_params
 
-BACKENDS = ("sim", "rplidar", "ydlidar")
+BACKENDS = ("sim", "rplidar", "ydlidar", "replay")
 
 
 @dataclass(frozen=True)
@@ -36,12 +40,22 @@ class LidarServiceParams:
     scan_mode: str = "standard"
     motor: str = "dtr"
     read_timeout_s: float = 1.0
+    # replay backend
+    file: str = ""
+    topic: str = ""
+    rate: float = 1.0
+    restamp: bool = True
+    loop: bool = False
 
     def __post_init__(self):
         if self.backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
-        if self.backend != "sim" and not self.port:
+        if self.backend in ("rplidar", "ydlidar") and not self.port:
             raise ValueError(f"the {self.backend} backend needs a port")
+        if self.backend == "replay" and not self.file:
+            raise ValueError("the replay backend needs a file (an MCAP recording)")
+        if not self.rate > 0:
+            raise ValueError(f"rate must be > 0, got {self.rate}")
         if self.beams < 1 or not (0 <= self.range_min < self.range_max):
             raise ValueError("need beams >= 1 and 0 <= range_min < range_max")
 
@@ -86,6 +100,10 @@ class LidarService(Service):
         self.backend = None
         if self.params.backend == "sim":
             self.subscribe("sim/scan", Scan, self.on_sim_scan)
+        elif self.params.backend == "replay":
+            self.replayed = 0
+            self._reader = threading.Thread(target=self._replay_loop, name="lidar-replay", daemon=True)
+            self._reader.start()
         else:
             self.backend = make_serial_backend(self.params)
             self._reader = threading.Thread(target=self._read_loop, name="lidar-reader", daemon=True)
@@ -115,6 +133,40 @@ class LidarService(Service):
                 self.backend.close()
             except LidarError:
                 pass
+
+    def _replay_loop(self) -> None:
+        """Replay thread: the recording's scans at their recorded spacing, handed to the loop."""
+        import time
+
+        from services.tools.mcapfile import iter_messages
+
+        p = self.params
+        while not self.stopping:
+            t_first = None
+            t_wall0 = time.monotonic()
+            for channel, message in iter_messages(p.file):
+                if not (channel.topic == p.topic if p.topic else channel.topic.endswith("/scan")):
+                    continue
+                t_first = message.log_time if t_first is None else t_first
+                due = t_wall0 + (message.log_time - t_first) / 1e9 / p.rate
+                if self._stop.wait(max(0.0, due - time.monotonic())):
+                    return
+                self.post(lambda data=message.data: self._publish_replayed(data))
+            if not p.loop or t_first is None:
+                return
+
+    def _publish_replayed(self, data: bytes) -> None:
+        try:
+            scan = Scan.decode(data)
+        except MessageError as exc:
+            self.decode_errors += 1
+            self.log(logging.WARNING, "replay", f"lidar: a recorded scan does not decode: {exc}")
+            return
+        if self.params.restamp:
+            scan = dataclasses.replace(scan, stamp=self.now_ns(), seq=self.seq)
+        self.seq += 1
+        self.replayed += 1
+        self.publish("scan", scan)
 
     def _publish_raw(self, raw: RawScan) -> None:
         import time
