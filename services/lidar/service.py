@@ -10,13 +10,16 @@ Backends (`backend` parameter):
            `loop` to start again at the end. Real logs imported with `antnav import carmen` play here.
 A serial device is read on its own thread; each revolution is resampled onto `beams` uniform
 beams (nearest sample per beam, closest range kept) and published with the revolution's end
-time as its stamp. Read errors are counted in the health report and the backend reconnects.
+time as its stamp (`stamp: end`), or the time of its first sample (`stamp: start`: the moment
+the sweep began, to pair it with the odometry of that moment by stamp). Read errors are counted
+in the health report and the backend reconnects.
 """
 from __future__ import annotations
 
 import dataclasses
 import logging
 import threading
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +30,7 @@ from services.runtime import Service
 from services.runtime.params import build_params
 
 BACKENDS = ("sim", "rplidar", "ydlidar", "replay")
+STAMPS = ("end", "start")
 
 
 @dataclass(frozen=True)
@@ -40,6 +44,7 @@ class LidarServiceParams:
     scan_mode: str = "standard"
     motor: str = "dtr"
     read_timeout_s: float = 1.0
+    stamp: str = "end"  # a device revolution's stamp: its last sample ("end") or its first ("start")
     # replay backend
     file: str = ""
     topic: str = ""
@@ -50,6 +55,8 @@ class LidarServiceParams:
     def __post_init__(self):
         if self.backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
+        if self.stamp not in STAMPS:
+            raise ValueError(f"stamp must be one of {STAMPS}, got {self.stamp!r}")
         if self.backend in ("rplidar", "ydlidar") and not self.port:
             raise ValueError(f"the {self.backend} backend needs a port")
         if self.backend == "replay" and not self.file:
@@ -169,9 +176,11 @@ class LidarService(Service):
         self.publish("scan", scan)
 
     def _publish_raw(self, raw: RawScan) -> None:
-        import time
-        age = time.monotonic_ns() - raw.t_start_ns
-        self.publish("scan", scan_from_raw(raw, self.params, self.seq, self.now_ns() - age))
+        stamp = self.now_ns()
+        if self.params.stamp == "start":
+            # The backend's times are time.monotonic_ns: move the stamp back by the sweep's age.
+            stamp = max(0, stamp - (time.monotonic_ns() - raw.t_start_ns))
+        self.publish("scan", scan_from_raw(raw, self.params, self.seq, stamp))
         self.seq += 1
 
     def health_extra(self) -> dict:

@@ -129,7 +129,11 @@ class MotorService(Service):
             self.backend = RosArduinoBackend(RosArduinoParams(
                 port=p.port, baudrate=p.baudrate, ticks_per_rev=p.ticks_per_rev, pid_rate_hz=p.pid_rate_hz,
                 boot_wait_s=p.boot_wait_s))
-        self.backend.open()
+        try:
+            self.backend.open()
+        except Exception as exc:  # a port that appears late (USB adapter, emulator): the backend reconnects
+            self.state = "degraded"
+            self.log(logging.WARNING, "open", f"motor: controller not reachable yet ({exc!r}); retrying")
         self.subscribe("cmd_vel", CmdVel, self.on_cmd)
         self.every(p.poll_period_s, self.poll)
 

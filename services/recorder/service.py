@@ -214,10 +214,10 @@ class Recorder(Service):
                                  f"recorder: {self.dropped - reported_drops} samples dropped, queue full "
                                  f"(--queue {self.params.queue}); {self.dropped} in all")
                         reported_drops = self.dropped
-        except RecordingError as exc:
-            self.write_error = str(exc)
+        except Exception as exc:  # a disk that is full or gone (RecordingError), or a fault here
+            self.write_error = str(exc) if isinstance(exc, RecordingError) else repr(exc)
             self.state = "error"
-            self.logger.error("recorder: %s; stopping", exc)
+            self.logger.error("recorder: writing stopped: %s; stopping the service", self.write_error)
             self.stop()
         finally:
             try:

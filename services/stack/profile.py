@@ -41,10 +41,13 @@ def stack_params(scenario: Scenario, planner: str = "improved_aco", lockstep: bo
 
         ports = device_paths(device_dir or "")
         sim.update({"emulate_devices": True, "device_dir": device_dir})
-        perception["pairing"] = "wait"
         # The device measures what the scenario's LiDAR does; a pty has no DTR line for the motor.
+        # A revolution reaches the stack one period after its sweep began: stamped with its first
+        # sample and paired with the odometry of that time, it is drawn from the pose it was taken at
+        # (the newest odometry would be up to a period late, and smear obstacles while turning).
         lidar = {"backend": "rplidar", "port": ports.lidar, "motor": "none", "beams": device_lidar_beams(scenario),
-                 "range_min": scenario.lidar.range_min, "range_max": scenario.lidar.range_max}
+                 "range_min": scenario.lidar.range_min, "range_max": scenario.lidar.range_max, "stamp": "start"}
+        perception["pairing"] = "wait"
         # The emulated firmware counts the robot's encoder ticks; no bootloader wait on a pty.
         motor.update({"backend": "serial", "port": ports.motor, "boot_wait_s": 0.0,
                       "ticks_per_rev": float(robot.ticks_per_rev), "pid_rate_hz": PID_RATE_HZ})

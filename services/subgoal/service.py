@@ -15,7 +15,7 @@ from messages import Goal, Grid, SubGoal
 from services.common.grid import LocalGrid
 from services.runtime import Service
 from services.runtime.params import build_params
-from services.subgoal.cost import SubgoalParams, select_subgoal
+from services.subgoal.cost import SubgoalParams, select_subgoal, warmup
 from services.subgoal.errors import NoSubgoal
 
 
@@ -66,9 +66,7 @@ class SubgoalService(Service):
 
     def setup(self) -> None:
         self.stage = stage_from_params(self.config.params)
-        # warm the kernels on a tiny grid so the first real grid meets its budget
-        tiny = np.zeros((5, 5), np.int8)
-        select_subgoal(LocalGrid(tiny, 1.0, -2.0, -2.0, 2, 2), (0.0, 0.0, 0.0), (10.0, 0.0), self.stage.params)
+        warmup()  # compile the kernels so that the first real grid meets its budget
         self.subscribe("goal", Goal, self.stage.add_goal, check_age=False)
         self.subscribe("grid", Grid, self.on_grid, latest_only=True)
 

@@ -33,7 +33,7 @@ from .mcapfile import McapFileError, iter_messages, read_summary
 
 _READ_AHEAD = 10000  # messages read ahead of their deadline at most
 _SLACK_NS = 2_000_000  # read ahead only while the next deadline is more than 2 ms away
-_SPIN_NS = 1_000_000  # yield instead of sleeping for the last millisecond before a deadline
+_SPIN_NS = 1_000_000  # spin instead of sleeping for the last millisecond before a deadline
 
 
 class ReplayError(ValueError):
@@ -159,15 +159,15 @@ def replay(opts: ReplayOptions, publish: Callable[[str, bytes], None],
                 # read ahead (chunks are decompressed as they are reached) while there is slack
                 while len(ahead) < _READ_AHEAD and due - clock() > _SLACK_NS and pull():
                     pass
-                # Sleep to just before the deadline, then yield the CPU until it: waking from a
-                # sleep on a busy machine can take milliseconds, a runnable process is back sooner.
+                # Sleep to just before the deadline, then spin to it: waking from a sleep on a busy
+                # machine can take milliseconds, a process that is already running does not wait.
                 # The spin is at most a tenth of the gap, so a fast replay does not burn a core.
                 spin = min(_SPIN_NS, max(0, due - last_due) // 10)
                 wait = due - spin - clock()
                 if wait > 0:
                     sleep(wait / 1e9)
                 while clock() < due:
-                    sleep(0)
+                    pass
                 late = clock() - due
                 if late > max_late:
                     max_late = late

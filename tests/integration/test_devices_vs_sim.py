@@ -25,8 +25,11 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import subprocess
 import sys
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -39,7 +42,10 @@ from services.lidar.service import LidarServiceParams, scan_from_raw
 from services.motor.rosarduino_backend import RosArduinoBackend, RosArduinoParams, rad_s_to_ticks_per_frame
 from services.motor.service import MotorParams, MotorStage
 from services.sim.scenario import Pose, load_scenario
-from services.sim.service import SimCore, SimParams
+from services.runtime import MemoryBus, ServiceConfig
+from services.sim.devices import device_paths
+from services.sim.service import SimCore, SimParams, SimService
+from services.stack.profile import stack_params
 from services.tools.mcapfile import iter_messages
 
 S = 1_000_000_000
@@ -272,3 +278,68 @@ def test_emulated_devices_refuse_lockstep(tmp_path):
     assert out.returncode == 2
     assert "--emulate-devices runs in real time only" in out.stderr
     assert not list(tmp_path.iterdir())  # refused before anything was started or written
+
+
+def test_sim_service_hosts_the_devices_fed_by_its_world(tmp_path):
+    """In process: the simulator's emulated ports answer the serial backends from its world."""
+    device_dir = str(tmp_path / "dev")
+    ports = device_paths(device_dir)
+    bus = MemoryBus()
+    svc = SimService(ServiceConfig(service="sim", robot="dev", params={
+        "scenario": "default", "emulate_devices": True, "device_dir": device_dir, "start_delay_s": 0.0}),
+        bus.transport())
+    loop = threading.Thread(target=svc.run, name="sim-loop", daemon=True)
+    loop.start()
+    robot = SCENARIO.robot
+    lidar = motor = None
+    try:
+        deadline = time.monotonic() + 5.0
+        while not (os.path.lexists(ports.lidar) and os.path.lexists(ports.motor)) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        lidar = RplidarBackend(RplidarParams(SerialParams(ports.lidar, poll_s=0.01), motor="none"))
+        lidar.open()
+        raw = lidar.read_scan(2.0)
+        with svc.world_lock:  # the robot is at rest: the world's sweep is what the device streamed
+            expected = svc.core.scan_msg(stamp=1)
+        dev = scan_from_raw(raw, _lidar_params(), seq=0, stamp=1)
+        assert _same(dev.ranges, expected.ranges, DIST_TOL["standard"]).all()
+
+        motor = RosArduinoBackend(RosArduinoParams(ports.motor, ticks_per_rev=float(robot.ticks_per_rev),
+                                                   boot_wait_s=0.0, reply_timeout_s=1.0))
+        motor.open()
+        motor.set_wheel_speeds(4.0, 4.0)
+        q = 2.0 * math.pi * 30.0 / robot.ticks_per_rev
+        assert svc.core.wheels == pytest.approx((q * round(4.0 / q), q * round(4.0 / q)), abs=1e-12)
+        time.sleep(0.5)
+        left, right = motor.read_encoders()
+        with svc.world_lock:
+            world_ticks, x = svc.core.world.ticks(), svc.core.world.pose[0]
+        assert 0 < left <= world_ticks[0] and 0 < right <= world_ticks[1]  # counts come from the world
+        assert x > 0.05  # and the world's wheels turned
+        motor.set_wheel_speeds(0.0, 0.0)
+        assert svc.core.wheels == (0.0, 0.0)
+    finally:
+        for backend in (lidar, motor):
+            if backend is not None:
+                backend.close()
+        svc.stop()
+        loop.join(timeout=5.0)
+    topics = {key.split("/", 2)[-1] for key, _payload in bus.published}
+    assert "sim/state" in topics and not topics & {"sim/scan", "sim/wheel_ticks"}
+    assert not os.path.lexists(ports.lidar) and not os.path.lexists(ports.motor)  # teardown unplugged them
+
+
+def test_emulated_devices_profile_blocks(tmp_path):
+    blocks = stack_params(SCENARIO, emulate_devices=True, device_dir=str(tmp_path))
+    ports = device_paths(str(tmp_path))
+    assert blocks["sim"]["emulate_devices"] is True and blocks["sim"]["device_dir"] == str(tmp_path)
+    assert blocks["lidar"]["backend"] == "rplidar" and blocks["lidar"]["port"] == ports.lidar
+    assert blocks["lidar"]["range_max"] == SCENARIO.lidar.range_max and blocks["lidar"]["stamp"] == "start"
+    assert blocks["perception"]["pairing"] == "wait"
+    motor = blocks["motor"]
+    assert (motor["backend"], motor["port"], motor["boot_wait_s"]) == ("serial", ports.motor, 0.0)
+    assert motor["ticks_per_rev"] == blocks["odometry"]["ticks_per_rev"] == SCENARIO.robot.ticks_per_rev
+    with pytest.raises(ValueError, match="real time only"):
+        stack_params(SCENARIO, lockstep=True, emulate_devices=True, device_dir=str(tmp_path))
+    with pytest.raises(ValueError, match="real time only"):
+        SimParams(lockstep=True, emulate_devices=True, device_dir=str(tmp_path))

@@ -86,8 +86,9 @@ def test_replay_rate_1_rerecorded_keeps_order_payloads_and_spacing(tmp_path):
     assert [t for t, _l, _d in copy] == [t.replace("antnav/orig/", f"antnav/{robot}/") for t, _l, _d in original]
     gaps_a = np.diff([lt for _t, lt, _d in original]) / 1e6
     gaps_b = np.diff([lt for _t, lt, _d in copy]) / 1e6
-    worst = float(np.max(np.abs(gaps_b - gaps_a)))
-    assert worst <= 5.0, f"spacing off by up to {worst:.2f} ms"
+    err = np.abs(gaps_b - gaps_a)
+    worst = float(np.max(err))
+    assert worst <= 5.0, f"spacing off by up to {worst:.2f} ms at gap {int(np.argmax(err))}; replay: {r_out.strip()}"
     # and no drift: the whole span agrees as well
     span_a = (original[-1][1] - original[0][1]) / 1e6
     span_b = (copy[-1][1] - copy[0][1]) / 1e6
