@@ -90,21 +90,36 @@ class Message:
     VERSION: ClassVar[int] = 1
     TOPIC: ClassVar[str]  # default topic under antnav/<robot>/
 
+    # -- field table --------------------------------------------------------
+    @classmethod
+    def _field_table(cls) -> tuple[tuple[str, Field, bool], ...]:
+        """(name, spec, optional) per field, built once per class: the codec runs on every message,
+        and dataclasses.fields() per call is a measurable part of a hop's latency."""
+        table = cls.__dict__.get("_FIELD_TABLE")
+        if table is None:
+            table = tuple(
+                (f.name, f.metadata["spec"],
+                 f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING)
+                for f in dataclasses.fields(cls)  # type: ignore[arg-type]
+            )
+            setattr(cls, "_FIELD_TABLE", table)
+        return table
+
     # -- encode -------------------------------------------------------------
     def to_wire(self) -> dict:
         out: dict[str, Any] = {"_type": self.TYPE, "_v": self.VERSION}
-        for f in dataclasses.fields(self):  # type: ignore[arg-type]
-            spec: Field = f.metadata["spec"]
-            value = getattr(self, f.name)
-            if spec.kind == "array":
-                arr = np.ascontiguousarray(value, dtype=np.dtype(spec.dtype))
-                out[f.name] = {"dtype": spec.dtype, "shape": list(arr.shape), "data": arr.tobytes()}
-            elif spec.kind == "map":
-                out[f.name] = dict(value)
-            elif spec.kind == "str_list":
-                out[f.name] = list(value)
+        for name, spec, _optional in self._field_table():
+            value = getattr(self, name)
+            kind = spec.kind
+            if kind == "array":
+                arr = np.ascontiguousarray(value, dtype=spec.dtype)
+                out[name] = {"dtype": spec.dtype, "shape": list(arr.shape), "data": arr.tobytes()}
+            elif kind == "map":
+                out[name] = dict(value)
+            elif kind == "str_list":
+                out[name] = list(value)
             else:
-                out[f.name] = value
+                out[name] = value
         return out
 
     def encode(self) -> bytes:
@@ -113,7 +128,8 @@ class Message:
     # -- decode -------------------------------------------------------------
     @classmethod
     def decode(cls, payload: bytes | bytearray | memoryview, max_bytes: int = MAX_PAYLOAD_BYTES):
-        payload = bytes(payload)
+        if not isinstance(payload, bytes):
+            payload = bytes(payload)
         if len(payload) > max_bytes:
             raise MessageError("too_large", f"{len(payload)} bytes > limit {max_bytes}")
         wire = unpack(payload)
@@ -130,13 +146,23 @@ class Message:
         if version != cls.VERSION:
             raise MessageError("unknown_version", f"{cls.TYPE} version {version!r}; this build reads {cls.VERSION}")
         values = {}
-        for f in dataclasses.fields(cls):  # type: ignore[arg-type]
-            spec: Field = f.metadata["spec"]
-            if f.name not in wire:
-                if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING:
+        for name, spec, optional in cls._field_table():
+            if name not in wire:
+                if optional:
                     continue  # optional field, absent: keep the default
-                raise MessageError("missing_field", f"{cls.TYPE}.{f.name}")
-            values[f.name] = _check(cls.TYPE, f.name, spec, wire[f.name])
+                raise MessageError("missing_field", f"{cls.TYPE}.{name}")
+            value = wire[name]
+            kind = spec.kind
+            # the common, valid cases without the generic checker (a hop's latency is spent here)
+            if kind == "int" and type(value) is int and spec.minimum is None and spec.maximum is None:
+                values[name] = value
+            elif kind == "float" and type(value) is float and spec.finite and math.isfinite(value) \
+                    and spec.minimum is None and spec.maximum is None:
+                values[name] = value
+            elif kind == "str" and type(value) is str:
+                values[name] = value
+            else:
+                values[name] = _check(cls.TYPE, name, spec, value)
         return cls(**values)
 
     # -- schema -------------------------------------------------------------
@@ -231,6 +257,16 @@ def _check(type_name: str, name: str, spec: Field, value: Any):
     return value
 
 
+_DTYPES: dict[str, np.dtype] = {}
+
+
+def _dtype(text: str) -> np.dtype:
+    dt = _DTYPES.get(text)
+    if dt is None:
+        dt = _DTYPES[text] = np.dtype(text)
+    return dt
+
+
 def _check_array(type_name: str, name: str, spec: Field, value: Any) -> np.ndarray:
     if not isinstance(value, dict) or set(value) != {"dtype", "shape", "data"}:
         _fail("wrong_field_type", type_name, name, "expected an array map {dtype, shape, data}")
@@ -248,7 +284,7 @@ def _check_array(type_name: str, name: str, spec: Field, value: Any) -> np.ndarr
     data = value["data"]
     if not isinstance(data, (bytes, bytearray)):
         _fail("wrong_field_type", type_name, name, "array data must be bytes")
-    dtype = np.dtype(spec.dtype)
+    dtype = _dtype(spec.dtype)
     count = math.prod(shape)
     if count * dtype.itemsize != len(data):
         _fail("array_mismatch", type_name, name, f"{len(data)} bytes for shape {shape} of {spec.dtype}")

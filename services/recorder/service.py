@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import collections
 import datetime as _dt
-import gc
 import importlib.metadata
 import json
 import logging
@@ -39,7 +38,6 @@ from services.runtime.transport import Transport
 from .writer import RecordingError, RecordingWriter, WriterOptions
 
 _SHELL_KEYS = ("alive", "status", "param")
-SWITCH_INTERVAL_S = 0.0005  # GIL switch interval of the recorder program (see Recorder.cli)
 
 
 @dataclass(frozen=True)
@@ -290,17 +288,9 @@ class Recorder(Service):
 
     @classmethod
     def cli(cls, argv: Sequence[str] | None = None) -> int:
-        """The recorder as a program: tune the process for receive times, then run as every service.
-
-        Receive times are taken on the Zenoh thread, which has to get the GIL from the writer
-        thread; at Python's default 5 ms switch interval that wait goes into the log times, so the
-        recorder switches every 0.5 ms. What is loaded now (modules, classes) lives as long as the
-        process: it is moved out of the collector's full passes, which otherwise hold the GIL for
-        milliseconds at a time.
-        """
-        sys.setswitchinterval(SWITCH_INTERVAL_S)
-        gc.collect()
-        gc.freeze()
+        """The recorder as a program: run as every service (whose shell tunes the GIL switch interval
+        and the collector, which matters here: receive times are taken on the Zenoh thread, and
+        a 5 ms switch interval would go into the log times)."""
         try:
             return super().cli(argv)
         except (ConfigError, RecordingError) as exc:  # raised before the loop: no path, cannot open

@@ -27,7 +27,7 @@ import msgpack
 from messages import Event, Health, Message, MessageError
 from messages.keys import alive_key, param_key, status_key, topic_key
 
-from .config import ServiceConfig, parse_service_args
+from .config import ConfigError, ServiceConfig, parse_service_args
 from .transport import MemoryTransport, Transport, ZenohTransport
 
 log = logging.getLogger("antnav")
@@ -77,6 +77,7 @@ class Service:
         self._latest: dict[str, tuple[bytes, int]] = {}
         self._latest_lock = threading.Lock()
         self._inputs: dict[str, _Input] = {}
+        self._run_lock = threading.RLock()  # one handler or timer at a time, whatever the thread
         self._timers: list[list] = []  # [period_s, next_due_monotonic, fn]
         self._stop = threading.Event()
         self._newest_stamp = 0
@@ -109,17 +110,25 @@ class Service:
         return topic_key(self.config.robot, topic)
 
     def subscribe(self, topic: str, msg_type: type[Message], handler: Callable[[Any], None],
-                  check_age: bool = True, latest_only: bool = False) -> None:
+                  check_age: bool = True, latest_only: bool = False, inline: bool = False) -> None:
         """Deliver decoded `msg_type` messages of `topic` to `handler` on the loop thread.
 
         check_age: refuse messages whose stamp is older than --max-age (counted as stale drops).
         latest_only: when inputs queue up, keep only the newest (older ones counted as superseded).
+        inline: run the handler on the transport's thread as the sample arrives, saving the hand-off
+            to the loop thread (a few hundred microseconds on a busy machine). Handlers still never
+            run at the same time as each other or as timers (one lock); for short handlers on the
+            latency path only.
         """
         self._inputs[topic] = _Input(topic, msg_type, handler, check_age, latest_only)
         self.msgs_in.setdefault(topic, 0)
 
         def on_sample(_key: str, payload: bytes, topic=topic, latest=latest_only):
             recv = self._wall()
+            if inline:
+                with self._run_lock:
+                    self._dispatch(topic, payload, recv)
+                return
             if latest:
                 with self._latest_lock:
                     had = topic in self._latest
@@ -222,6 +231,10 @@ class Service:
 
     def _handle(self, item: tuple) -> None:
         """One inbox item: a message, the newest message of a latest-only topic, or a posted call."""
+        with self._run_lock:
+            self._handle_locked(item)
+
+    def _handle_locked(self, item: tuple) -> None:
         kind, topic, payload, recv = item
         if kind == "msg":
             self._dispatch(topic, payload, recv)
@@ -240,7 +253,8 @@ class Service:
             period, due, fn = timer
             if now >= due:
                 try:
-                    fn()
+                    with self._run_lock:
+                        fn()
                 except Exception as exc:
                     self.handler_errors += 1
                     self.log(logging.ERROR, f"timer:{getattr(fn, '__name__', fn)}", f"{self.name}: timer failed: {exc!r}")
@@ -324,8 +338,13 @@ class Service:
         logging.basicConfig(level=os.environ.get("ANTNAV_LOG", "INFO"),
                             format="%(asctime)s %(name)s %(levelname)s %(message)s", stream=sys.stderr)
         config, args = parse_service_args(cls.name, argv, cls.description, cls.add_arguments)
+        tune_interpreter()
         with ZenohTransport(config) as transport:
-            svc = cls.from_args(config, args, transport)
+            try:
+                svc = cls.from_args(config, args, transport)
+            except ConfigError as exc:
+                print(f"antnav {cls.name}: {exc}", file=sys.stderr)
+                return 2
 
             def on_signal(_sig, _frame):
                 svc.stop()
@@ -338,6 +357,17 @@ class Service:
                 svc.logger.error("%s stopped on an error: %r", cls.name, exc)
                 return 1
         return 0
+
+
+def tune_interpreter() -> None:
+    """Settings for a service process: a short GIL switch interval, so that the loop thread takes
+    over from a Zenoh callback thread quickly (the default 5 ms shows up in a hop's latency), and
+    the start-up objects frozen out of the garbage collector, so that its pauses stay short."""
+    import gc
+
+    sys.setswitchinterval(0.0005)
+    gc.collect()
+    gc.freeze()
 
 
 def _plain(value):

@@ -177,6 +177,15 @@ def zenoh_config(cfg: ServiceConfig):
     if cfg.listen:
         conf.insert_json5("listen/endpoints", json.dumps(list(cfg.listen)))
     conf.insert_json5("scouting/multicast/enabled", json.dumps(cfg.multicast_enabled))
+    if not cfg.zenoh_config:
+        # zenoh >= 1.x sends payloads over a few KB between local peers through shared memory and
+        # builds that pool lazily, which stalls one early put of every session by 5-30 ms (a 720-beam
+        # Scan is over the threshold). Plain TCP on loopback is fast enough; a --config file may turn
+        # shared memory back on.
+        try:
+            conf.insert_json5("transport/shared_memory/enabled", "false")
+        except Exception:
+            pass  # a zenoh build without the shared-memory feature has no such key
     return conf
 
 

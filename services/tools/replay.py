@@ -264,9 +264,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if read_summary(args.file) is None:
         print(f"antnav replay: {args.file} has no summary; replaying its complete chunks in file order "
               f"(run antnav recover for an indexed copy)", file=sys.stderr)
-    import zenoh
-
-    from services.runtime.transport import ZenohTransport, zenoh_config
+    from services.runtime.service import tune_interpreter
+    from services.runtime.transport import ZenohTransport
 
     stop = threading.Event()
 
@@ -275,14 +274,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    zconf = zenoh_config(config)
-    if not config.zenoh_config:
-        # Zenoh's shared-memory path for payloads over 3 KB between local peers creates its pool
-        # lazily, stalling one put by 5 to 30 ms early in a session; that would show up as a
-        # distorted gap in the replayed timing. Without a configuration file, replay sends over
-        # the network path only.
-        zconf.insert_json5("transport/shared_memory/enabled", "false")
-    with ZenohTransport(config, session=zenoh.open(zconf)) as transport:
+    tune_interpreter()
+    with ZenohTransport(config) as transport:
         missing = _wait_for(transport, robot, args.wait_for, args.wait_timeout)
         if missing:
             print(f"antnav replay: not alive after {args.wait_timeout} s: {', '.join(missing)}", file=sys.stderr)

@@ -123,7 +123,7 @@ def test_scan_stops_at_a_damaged_chunk(tmp_path):
 
 # ---------------------------------------------------------------------------------------- replay
 class FakeClock:
-    """A monotonic clock that sleeping advances, plus a fixed lateness per sleep."""
+    """A monotonic clock: each reading takes 1 us, each sleep ends `oversleep_ns` late."""
 
     def __init__(self, oversleep_ns: int = 0):
         self.now = 5_000_000_000
@@ -131,6 +131,7 @@ class FakeClock:
         self.sleeps = 0
 
     def clock(self) -> int:
+        self.now += 1_000
         return self.now
 
     def sleep(self, s: float) -> None:
@@ -152,8 +153,8 @@ def test_replay_keeps_spacing_with_absolute_deadlines(tmp_path):
     for (when, _k, _p), (_topic, log, _d) in zip(sent, original):
         due = t_first + (log - original[0][1]) / 2.0
         # lateness does not accumulate: each publish is within one oversleep of its own deadline
-        assert due <= when <= due + 300_000 + 1
-    assert result["messages"] == len(original) and 0 < result["max_late_ms"] <= 0.3 + 1e-6
+        assert due - 20_000 <= when <= due + 300_000 + 20_000
+    assert result["messages"] == len(original) and 0 < result["max_late_ms"] <= 0.3 + 0.02
 
 
 def test_replay_start_end_topics_robot_and_loop(tmp_path):
