@@ -93,7 +93,7 @@ class BenchReceiver(Service):
         self.latencies: list[int] = []
 
     def setup(self) -> None:
-        self.subscribe("scan", Scan, self.on_scan, check_age=False, inline=self.config.param("inline", False))
+        self.subscribe("scan", Scan, self.on_scan, check_age=False)
 
     def on_scan(self, msg: Scan) -> None:
         self.latencies.append(self._wall() - msg.stamp)
@@ -249,19 +249,13 @@ def _kill(*procs: subprocess.Popen) -> None:
 
 
 def one_hop(kind: str, count: int, rate: float, robot: str) -> list[int]:
-    """Latencies (ns) of `count` scans at `rate` between a sender and a receiver process.
-
-    kind: "antnav" (the services' default: the receiver's Zenoh callback hands the payload to the
-    service's loop thread), "antnav-inline" (the receiver decodes and handles on the callback
-    thread: `subscribe(..., inline=True)`, to show what the hand-off costs), or "raw"."""
-    extra = ["--param", "inline=true"] if kind == "antnav-inline" else []
-    kind = "antnav" if kind == "antnav-inline" else kind
+    """Latencies (ns) of `count` scans at `rate` between a sender and a receiver process."""
     port = free_port()
     net = ["--robot", robot, "--multicast", "off"]
     common = ["--count", str(count + WARMUP), "--rate", str(rate), "--timeout", str(10 + 2 * count / rate)]
     recv = send = None
     try:
-        recv = _child(f"{kind}-recv", common + net + ["--listen", f"tcp/127.0.0.1:{port}"] + extra)
+        recv = _child(f"{kind}-recv", common + net + ["--listen", f"tcp/127.0.0.1:{port}"])
         wait_for = ["--wait-for", BenchReceiver.name] if kind == "antnav" else []
         send = _child(f"{kind}-send", common + net + ["--connect", f"tcp/127.0.0.1:{port}"] + wait_for)
         limit = 30 + 2 * count / rate
@@ -276,23 +270,20 @@ def one_hop(kind: str, count: int, rate: float, robot: str) -> list[int]:
     return got["latencies_ns"][WARMUP:]
 
 
-HOP_KINDS = ("antnav", "antnav-inline", "raw")
-
-
-def interleaved_hops(count: int, rate: float, rounds: int) -> dict[str, dict]:
-    """The one-hop runs of each kind taken in alternation, `rounds` each, samples pooled: on a shared
-    machine the load drifts, and alternating keeps the drift out of the ratios."""
+def interleaved_hops(count: int, rate: float, rounds: int) -> tuple[dict, dict]:
+    """antnav and raw one-hop runs taken in alternation, `rounds` each, samples pooled: on a shared
+    machine the load drifts, and alternating keeps the drift out of the ratio."""
     per = max(1, count // rounds)
-    pooled: dict[str, list[int]] = {kind: [] for kind in HOP_KINDS}
+    pooled: dict[str, list[int]] = {"antnav": [], "raw": []}
     for k in range(rounds):
-        for j, kind in enumerate(HOP_KINDS):
-            pooled[kind] += one_hop(kind, per, rate, f"bench_h{j}r{k}")
-    out = {}
-    for kind in HOP_KINDS:
+        for kind in ("antnav", "raw"):
+            pooled[kind] += one_hop(kind, per, rate, f"bench_{kind[0]}{k}")
+    out = []
+    for kind in ("antnav", "raw"):
         row = percentiles(pooled[kind])
         row.update(rounds=rounds, warmup_per_round=WARMUP)
-        out[kind] = row
-    return out
+        out.append(row)
+    return out[0], out[1]
 
 
 def recorder_steps(steps: Sequence[float], step_seconds: float, robot: str, workdir: str) -> dict:
@@ -337,15 +328,13 @@ def recorder_steps(steps: Sequence[float], step_seconds: float, robot: str, work
 
 def run_bench(count: int, rate: float, steps: Sequence[float], step_seconds: float, workdir: str,
               rounds: int = 3) -> dict:
-    hops = interleaved_hops(count, rate, rounds)
-    antnav, inline, raw = hops["antnav"], hops["antnav-inline"], hops["raw"]
+    antnav, raw = interleaved_hops(count, rate, rounds)
     rec = recorder_steps(steps, step_seconds, "bench_rec", workdir) if steps else None
     out: dict[str, Any] = {
         "scan_bytes": scan_payload_size(), "beams": BEAMS, "rate_hz": rate, "count": antnav["count"],
-        "antnav": antnav, "antnav_inline": inline, "raw": raw,
+        "antnav": antnav, "raw": raw,
         "ratio_p50": antnav["p50_ms"] / raw["p50_ms"] if raw["p50_ms"] > 0 else float("nan"),
         "ratio_p99": antnav["p99_ms"] / raw["p99_ms"] if raw["p99_ms"] > 0 else float("nan"),
-        "ratio_inline_p50": inline["p50_ms"] / raw["p50_ms"] if raw["p50_ms"] > 0 else float("nan"),
         "recorder": rec,
     }
     out["targets"] = {
@@ -362,9 +351,6 @@ def format_text(r: dict) -> str:
              f"each, {a['rounds']} alternating rounds:",
              f"  antnav (Service.publish -> Service decode): p50 {a['p50_ms']:.3f} ms  p99 {a['p99_ms']:.3f} ms  "
              f"mean {a['mean_ms']:.3f} ms  max {a['max_ms']:.3f} ms",
-             f"  antnav, handled on the callback thread:     p50 {r['antnav_inline']['p50_ms']:.3f} ms  "
-             f"p99 {r['antnav_inline']['p99_ms']:.3f} ms  (ratio p50 {r['ratio_inline_p50']:.2f}x: "
-             f"what the hand-off to the loop costs)",
              f"  raw zenoh (put bytes -> callback):         p50 {w['p50_ms']:.3f} ms  p99 {w['p99_ms']:.3f} ms  "
              f"mean {w['mean_ms']:.3f} ms  max {w['max_ms']:.3f} ms",
              f"  ratio antnav / raw: p50 {r['ratio_p50']:.2f}x  p99 {r['ratio_p99']:.2f}x  "

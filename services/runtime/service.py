@@ -77,7 +77,6 @@ class Service:
         self._latest: dict[str, tuple[bytes, int]] = {}
         self._latest_lock = threading.Lock()
         self._inputs: dict[str, _Input] = {}
-        self._run_lock = threading.RLock()  # one handler or timer at a time, whatever the thread
         self._timers: list[list] = []  # [period_s, next_due_monotonic, fn]
         self._stop = threading.Event()
         self._newest_stamp = 0
@@ -110,25 +109,17 @@ class Service:
         return topic_key(self.config.robot, topic)
 
     def subscribe(self, topic: str, msg_type: type[Message], handler: Callable[[Any], None],
-                  check_age: bool = True, latest_only: bool = False, inline: bool = False) -> None:
+                  check_age: bool = True, latest_only: bool = False) -> None:
         """Deliver decoded `msg_type` messages of `topic` to `handler` on the loop thread.
 
         check_age: refuse messages whose stamp is older than --max-age (counted as stale drops).
         latest_only: when inputs queue up, keep only the newest (older ones counted as superseded).
-        inline: run the handler on the transport's thread as the sample arrives, saving the hand-off
-            to the loop thread (a few hundred microseconds on a busy machine). Handlers still never
-            run at the same time as each other or as timers (one lock); for short handlers on the
-            latency path only.
         """
         self._inputs[topic] = _Input(topic, msg_type, handler, check_age, latest_only)
         self.msgs_in.setdefault(topic, 0)
 
         def on_sample(_key: str, payload: bytes, topic=topic, latest=latest_only):
             recv = self._wall()
-            if inline:
-                with self._run_lock:
-                    self._dispatch(topic, payload, recv)
-                return
             if latest:
                 with self._latest_lock:
                     had = topic in self._latest
@@ -231,10 +222,6 @@ class Service:
 
     def _handle(self, item: tuple) -> None:
         """One inbox item: a message, the newest message of a latest-only topic, or a posted call."""
-        with self._run_lock:
-            self._handle_locked(item)
-
-    def _handle_locked(self, item: tuple) -> None:
         kind, topic, payload, recv = item
         if kind == "msg":
             self._dispatch(topic, payload, recv)
@@ -253,8 +240,7 @@ class Service:
             period, due, fn = timer
             if now >= due:
                 try:
-                    with self._run_lock:
-                        fn()
+                    fn()
                 except Exception as exc:
                     self.handler_errors += 1
                     self.log(logging.ERROR, f"timer:{getattr(fn, '__name__', fn)}", f"{self.name}: timer failed: {exc!r}")

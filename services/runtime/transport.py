@@ -225,7 +225,11 @@ class ZenohTransport:
         def on_sample(sample):
             callback(str(sample.key_expr), sample.payload.to_bytes())
 
-        sub = self.session.declare_subscriber(key_expr, on_sample)
+        # Called directly on Zenoh's receive thread (indirect=False) rather than through the extra
+        # Python thread zenoh-python puts behind a plain callback: the shell's callbacks only stamp
+        # and enqueue (the service's loop does the work), so the second hand-off is pure latency.
+        handler = self._zenoh.handlers.Callback(on_sample, indirect=False)
+        sub = self.session.declare_subscriber(key_expr, handler)
         self._entities.append(sub)
         return sub
 

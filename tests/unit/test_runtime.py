@@ -194,24 +194,3 @@ def test_bad_profile_is_a_config_error(tmp_path):
     with pytest.raises(ConfigError, match="not valid YAML"):
         parse(["--profile", str(prof)])
 
-
-def test_inline_input_is_handled_on_the_delivering_thread():
-    import threading
-
-    class Inline(Echo):
-        def setup(self):
-            self.seen = []
-            self.threads = set()
-            self.subscribe("odom", Odometry, self.on_odom, inline=True)
-
-        def on_odom(self, msg):
-            self.threads.add(threading.get_ident())
-            super().on_odom(msg)
-
-    bus = MemoryBus()
-    svc, _ = memory_service(Inline, bus, ServiceConfig(service="echo", robot="r", max_age_s=0))
-    peer = bus.transport()
-    peer.publish("antnav/r/odom", odom(1).encode())
-    peer.publish("antnav/r/odom", b"junk")
-    assert len(svc.seen) == 1 and svc.threads == {threading.get_ident()}  # no loop needed
-    assert svc.drain() == 0 and svc.decode_errors == 1
