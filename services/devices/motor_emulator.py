@@ -24,7 +24,7 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
-from services.devices.pty_port import PtyPort
+from services.devices.pty_port import PtyDevice, PtyPort
 from services.motor import rosarduino as ra
 
 WheelSink = Callable[[float, float], None]
@@ -142,8 +142,10 @@ class MotorControllerModel:
         return ra.encode_reply(ra.REPLY_INVALID)
 
 
-class MotorEmulator:
+class MotorEmulator(PtyDevice):
     """The model behind a pty; :meth:`start` runs it in a daemon thread."""
+
+    thread_name = "motor-emulator"
 
     def __init__(
         self,
@@ -155,34 +157,15 @@ class MotorEmulator:
     ) -> None:
         self._clock = clock
         self.model = MotorControllerModel(params, clock(), wheel_sink, encoder_source)
-        self.port = PtyPort(link)
+        super().__init__(PtyPort(link))
         self._splitter = ra.CommandSplitter()
         self._lock = threading.Lock()
-        self._running = threading.Event()
-        self._thread: threading.Thread | None = None
         self.lines: list[str] = []  # command lines received, in order
 
-    @property
-    def path(self) -> str:
-        return self.port.path
 
-    def start(self) -> "MotorEmulator":
-        self._running.set()
-        self._thread = threading.Thread(target=self._run, name="motor-emulator", daemon=True)
-        self._thread.start()
-        return self
 
-    def stop(self) -> None:
-        self._running.clear()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-        self.port.close()
 
-    def __enter__(self) -> "MotorEmulator":
-        return self.start()
 
-    def __exit__(self, *exc) -> None:
-        self.stop()
 
     def inject_garbage(self, data: bytes) -> None:
         """Write bytes to the host outside any reply (line noise, a reset banner)."""

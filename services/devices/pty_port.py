@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import errno
 import os
+import threading
 import select
 import tempfile
 import time
@@ -130,3 +131,43 @@ class PtyPort:
     @property
     def pending(self) -> int:
         return len(self._pending)
+
+
+class PtyDevice:
+    """A device emulator behind a :class:`PtyPort`, served by one daemon thread.
+
+    Subclasses set ``self.port`` (through ``__init__``) and implement ``_run``, which loops while
+    ``self._running`` is set.
+    """
+
+    thread_name = "device-emulator"
+
+    def __init__(self, port: "PtyPort") -> None:
+        self.port = port
+        self._running = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    @property
+    def path(self) -> str:
+        return self.port.path
+
+    def start(self):
+        self._running.set()
+        self._thread = threading.Thread(target=self._run, name=self.thread_name, daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._running.clear()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        self.port.close()
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    def _run(self) -> None:
+        raise NotImplementedError

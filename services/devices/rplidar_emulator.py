@@ -24,14 +24,13 @@ import importlib
 import queue
 import signal
 import sys
-import threading
 import time
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
-from services.devices.pty_port import PtyPort
+from services.devices.pty_port import PtyDevice, PtyPort
 from services.lidar import rplidar as rp
 
 RangeSource = Callable[[], tuple[np.ndarray, np.ndarray]]
@@ -126,8 +125,10 @@ def resample_nearest(angle_deg: np.ndarray, distance_mm: np.ndarray, n: int) -> 
     return target, np.asarray(ext_d)[pick]
 
 
-class RplidarEmulator:
+class RplidarEmulator(PtyDevice):
     """The emulated device; :meth:`start` runs it in a daemon thread, :meth:`stop` ends it."""
+
+    thread_name = "rplidar-emulator"
 
     def __init__(
         self,
@@ -138,12 +139,10 @@ class RplidarEmulator:
     ) -> None:
         self.params = params
         self.range_source = range_source or synthetic_room()
-        self.port = PtyPort(link, max_pending=params.max_pending)
+        super().__init__(PtyPort(link, max_pending=params.max_pending))
         self._clock = clock
         self._requests = rp.RequestParser()
         self._actions: queue.Queue = queue.Queue()
-        self._thread: threading.Thread | None = None
-        self._running = threading.Event()
         self._mode: str | None = None  # None (idle), "standard" or "express"
         self._packets: list[bytes] = []
         self._packet_times: list[int] = []
@@ -157,32 +156,15 @@ class RplidarEmulator:
         self.revolutions_sent = 0
         self.commands: list[int] = []  # command bytes received, in order
 
-    @property
-    def path(self) -> str:
-        return self.port.path
 
     @property
     def scanning(self) -> str | None:
         return self._mode
 
     # -- control from other threads -----------------------------------------------------
-    def start(self) -> "RplidarEmulator":
-        self._running.set()
-        self._thread = threading.Thread(target=self._run, name="rplidar-emulator", daemon=True)
-        self._thread.start()
-        return self
 
-    def stop(self) -> None:
-        self._running.clear()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-        self.port.close()
 
-    def __enter__(self) -> "RplidarEmulator":
-        return self.start()
 
-    def __exit__(self, *exc) -> None:
-        self.stop()
 
     def inject_garbage(self, data: bytes) -> None:
         """Write these bytes into the stream between two packets."""

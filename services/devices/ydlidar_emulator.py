@@ -16,12 +16,11 @@ Faults on command: :meth:`inject_garbage`, :meth:`corrupt_next` (a wrong CS),
 from __future__ import annotations
 
 import queue
-import threading
 import time
 from dataclasses import dataclass
 from typing import Callable
 
-from services.devices.pty_port import PtyPort
+from services.devices.pty_port import PtyDevice, PtyPort
 from services.devices.rplidar_emulator import RangeSource, synthetic_room, to_device_units
 from services.lidar import ydlidar as yd
 
@@ -42,8 +41,10 @@ class YdlidarEmulatorParams:
             raise ValueError(f"samples_per_packet must be in 1..{yd.MAX_SAMPLES}")
 
 
-class YdlidarEmulator:
+class YdlidarEmulator(PtyDevice):
     """The emulated device; :meth:`start` runs it in a daemon thread."""
+
+    thread_name = "ydlidar-emulator"
 
     def __init__(
         self,
@@ -54,11 +55,9 @@ class YdlidarEmulator:
     ) -> None:
         self.params = params
         self.range_source = range_source or synthetic_room()
-        self.port = PtyPort(link, max_pending=params.max_pending)
+        super().__init__(PtyPort(link, max_pending=params.max_pending))
         self._clock = clock
         self._actions: queue.Queue = queue.Queue()
-        self._running = threading.Event()
-        self._thread: threading.Thread | None = None
         self._inbuf = bytearray()
         self._scanning = False
         self._packets: list[bytes] = []
@@ -70,21 +69,8 @@ class YdlidarEmulator:
         self._replug_at: int | None = None
         self.commands: list[bytes] = []
 
-    @property
-    def path(self) -> str:
-        return self.port.path
 
-    def start(self) -> "YdlidarEmulator":
-        self._running.set()
-        self._thread = threading.Thread(target=self._run, name="ydlidar-emulator", daemon=True)
-        self._thread.start()
-        return self
 
-    def stop(self) -> None:
-        self._running.clear()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-        self.port.close()
 
     def inject_garbage(self, data: bytes) -> None:
         self._actions.put(("garbage", bytes(data)))
