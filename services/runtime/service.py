@@ -77,6 +77,7 @@ class Service:
         self._latest: dict[str, tuple[bytes, int]] = {}
         self._latest_lock = threading.Lock()
         self._inputs: dict[str, _Input] = {}
+        self._keys: dict[str, str] = {}
         self._timers: list[list] = []  # [period_s, next_due_monotonic, fn]
         self._stop = threading.Event()
         self._newest_stamp = 0
@@ -106,7 +107,11 @@ class Service:
         return {}
 
     def key(self, topic: str) -> str:
-        return topic_key(self.config.robot, topic)
+        """antnav/<robot>/<topic>, validated once per topic (publish is on every message's path)."""
+        key = self._keys.get(topic)
+        if key is None:
+            key = self._keys[topic] = topic_key(self.config.robot, topic)
+        return key
 
     def subscribe(self, topic: str, msg_type: type[Message], handler: Callable[[Any], None],
                   check_age: bool = True, latest_only: bool = False) -> None:
