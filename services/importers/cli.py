@@ -15,7 +15,7 @@ import numpy as np
 from messages import Odometry, Scan
 from messages.keys import topic_key
 from services.importers.carmen import CarmenOptions, CarmenReadError, LaserRecord, OdomRecord, parse_carmen
-from services.recorder.writer import RecordingWriter, WriterOptions
+from services.runtime.mcapwriter import RecordingWriter, WriterOptions
 
 
 def usable_stamps(records: list) -> bool:

@@ -145,7 +145,7 @@ class LidarService(Service):
         """Replay thread: the recording's scans at their recorded spacing, handed to the loop."""
         import time
 
-        from services.tools.mcapfile import iter_messages
+        from services.runtime.mcapfile import iter_messages
 
         p = self.params
         while not self.stopping:

@@ -5,7 +5,7 @@ import numpy as np
 
 from messages import decode_any
 from messages.codec import MessageError
-from services.tools.mcapfile import iter_messages
+from services.runtime.mcapfile import iter_messages
 
 
 def read_run(path: str, robot: str) -> dict:

@@ -9,8 +9,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from services.recorder.writer import RecordingWriter, WriterOptions
-from services.tools.mcapfile import iter_messages, read_metadata, read_summary
+from services.runtime.mcapwriter import RecordingWriter, WriterOptions
+from services.runtime.mcapfile import iter_messages, read_metadata, read_summary
 
 
 def clip(src: str, dst: str, start_s: float = 0.0, end_s: float | None = None, topics=None,

@@ -15,9 +15,8 @@ import os
 import sys
 from typing import Any, Sequence
 
-from mcap.records import Channel, Message, Metadata, Schema
 
-from .mcapfile import McapFileError, ScanReport, channel_times, read_metadata, read_summary, scan_records
+from services.runtime.mcapfile import Channel, McapFileError, Message, Metadata, Schema, ScanReport, channel_times, read_metadata, read_summary, scan_records
 
 
 def _iso(ns: int | None) -> str | None:

@@ -1,6 +1,6 @@
 """`antnav recover IN OUT`: an indexed copy of everything complete in a damaged or unfinished MCAP file.
 
-The input is read front to back (services.tools.mcapfile.scan_records): every complete record
+The input is read front to back (services.runtime.mcapfile.scan_records): every complete record
 and every intact chunk is kept, and the scan stops cleanly at the first record that is cut
 short or damaged. The output is a valid MCAP file with a summary (schemas, channels, messages
 with their log and publish times and sequence numbers, metadata and attachments).
@@ -13,10 +13,10 @@ import sys
 from dataclasses import dataclass, field
 from typing import Sequence
 
-from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
-from mcap.writer import CompressionType, Writer
 
-from .mcapfile import McapFileError, ScanReport, scan_records
+from services.runtime.mcapfile import (Attachment, Channel, Header, McapFileError, Message, Metadata, Schema,
+                                      ScanReport, scan_records)
+from services.runtime.mcapwriter import CompressionType, Writer
 
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 

@@ -28,7 +28,7 @@ from messages.keys import PREFIX, alive_key, check_name
 from services.runtime.config import ConfigError, add_common_args, config_from_args
 from services.runtime.transport import keyexpr_matches
 
-from .mcapfile import McapFileError, iter_messages, read_summary
+from services.runtime.mcapfile import McapFileError, iter_messages, read_summary
 
 
 _READ_AHEAD = 10000  # messages read ahead of their deadline at most

@@ -21,7 +21,7 @@ import yaml
 from messages import decode_any
 from messages.codec import MessageError
 from services.runtime.config import ConfigError, parse_param
-from services.tools.mcapfile import iter_messages, read_metadata, read_summary
+from services.runtime.mcapfile import iter_messages, read_metadata, read_summary
 
 STAGES = ("perception", "subgoal", "planner")
 # Fields that measure the machine, not the algorithm.

@@ -46,7 +46,7 @@ from services.runtime import MemoryBus, ServiceConfig
 from services.sim.devices import device_paths
 from services.sim.service import SimCore, SimParams, SimService
 from services.stack.profile import stack_params
-from services.tools.mcapfile import iter_messages
+from services.runtime.mcapfile import iter_messages
 
 S = 1_000_000_000
 SCENARIO = load_scenario("default")

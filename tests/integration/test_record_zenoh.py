@@ -19,7 +19,7 @@ import pytest
 from mcap.reader import make_reader
 
 from messages import Scan
-from services.tools.mcapfile import McapFileError, ScanReport, read_summary, scan_records
+from services.runtime.mcapfile import McapFileError, ScanReport, read_summary, scan_records
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 

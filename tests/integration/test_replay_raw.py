@@ -18,7 +18,7 @@ import numpy as np
 from mcap.reader import make_reader
 
 from messages import Odometry, Scan
-from services.recorder.writer import RecordingWriter, WriterOptions
+from services.runtime.mcapwriter import RecordingWriter, WriterOptions
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 T0 = 1_700_000_000_000_000_000

@@ -11,7 +11,7 @@ from services.importers.cli import import_carmen, usable_stamps
 from services.perception.params import PerceptionParams
 from services.perception.pipeline import build_grid
 from services.common.grid import OCCUPIED
-from services.tools.mcapfile import iter_messages
+from services.runtime.mcapfile import iter_messages
 
 
 @pytest.fixture(scope="module")

@@ -9,9 +9,9 @@ import pytest
 from mcap.reader import make_reader
 
 from messages import Odometry, Scan
-from services.recorder.writer import RecordingWriter, WriterOptions
+from services.runtime.mcapwriter import RecordingWriter, WriterOptions
 from services.tools import replay as replay_mod
-from services.tools.mcapfile import ScanReport, read_summary, scan_records
+from services.runtime.mcapfile import ScanReport, read_summary, scan_records
 from services.tools.recover import RecoverError, recover
 from services.tools.replay import ReplayError, ReplayOptions, replay, rewrite_robot, schedule, topic_selected
 

@@ -9,7 +9,7 @@ import pytest
 from mcap.reader import make_reader
 
 from messages import Odometry, Scan
-from services.recorder.writer import (UNKNOWN_SCHEMA, RecordingWriter, WriterOptions, peek_header, schema_for,
+from services.runtime.mcapwriter import (UNKNOWN_SCHEMA, RecordingWriter, WriterOptions, peek_header, schema_for,
                                       split_path)
 from services.tools.info import describe, main as info_main
 
