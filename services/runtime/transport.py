@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 import threading
-from typing import Callable, Iterable, Protocol
+from typing import Callable, Protocol
 
 from .config import ServiceConfig
 

@@ -7,7 +7,6 @@ import subprocess
 import sys
 import time
 
-import pytest
 
 from messages import ALL_TYPES, Health
 from services.launch.status import collect
