@@ -17,8 +17,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import signal
-import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -162,11 +160,6 @@ class MotorEmulator(PtyDevice):
         self._lock = threading.Lock()
         self.lines: list[str] = []  # command lines received, in order
 
-
-
-
-
-
     def inject_garbage(self, data: bytes) -> None:
         """Write bytes to the host outside any reply (line noise, a reset banner)."""
         with self._lock:
@@ -203,18 +196,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     emu = MotorEmulator(MotorEmulatorParams(ticks_per_rev=args.ticks_per_rev, pid_rate_hz=args.pid_rate),
                         link=args.link)
-    # SIGTERM (a launcher stopping us) ends like Ctrl-C, so the pty link is removed.
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
-    emu.start()
-    print(f"motor-controller emulator on {emu.path}", flush=True)
-    try:
-        while True:
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        emu.stop()
-    return 0
+    return emu.serve_forever("motor-controller emulator")
 
 
 if __name__ == "__main__":

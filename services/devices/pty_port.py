@@ -171,3 +171,21 @@ class PtyDevice:
 
     def _run(self) -> None:
         raise NotImplementedError
+
+    def serve_forever(self, label: str) -> int:
+        """Run as a program until Ctrl-C or SIGTERM (a launcher stopping it); the pty link is removed."""
+        import signal
+        import sys
+        import time
+
+        signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
+        self.start()
+        print(f"{label} on {self.path}", flush=True)
+        try:
+            while True:
+                time.sleep(1.0)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            self.stop()
+        return 0

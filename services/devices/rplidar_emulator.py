@@ -22,8 +22,6 @@ from __future__ import annotations
 import argparse
 import importlib
 import queue
-import signal
-import sys
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -125,7 +123,28 @@ def resample_nearest(angle_deg: np.ndarray, distance_mm: np.ndarray, n: int) -> 
     return target, np.asarray(ext_d)[pick]
 
 
-class RplidarEmulator(PtyDevice):
+class LidarFaults:
+    """Faults a test can inject into a LiDAR emulator's stream; its device loop applies them in order
+    from ``self._actions`` (a queue), between packets."""
+
+    def inject_garbage(self, data: bytes) -> None:
+        """Write these bytes into the stream between two packets."""
+        self._actions.put(("garbage", bytes(data)))
+
+    def corrupt_next(self, count: int = 1) -> None:
+        """Damage the next ``count`` packets (express: checksum; standard: check bits)."""
+        self._actions.put(("corrupt", count))
+
+    def send_partial(self, count: int = 1) -> None:
+        """Send only the first half of each of the next ``count`` packets."""
+        self._actions.put(("partial", count))
+
+    def unplug(self, down_s: float = 0.5) -> None:
+        """Pull the cable: the pty disappears now and a new one appears after ``down_s`` seconds."""
+        self._actions.put(("unplug", down_s))
+
+
+class RplidarEmulator(PtyDevice, LidarFaults):
     """The emulated device; :meth:`start` runs it in a daemon thread, :meth:`stop` ends it."""
 
     thread_name = "rplidar-emulator"
@@ -162,25 +181,6 @@ class RplidarEmulator(PtyDevice):
         return self._mode
 
     # -- control from other threads -----------------------------------------------------
-
-
-
-
-    def inject_garbage(self, data: bytes) -> None:
-        """Write these bytes into the stream between two packets."""
-        self._actions.put(("garbage", bytes(data)))
-
-    def corrupt_next(self, count: int = 1) -> None:
-        """Damage the next ``count`` packets (express: checksum; standard: check bits)."""
-        self._actions.put(("corrupt", count))
-
-    def send_partial(self, count: int = 1) -> None:
-        """Send only the first half of each of the next ``count`` packets."""
-        self._actions.put(("partial", count))
-
-    def unplug(self, down_s: float = 0.5) -> None:
-        """Pull the cable: the pty disappears now and a new one appears after ``down_s`` seconds."""
-        self._actions.put(("unplug", down_s))
 
     # -- device loop --------------------------------------------------------------------
     def _run(self) -> None:
@@ -326,18 +326,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     params = RplidarEmulatorParams(scan_rate_hz=args.rate, express_samples=args.express_samples)
     emu = RplidarEmulator(params, _load_source(args.range_source), link=args.link)
-    # SIGTERM (a launcher stopping us) ends like Ctrl-C, so the pty link is removed.
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
-    emu.start()
-    print(f"RPLIDAR emulator on {emu.path}", flush=True)
-    try:
-        while True:
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        emu.stop()
-    return 0
+    return emu.serve_forever("RPLIDAR emulator")
 
 
 if __name__ == "__main__":

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from services.devices.pty_port import PtyDevice, PtyPort
-from services.devices.rplidar_emulator import RangeSource, synthetic_room, to_device_units
+from services.devices.rplidar_emulator import LidarFaults, RangeSource, synthetic_room, to_device_units
 from services.lidar import ydlidar as yd
 
 
@@ -41,7 +41,7 @@ class YdlidarEmulatorParams:
             raise ValueError(f"samples_per_packet must be in 1..{yd.MAX_SAMPLES}")
 
 
-class YdlidarEmulator(PtyDevice):
+class YdlidarEmulator(PtyDevice, LidarFaults):
     """The emulated device; :meth:`start` runs it in a daemon thread."""
 
     thread_name = "ydlidar-emulator"
@@ -68,21 +68,6 @@ class YdlidarEmulator(PtyDevice):
         self._partial = 0
         self._replug_at: int | None = None
         self.commands: list[bytes] = []
-
-
-
-
-    def inject_garbage(self, data: bytes) -> None:
-        self._actions.put(("garbage", bytes(data)))
-
-    def corrupt_next(self, count: int = 1) -> None:
-        self._actions.put(("corrupt", count))
-
-    def send_partial(self, count: int = 1) -> None:
-        self._actions.put(("partial", count))
-
-    def unplug(self, down_s: float = 0.5) -> None:
-        self._actions.put(("unplug", down_s))
 
     def _run(self) -> None:
         while self._running.is_set():
