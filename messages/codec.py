@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -68,6 +69,11 @@ def field(kind: str, doc: str, default: Any = dataclasses.MISSING, **spec) -> An
     meta = {"spec": Field(kind=kind, doc=doc, **spec)}
     if default is dataclasses.MISSING:
         return dataclasses.field(metadata=meta)
+    if isinstance(default, np.ndarray) and default.size == 0:
+        # an empty array holds nothing to change: one read-only instance serves every message
+        empty = default.copy()
+        empty.flags.writeable = False
+        return dataclasses.field(default_factory=lambda: empty, metadata=meta)
     if isinstance(default, (dict, list, np.ndarray)):
         return dataclasses.field(default_factory=lambda d=default: _copy(d), metadata=meta)
     return dataclasses.field(default=default, metadata=meta)
@@ -83,6 +89,19 @@ def array(dtype: str, ndim: int, doc: str, inner: int | None = None, finite: boo
     return field("array", doc, dtype=dtype, ndim=ndim, inner=inner, finite=finite, **kw)
 
 
+def message(cls):
+    """Class decorator of every message type: a frozen dataclass, with its `__init__`, `to_wire`
+    and `from_wire` generated from its field specs (messages/fastcodec.py)."""
+    from .fastcodec import compile_init
+
+    cls = dataclass(frozen=True)(cls)
+    init, source = compile_init(cls)
+    cls.__init__ = init
+    cls._INIT_SOURCE = source
+    cls._install_wire_functions()
+    return cls
+
+
 class Message:
     """Mixin of the message dataclasses: `TYPE`, `VERSION`, and the codec."""
 
@@ -93,8 +112,7 @@ class Message:
     # -- field table --------------------------------------------------------
     @classmethod
     def _field_table(cls) -> tuple[tuple[str, Field, bool], ...]:
-        """(name, spec, optional) per field, built once per class: the codec runs on every message,
-        and dataclasses.fields() per call is a measurable part of a hop's latency."""
+        """(name, spec, optional) per field, built once per class."""
         table = cls.__dict__.get("_FIELD_TABLE")
         if table is None:
             table = tuple(
@@ -105,65 +123,40 @@ class Message:
             setattr(cls, "_FIELD_TABLE", table)
         return table
 
+    @classmethod
+    def _install_wire_functions(cls) -> None:
+        """Replace `to_wire` / `from_wire` on this class with the ones generated from its field
+        specs (messages/fastcodec.py); these base versions only run once per class, to do that."""
+        from .fastcodec import compile_wire_functions
+
+        to_wire, from_wire, source = compile_wire_functions(cls)
+        cls.to_wire = to_wire  # type: ignore[method-assign]
+        cls.from_wire = staticmethod(from_wire)  # type: ignore[method-assign, assignment]
+        cls._WIRE_SOURCE = source  # type: ignore[attr-defined]
+
     # -- encode -------------------------------------------------------------
     def to_wire(self) -> dict:
-        out: dict[str, Any] = {"_type": self.TYPE, "_v": self.VERSION}
-        for name, spec, _optional in self._field_table():
-            value = getattr(self, name)
-            kind = spec.kind
-            if kind == "array":
-                arr = np.ascontiguousarray(value, dtype=spec.dtype)
-                out[name] = {"dtype": spec.dtype, "shape": list(arr.shape), "data": arr.tobytes()}
-            elif kind == "map":
-                out[name] = dict(value)
-            elif kind == "str_list":
-                out[name] = list(value)
-            else:
-                out[name] = value
-        return out
+        """The msgpack-ready map of this message."""
+        type(self)._install_wire_functions()
+        return self.to_wire()
 
     def encode(self) -> bytes:
-        return msgpack.packb(self.to_wire(), use_bin_type=True)
+        return _packer().pack(self.to_wire())
 
     # -- decode -------------------------------------------------------------
     @classmethod
     def decode(cls, payload: bytes | bytearray | memoryview, max_bytes: int = MAX_PAYLOAD_BYTES):
-        if not isinstance(payload, bytes):
+        if type(payload) is not bytes:
             payload = bytes(payload)
         if len(payload) > max_bytes:
             raise MessageError("too_large", f"{len(payload)} bytes > limit {max_bytes}")
-        wire = unpack(payload)
-        return cls.from_wire(wire)
+        return cls.from_wire(unpack(payload))
 
     @classmethod
     def from_wire(cls, wire: Any):
-        if not isinstance(wire, dict):
-            raise MessageError("not_a_map", f"expected a map, got {type(wire).__name__}")
-        tag = wire.get("_type")
-        if tag != cls.TYPE:
-            raise MessageError("wrong_type", f"expected {cls.TYPE!r}, got {tag!r}")
-        version = wire.get("_v")
-        if version != cls.VERSION:
-            raise MessageError("unknown_version", f"{cls.TYPE} version {version!r}; this build reads {cls.VERSION}")
-        values = {}
-        for name, spec, optional in cls._field_table():
-            if name not in wire:
-                if optional:
-                    continue  # optional field, absent: keep the default
-                raise MessageError("missing_field", f"{cls.TYPE}.{name}")
-            value = wire[name]
-            kind = spec.kind
-            # the common, valid cases without the generic checker (a hop's latency is spent here)
-            if kind == "int" and type(value) is int and spec.minimum is None and spec.maximum is None:
-                values[name] = value
-            elif kind == "float" and type(value) is float and spec.finite and math.isfinite(value) \
-                    and spec.minimum is None and spec.maximum is None:
-                values[name] = value
-            elif kind == "str" and type(value) is str:
-                values[name] = value
-            else:
-                values[name] = _check(cls.TYPE, name, spec, value)
-        return cls(**values)
+        """The message of a decoded wire map, every field checked; MessageError if any is bad."""
+        cls._install_wire_functions()
+        return cls.from_wire(wire)
 
     # -- schema -------------------------------------------------------------
     @classmethod
@@ -188,6 +181,33 @@ class Message:
             "x-antnav-version": cls.VERSION,
             "x-encoding": "msgpack; arrays are maps of dtype, shape and little-endian raw bytes",
         }
+
+
+# ------------------------------------------------------------------------------ encode and decode helpers
+_PACKERS = threading.local()
+
+
+def _packer() -> msgpack.Packer:
+    """One reusable packer per thread (msgpack.packb builds and frees a new one per call)."""
+    packer = getattr(_PACKERS, "packer", None)
+    if packer is None:
+        packer = _PACKERS.packer = msgpack.Packer(use_bin_type=True)
+    return packer
+
+
+_EMPTY: dict[tuple, np.ndarray] = {}
+
+
+def _empty(dtype: np.dtype, shape: list) -> np.ndarray:
+    """A read-only empty array of this dtype and shape, shared (it has no element to change)."""
+    key = (dtype.str, *shape)
+    arr = _EMPTY.get(key)
+    if arr is None:
+        arr = np.zeros(shape, dtype)
+        arr.flags.writeable = False
+        if len(_EMPTY) < 64:  # bounded: a peer sending ever new empty shapes must not grow it
+            _EMPTY[key] = arr
+    return arr
 
 
 def unpack(payload: bytes) -> Any:

@@ -7,16 +7,14 @@ replay can pair each output with the inputs it came from.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from .codec import Message, array, field
+from .codec import Message, array, field, message
 
 STAMP = "time in ns from the producer's clock"
 
 
-@dataclass(frozen=True)
+@message
 class Scan(Message):
     """One full LiDAR revolution. Beam i points at angle_min + i * angle_increment, counter-clockwise
     from the robot's +x axis. ranges: metres; inf = no return within range_max; NaN = invalid reading."""
@@ -36,7 +34,7 @@ class Scan(Message):
     frame: str = field("str", "sensor frame name", default="laser")
 
 
-@dataclass(frozen=True)
+@message
 class WheelTicks(Message):
     """Cumulative encoder counts as the controller reports them (they may wrap or reset)."""
 
@@ -48,7 +46,7 @@ class WheelTicks(Message):
     source_stamp: int = field("int", "stamp of the command in force (0 if none)", default=0, minimum=0)
 
 
-@dataclass(frozen=True)
+@message
 class Odometry(Message):
     """Robot pose in the odometry frame and body velocities."""
 
@@ -63,7 +61,7 @@ class Odometry(Message):
     omega: float = field("float", "yaw rate, rad/s", default=0.0)
 
 
-@dataclass(frozen=True)
+@message
 class Grid(Message):
     """The local grid of the paper (services/common/grid.py): codes 0 free, 1 occupied, 2 expanded,
     3 unknown; cells[row, col], col along +x, row along +y; cell (r, c) centred at
@@ -88,7 +86,7 @@ class Grid(Message):
     scan_stamp: int = field("int", "stamp of the Scan (same as source_stamp)", default=0, minimum=0)
 
 
-@dataclass(frozen=True)
+@message
 class Goal(Message):
     """Where the robot should go, in the odometry frame."""
 
@@ -101,7 +99,7 @@ class Goal(Message):
     goal_id: int = field("int", "increments with every new goal", default=0, minimum=0)
 
 
-@dataclass(frozen=True)
+@message
 class SubGoal(Message):
     """The sub-goal chosen by the multi-constraint cost (Eq. 2-4), with every candidate's terms.
     candidates: rows of (row, col, ds, theta1, theta2, nor_ds, nor_theta1, nor_theta2, cost)."""
@@ -124,7 +122,7 @@ class SubGoal(Message):
     reason: str = field("str", "why status is not ok", default="")
 
 
-@dataclass(frozen=True)
+@message
 class Path(Message):
     """A planned sub-path on the grid, or the typed reason there is none (STYLE.md 3)."""
 
@@ -143,7 +141,7 @@ class Path(Message):
     reason: str = field("str", "detail when status is not ok", default="")
 
 
-@dataclass(frozen=True)
+@message
 class CmdVel(Message):
     """Velocity command for a differential-drive base."""
 
@@ -157,7 +155,7 @@ class CmdVel(Message):
     reason: str = field("str", "why this command (follow, stop, reached, deadline)", default="follow")
 
 
-@dataclass(frozen=True)
+@message
 class Event(Message):
     """Something worth a line in the log and the recording: a collision, a safety stop, a goal reached."""
 
@@ -171,7 +169,7 @@ class Event(Message):
     data: dict = field("map", "scalar details", default={})
 
 
-@dataclass(frozen=True)
+@message
 class Health(Message):
     """A service's status report, returned by its status queryable."""
 
@@ -192,7 +190,7 @@ class Health(Message):
     extra: dict = field("map", "service-specific counters", default={})
 
 
-@dataclass(frozen=True)
+@message
 class WheelCmd(Message):
     """Wheel speed set-points from the motor service to its device (the simulator's `sim` backend)."""
 
@@ -206,7 +204,7 @@ class WheelCmd(Message):
     reason: str = field("str", "follow, deadline_stop, shutdown", default="follow")
 
 
-@dataclass(frozen=True)
+@message
 class SimState(Message):
     """Ground truth from the simulator: the robot's true pose and the moving obstacles, for plots and scoring."""
 

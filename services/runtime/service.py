@@ -6,8 +6,13 @@ owns the rest: the loop, decoding with counted and rate-limited errors, refusal 
 stale inputs, timing, the liveliness token, the status (Health) and parameter
 queryables, and a clean stop on SIGINT/SIGTERM.
 
-Zenoh callbacks only enqueue the raw payload; decoding and the algorithm run on the
-service's own loop thread (DESIGN.md: keep callbacks short).
+Work is done one item at a time, under the service's work lock, so a service's code never runs
+on two threads at once. A message of an ordinary input that arrives while the service is idle
+(nothing running, nothing queued) is handled at once on the thread that delivered it: waking the
+loop thread would add a thread hand-off to every hop. Anything else is queued for the loop thread:
+messages that arrive while the service is busy, the newest-only inputs (so that a backlog
+collapses to its newest message), posted calls and timers. Zenoh's network threads never run
+service code (the transport delivers on zenoh-python's own callback threads).
 """
 from __future__ import annotations
 
@@ -73,8 +78,12 @@ class Service:
         self.config = config
         self.transport = transport
         self._wall = clock or time.time_ns
-        self._inbox: queue.SimpleQueue = queue.SimpleQueue()
-        self._latest: dict[str, tuple[bytes, int]] = {}
+        self._shell_queue: collections.deque = collections.deque()  # (kind, topic, content), taken under _shell_lock
+        self._shell_wake: queue.SimpleQueue = queue.SimpleQueue()  # one token per queued item: wakes the loop
+        self._shell_lock = threading.Lock()  # held while any service code runs
+        self._shell_live = False  # between setup and teardown of run(): arrivals may be handled at once
+        self.running = threading.Event()  # set while run() is processing inputs
+        self._latest: dict[str, bytes] = {}
         self._latest_lock = threading.Lock()
         self._inputs: dict[str, _Input] = {}
         self._keys: dict[str, str] = {}
@@ -124,17 +133,25 @@ class Service:
         self.msgs_in.setdefault(topic, 0)
 
         def on_sample(_key: str, payload: bytes, topic=topic, latest=latest_only):
-            recv = self._wall()
             if latest:
                 with self._latest_lock:
                     had = topic in self._latest
-                    self._latest[topic] = (payload, recv)
+                    self._latest[topic] = payload
                 if had:
-                    self.superseded += 1
+                    self.superseded += 1  # the token already queued delivers this newer one
                     return
-                self._inbox.put(("latest", topic, None, recv))
+                self._enqueue(("latest", topic, None))
+            elif self._shell_live and self._shell_lock.acquire(blocking=False):
+                try:
+                    if self._shell_live and not self._shell_queue:
+                        self._dispatch(topic, payload)  # idle: handle it now, on this thread
+                        return
+                    self._shell_queue.append(("msg", topic, payload))  # behind what is queued, in order
+                finally:
+                    self._shell_lock.release()
+                self._shell_wake.put(None)
             else:
-                self._inbox.put(("msg", topic, payload, recv))
+                self._enqueue(("msg", topic, payload))
 
         self.transport.subscribe(self.key(topic), on_sample)
 
@@ -152,7 +169,7 @@ class Service:
 
     def post(self, fn: Callable[[], None]) -> None:
         """Run `fn` on the loop thread (thread-safe; for device reader threads)."""
-        self._inbox.put(("call", "", fn, 0))
+        self._enqueue(("call", "", fn))
 
     def now_ns(self) -> int:
         """Now: the wall clock, or with --clock stamps the newest input stamp seen."""
@@ -162,7 +179,7 @@ class Service:
 
     def stop(self) -> None:
         self._stop.set()
-        self._inbox.put(("wake", "", None, 0))
+        self._shell_wake.put(None)
 
     @property
     def stopping(self) -> bool:
@@ -194,7 +211,11 @@ class Service:
         )
         self.transport.liveliness_token(alive_key(robot, name))
 
-    def _dispatch(self, topic: str, payload: bytes, recv_ns: int) -> None:
+    def _enqueue(self, item: tuple) -> None:
+        self._shell_queue.append(item)
+        self._shell_wake.put(None)
+
+    def _dispatch(self, topic: str, payload: bytes) -> None:
         inp = self._inputs[topic]
         try:
             msg = inp.msg_type.decode(payload)
@@ -227,15 +248,24 @@ class Service:
 
     def _handle(self, item: tuple) -> None:
         """One inbox item: a message, the newest message of a latest-only topic, or a posted call."""
-        kind, topic, payload, recv = item
+        kind, topic, content = item
         if kind == "msg":
-            self._dispatch(topic, payload, recv)
+            self._dispatch(topic, content)
         elif kind == "latest":
             with self._latest_lock:
-                payload, recv = self._latest.pop(topic)
-            self._dispatch(topic, payload, recv)
+                payload = self._latest.pop(topic)
+            self._dispatch(topic, payload)
         elif kind == "call":
-            payload()
+            content()
+
+    def _work_queued(self, max_items: int, stoppable: bool = False) -> int:
+        """Handle queued items in order (the caller holds the work lock); return how many.
+        stoppable: stop early once stop() is called (the loop must end within a second)."""
+        done = 0
+        while done < max_items and self._shell_queue and not (stoppable and self._stop.is_set()):
+            self._handle(self._shell_queue.popleft())
+            done += 1
+        return done
 
     def _run_timers(self) -> float:
         """Run due timers; return the seconds until the next one is due."""
@@ -259,21 +289,32 @@ class Service:
         self._declare_shell()
         self._watch_parent()
         deadline = None if duration_s is None else time.monotonic() + duration_s
+        self._shell_live = True
+        self.running.set()
         try:
             while not self._stop.is_set():
-                wait = self._run_timers()
+                with self._shell_lock:
+                    self._work_queued(len(self._shell_queue), stoppable=True)
+                    wait = self._run_timers()
                 if deadline is not None:
                     left = deadline - time.monotonic()
                     if left <= 0:
                         break
                     wait = min(wait, left)
                 try:
-                    item = self._inbox.get(timeout=max(wait, 0.0005))
+                    self._shell_wake.get(timeout=max(wait, 0.0005))
                 except queue.Empty:
                     continue
-                self._handle(item)
+                while True:  # one pass handles everything queued; its other tokens are spent
+                    try:
+                        self._shell_wake.get_nowait()
+                    except queue.Empty:
+                        break
         finally:
-            self.teardown()
+            with self._shell_lock:
+                self._shell_live = False
+                self.running.clear()
+                self.teardown()
 
     def _watch_parent(self) -> None:
         """Stop when the launcher that started this process is gone, so no service is orphaned."""
@@ -291,15 +332,8 @@ class Service:
 
     def drain(self, max_items: int = 100000) -> int:
         """Process what is queued now, without blocking (for tests over the in-memory transport)."""
-        done = 0
-        while done < max_items:
-            try:
-                item = self._inbox.get_nowait()
-            except queue.Empty:
-                break
-            self._handle(item)
-            done += 1
-        return done
+        with self._shell_lock:
+            return self._work_queued(max_items)
 
     def start_in_memory(self) -> "Service":
         """Declare everything without starting the loop; feed with the transport, then call drain()."""

@@ -2,7 +2,8 @@
 
 Both offer the same small surface, so a service never knows which one it has:
 publish, subscribe, queryable, query, liveliness token, liveliness listing, close.
-Callbacks may run on another thread (Zenoh's); services hand their work to their own loop.
+Callbacks run on a thread of the transport (zenoh-python's callback threads, or the publisher's thread
+on the in-memory bus); the service shell decides where its work runs.
 """
 from __future__ import annotations
 
@@ -225,11 +226,10 @@ class ZenohTransport:
         def on_sample(sample):
             callback(str(sample.key_expr), sample.payload.to_bytes())
 
-        # Called directly on Zenoh's receive thread (indirect=False) rather than through the extra
-        # Python thread zenoh-python puts behind a plain callback: the shell's callbacks only stamp
-        # and enqueue (the service's loop does the work), so the second hand-off is pure latency.
-        handler = self._zenoh.handlers.Callback(on_sample, indirect=False)
-        sub = self.session.declare_subscriber(key_expr, handler)
+        # zenoh-python calls a plain Python callback on a Python thread of its own, one per
+        # subscriber, fed from Zenoh's network threads through a channel. The shell may run a
+        # handler on it (see Service), which must never stall Zenoh's network threads.
+        sub = self.session.declare_subscriber(key_expr, on_sample)
         self._entities.append(sub)
         return sub
 

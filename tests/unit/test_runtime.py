@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import argparse
 import logging
+import threading
+import time
 
 import msgpack
 import pytest
@@ -194,3 +196,120 @@ def test_bad_profile_is_a_config_error(tmp_path):
     with pytest.raises(ConfigError, match="not valid YAML"):
         parse(["--profile", str(prof)])
 
+
+
+# ------------------------------------------------------------------ delivery: at once when idle, else queued
+class Recording(Service):
+    """Keeps (seq, thread) per odom message; `gate` holds the first handler until it is set; flags
+    any handler that starts while another is running."""
+
+    name = "recording"
+
+    def __init__(self, config, transport, gate=None):
+        super().__init__(config, transport)
+        self.gate = gate
+        self.seen: list[tuple[int, int]] = []
+        self.overlaps = 0
+        self._busy = False
+        self.first_started = threading.Event()
+
+    def setup(self):
+        self.subscribe("odom", Odometry, self.on_odom, check_age=False)
+
+    def on_odom(self, msg):
+        if self._busy:
+            self.overlaps += 1
+        self._busy = True
+        self.first_started.set()
+        if self.gate is not None and not self.seen:
+            self.gate.wait(5.0)
+        self.seen.append((msg.stamp, threading.get_ident()))
+        self._busy = False
+
+
+def _running(svc):
+    thread = threading.Thread(target=svc.run, kwargs={"duration_s": 20.0}, daemon=True)
+    thread.start()
+    assert svc.running.wait(5.0)
+    return thread
+
+
+def _stop(svc, thread):
+    svc.stop()
+    thread.join(5.0)
+    assert not thread.is_alive()
+
+
+def test_an_idle_service_handles_an_arrival_at_once_on_the_delivering_thread():
+    bus = MemoryBus()
+    svc = Recording(ServiceConfig(service="recording", robot="r"), bus.transport())
+    thread = _running(svc)
+    peer = bus.transport()
+    for i in range(3):
+        peer.publish("antnav/r/odom", odom(i + 1).encode())
+        assert svc.seen[-1] == (i + 1, threading.get_ident())  # handled before publish() returned
+    _stop(svc, thread)
+    assert svc.overlaps == 0
+
+
+def test_a_busy_service_queues_arrivals_for_its_loop_and_keeps_their_order():
+    bus = MemoryBus()
+    gate = threading.Event()
+    svc = Recording(ServiceConfig(service="recording", robot="r"), bus.transport(), gate=gate)
+    thread = _running(svc)
+    peer = bus.transport()
+    def first_then_last():
+        peer.publish("antnav/r/odom", odom(1).encode())  # handled on this thread, held at the gate
+        # straight after: the service is free but 2..6 are still queued, so 7 must queue behind them
+        peer.publish("antnav/r/odom", odom(7).encode())
+
+    first = threading.Thread(target=first_then_last)
+    first.start()
+    assert svc.first_started.wait(5.0)
+    for i in range(2, 7):
+        peer.publish("antnav/r/odom", odom(i).encode())  # returns at once: the service is busy
+    assert svc.seen == []
+    gate.set()
+    first.join(5.0)
+    deadline = time.monotonic() + 5.0
+    while len(svc.seen) < 7 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    _stop(svc, thread)
+    assert [seq for seq, _ in svc.seen] == [1, 2, 3, 4, 5, 6, 7]
+    assert {tid for _, tid in svc.seen[1:6]} == {thread.ident}  # the queued ones ran on the loop thread
+    assert svc.overlaps == 0
+
+
+def test_concurrent_publishers_never_run_two_handlers_at_once_and_keep_each_order():
+    bus = MemoryBus()
+    svc = Recording(ServiceConfig(service="recording", robot="r"), bus.transport())
+    thread = _running(svc)
+    per, publishers = 300, 4
+
+    def send(k):
+        peer = bus.transport()
+        for i in range(per):
+            peer.publish("antnav/r/odom", odom(k * 10**6 + i + 1).encode())
+
+    senders = [threading.Thread(target=send, args=(k,)) for k in range(publishers)]
+    for t in senders:
+        t.start()
+    for t in senders:
+        t.join(20.0)
+    deadline = time.monotonic() + 10.0
+    while len(svc.seen) < per * publishers and time.monotonic() < deadline:
+        time.sleep(0.01)
+    _stop(svc, thread)
+    assert len(svc.seen) == per * publishers and svc.overlaps == 0
+    for k in range(publishers):
+        mine = [seq for seq, _ in svc.seen if seq // 10**6 == k]
+        assert mine == sorted(mine) and len(mine) == per
+
+
+def test_nothing_is_handled_once_the_service_has_stopped():
+    bus = MemoryBus()
+    svc = Recording(ServiceConfig(service="recording", robot="r"), bus.transport())
+    thread = _running(svc)
+    _stop(svc, thread)
+    bus.transport().publish("antnav/r/odom", odom(1).encode())
+    assert svc.seen == [] and not svc.running.is_set()
