@@ -150,7 +150,11 @@ class Message:
             payload = bytes(payload)
         if len(payload) > max_bytes:
             raise MessageError("too_large", f"{len(payload)} bytes > limit {max_bytes}")
-        return cls.from_wire(unpack(payload))
+        try:  # unpack() inlined: this is on every message's path
+            wire = _unpackb(payload)
+        except Exception as exc:
+            raise _unpack_error(exc) from None
+        return cls.from_wire(wire)
 
     @classmethod
     def from_wire(cls, wire: Any):
@@ -210,22 +214,33 @@ def _empty(dtype: np.dtype, shape: list) -> np.ndarray:
     return arr
 
 
+# msgpack >= 1.0 defaults, relied on: raw=False (strings come back as str) and strict_map_key=True
+# (map keys only str or bytes). Called without keywords, which msgpack would parse on every call.
+_unpackb = msgpack.unpackb
+
+
 def unpack(payload: bytes) -> Any:
     """msgpack bytes -> Python object, with the failures mapped to MessageError."""
     try:
-        return msgpack.unpackb(payload, raw=False, strict_map_key=True)
-    except msgpack.exceptions.ExtraData as exc:
-        raise MessageError("not_msgpack", f"trailing bytes after the message: {exc}") from None
-    except (ValueError, msgpack.exceptions.UnpackException) as exc:
+        return _unpackb(payload)
+    except Exception as exc:
+        raise _unpack_error(exc) from None
+
+
+def _unpack_error(exc: Exception) -> MessageError:
+    """The MessageError for what msgpack raised."""
+    if isinstance(exc, msgpack.exceptions.ExtraData):
+        return MessageError("not_msgpack", f"trailing bytes after the message: {exc}")
+    if isinstance(exc, (ValueError, msgpack.exceptions.UnpackException)):
         # OutOfData is a ValueError subclass in msgpack >= 1.0
         # msgpack sizes its length limits from the buffer, so a header that promises more items
         # than the bytes can hold ("exceeds max_..._len") is a truncated payload too.
         text = str(exc).lower()
         if isinstance(exc, msgpack.exceptions.OutOfData) or "incomplete" in text or "exceeds max" in text:
-            raise MessageError("truncated", "payload ends inside a msgpack object") from None
-        raise MessageError("not_msgpack", str(exc) or type(exc).__name__) from None
-    except Exception as exc:  # msgpack raises TypeError etc. for odd extension types
-        raise MessageError("not_msgpack", f"{type(exc).__name__}: {exc}") from None
+            return MessageError("truncated", "payload ends inside a msgpack object")
+        return MessageError("not_msgpack", str(exc) or type(exc).__name__)
+    # msgpack raises TypeError etc. for odd extension types
+    return MessageError("not_msgpack", f"{type(exc).__name__}: {exc}")
 
 
 def peek_type(payload: bytes) -> str:

@@ -7,7 +7,8 @@ peers on 127.0.0.1 with explicit endpoints and multicast scouting off:
    just before the message is built and encoded), a receiver `Service` subscribes and decodes
    them; latency = receive time in the handler - stamp. p50 / p99 / mean / max.
 2. raw Zenoh one hop: the same payload size put as bytes with zenoh-python, the stamp in the
-   first 8 bytes, read back in the subscriber callback; no antnav code on either side.
+   first 8 bytes, read back in the subscriber callback once it has the payload's bytes (the antnav
+   receiver, too, has them before it decodes); no antnav code on either side.
 3. the ratio of the two.
 4. the recorder: a recorder process and a sender stepping the offered rate (default 1000,
    2000, 4000, 8000, 16000 scans/s, two seconds each, one topic per step); the file is read back
@@ -190,9 +191,9 @@ def role_raw_recv(args, _config) -> dict:
     done = threading.Event()
 
     def on_sample(sample):
+        payload = sample.payload.to_bytes()  # received = the bytes in hand, as on the antnav side
         now = time.time_ns()
-        stamp = struct.unpack_from("<q", sample.payload.to_bytes())[0]
-        latencies.append(now - stamp)
+        latencies.append(now - struct.unpack_from("<q", payload)[0])
         if len(latencies) >= args.count:
             done.set()
 
@@ -398,7 +399,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--rate", type=float, default=200.0, help="scans/s of the latency runs (default 200)")
     parser.add_argument("--steps", default="1000,2000,4000,8000,16000", help="recorder offered rates, scans/s")
     parser.add_argument("--step-seconds", type=float, default=2.0, help="seconds per recorder step (default 2)")
-    parser.add_argument("--rounds", type=int, default=3, help="alternating antnav / raw latency rounds (default 3)")
+    parser.add_argument("--rounds", type=int, default=10, help="alternating antnav / raw latency rounds (default 10)")
     args = parser.parse_args(argv)
     if args.count < 1 or args.rounds < 1 or not (args.rate > 0) or not (args.step_seconds > 0):
         parser.error("--count, --rounds, --rate and --step-seconds must be positive")

@@ -132,7 +132,7 @@ class Service:
         self._inputs[topic] = _Input(topic, msg_type, handler, check_age, latest_only)
         self.msgs_in.setdefault(topic, 0)
 
-        def on_sample(_key: str, payload: bytes, topic=topic, latest=latest_only):
+        def on_sample(payload: bytes, topic=topic, latest=latest_only):
             if latest:
                 with self._latest_lock:
                     had = topic in self._latest
@@ -153,7 +153,7 @@ class Service:
             else:
                 self._enqueue(("msg", topic, payload))
 
-        self.transport.subscribe(self.key(topic), on_sample)
+        self.transport.subscribe(self.key(topic), on_sample, with_key=False)
 
     def publish(self, topic: str, msg: Message) -> None:
         self.transport.publish(self.key(topic), msg.encode())

@@ -13,13 +13,13 @@ from typing import Callable, Protocol
 
 from .config import ServiceConfig
 
-SampleCallback = Callable[[str, bytes], None]
+SampleCallback = Callable[..., None]  # (key, payload), or (payload) with with_key=False
 QueryHandler = Callable[[str], bytes]
 
 
 class Transport(Protocol):
     def publish(self, key: str, payload: bytes) -> None: ...
-    def subscribe(self, key_expr: str, callback: SampleCallback) -> object: ...
+    def subscribe(self, key_expr: str, callback: SampleCallback, with_key: bool = True) -> object: ...
     def queryable(self, key: str, handler: QueryHandler) -> object: ...
     def query(self, selector: str, timeout_s: float = 1.0) -> list[tuple[str, bytes]]: ...
     def liveliness_token(self, key: str) -> object: ...
@@ -91,7 +91,10 @@ class MemoryTransport:
         for cb in targets:
             cb(key, bytes(payload))
 
-    def subscribe(self, key_expr: str, callback: SampleCallback):
+    def subscribe(self, key_expr: str, callback: SampleCallback, with_key: bool = True):
+        if not with_key:
+            payload_only = callback
+            callback = lambda _key, payload: payload_only(payload)  # noqa: E731
         entry = (key_expr, callback)
         with self.bus._lock:
             self.bus._subs.append(entry)
@@ -222,9 +225,15 @@ class ZenohTransport:
                     self._publishers[key] = pub
         pub.put(payload)
 
-    def subscribe(self, key_expr: str, callback: SampleCallback):
-        def on_sample(sample):
-            callback(str(sample.key_expr), sample.payload.to_bytes())
+    def subscribe(self, key_expr: str, callback: SampleCallback, with_key: bool = True):
+        """Deliver each sample as callback(key, payload); with_key=False, as callback(payload) (a
+        subscriber of one concrete key knows it, and the key's conversion is work on every hop)."""
+        if with_key:
+            def on_sample(sample):
+                callback(str(sample.key_expr), sample.payload.to_bytes())
+        else:
+            def on_sample(sample):
+                callback(sample.payload.to_bytes())
 
         # zenoh-python calls a plain Python callback on a Python thread of its own, one per
         # subscriber, fed from Zenoh's network threads through a channel. The shell may run a
