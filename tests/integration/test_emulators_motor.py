@@ -106,6 +106,12 @@ def test_timeout_and_bad_reply():
         with pytest.raises(MotorTimeout):
             backend.read_encoders()  # nobody answers
         assert backend.health["timeouts"] == 1
+        backend.close()
+        # the bad reply with the generous timeout: the answering thread may be slow on a busy machine
+        backend = _backend(port.path)
+        backend.open()
+        while port.wait_readable(0.05):
+            port.read()  # the unanswered request above: answering it would race the backend's flush
 
         def answer():
             deadline = time.monotonic() + 2.0
