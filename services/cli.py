@@ -21,12 +21,13 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "plot": ("services.tools.plot", "main", "draw the map, trajectory and distance-to-goal of a recording"),
     "import": ("services.importers.cli", "main", "convert a laser log (CARMEN) to MCAP"),
     "paper": ("services.planner.paper", "main", "reproduce the paper's Tables 2 and 3 in the grid world"),
-    "bench": ("services.cli", "bench_main", "benchmarks: cycle, transport, sim"),
+    "bench": ("services.cli", "bench_main", "benchmarks: cycle, transport, codec, sim"),
 }
 
 BENCHES: dict[str, tuple[str, str]] = {
     "cycle": ("services.bench.cycle", "one perception + sub-goal + improved-ACO cycle, p50/p99"),
     "transport": ("services.bench.transport", "one-hop Scan latency vs raw zenoh, recorder throughput"),
+    "codec": ("services.bench.codec", "one Scan's build, encode, publish, decode and receive path, warm and cold"),
     "sim": ("services.sim.bench", "ray-cast time and lockstep world steps per second"),
 }
 
