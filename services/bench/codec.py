@@ -10,7 +10,8 @@ For a 720-beam `Scan`, in this process, two ways:
 
 What is timed: building the message; `encode()`; build + encode + `Service.publish` onto a
 transport that keeps the payload; `decode()`; and a service's whole receive path on a running
-service (the subscription callback to the start of the handler, decode included). For scale,
+service (the subscription callback to the start of the handler, decode included; handled at once
+when the service is idle, as it nearly always is here). For scale,
 the raw equivalents of `antnav bench transport`: the raw sender's `struct.pack` + payload, and
 the raw receiver's stamp read.
 """
@@ -59,8 +60,12 @@ class _Receiver(Service):
     def setup(self):
         self.subscribe("scan", Scan, self.on_scan, check_age=False)
 
+    handled = 0
+    handled_ns = 0
+
     def on_scan(self, msg):
         self.handled_ns = time.perf_counter_ns()
+        self.handled += 1
 
 
 def _scan(ranges: np.ndarray) -> Scan:
@@ -104,7 +109,13 @@ def run_bench(samples: int, flush_mb: float) -> dict:
         raise RuntimeError("the receiving service did not start")
     try:
         def receive():
+            before = receiver.handled
             rx_transport.callback(payload)
+            deadline = time.monotonic() + 1.0
+            while receiver.handled == before and time.monotonic() < deadline:
+                time.sleep(0)  # the loop thread had the service (a timer): the message went to its queue
+            if receiver.handled == before:
+                raise RuntimeError("the receiving service did not handle the message")
 
         rows = {
             "build": (warm_us(lambda: _scan(ranges)), flushed_us(lambda: _scan(ranges), samples, flush)),

@@ -132,8 +132,11 @@ def test_services_stop_by_themselves_when_the_launcher_is_killed(tmp_path):
         time.sleep(1.0)
         with ZenohTransport(ServiceConfig(service="probe", robot=ROBOT, mode="client", connect=(endpoint(port),),
                                           multicast=False)) as net:
-            found = wait_for(lambda: {r["health"].pid for r in collect(net, ROBOT, 0.5) if r["health"]} or None,
-                             timeout=20, period=0.2)
+            def both():
+                pids = {r["health"].pid for r in collect(net, ROBOT, 0.5) if r["health"]}
+                return pids if len(pids) == 2 else None  # the two services may come up one after the other
+
+            found = wait_for(both, timeout=20, period=0.2)
         assert found and len(found) == 2
     finally:
         launcher.kill()
