@@ -4,8 +4,10 @@ name: moving
 description: >
   Three static 0.6 m boxes and two moving obstacles that shuttle back and forth across the
   straight line from start to goal: a 0.25 m radius cylinder at 0.4 m/s along x = 3.5 and a
-  0.4 m box at 0.6 m/s along x = 6.6. Static gaps are at least 1 m, also from the moving
-  obstacles' lanes.
+  0.4 m box at 0.6 m/s along x = 6.6. Each is timed to cross the robot's route just as the
+  robot gets there: on the route the stack drives when it cannot see them, both would hit the
+  robot (cylinder at t = 12.9 s, box at t = 24.6 s), so the stack has to give way to reach the
+  goal. Static gaps are at least 1 m, also from the moving obstacles' lanes.
 start: {x: 0.0, y: 0.0, yaw: 0.0}
 goal: {x: 9.5, y: 0.0, tolerance: 0.3}
 obstacles:
@@ -15,12 +17,12 @@ obstacles:
 moving_obstacles:
   - shape: circle
     radius: 0.25
-    waypoints: [[3.5, -2.5], [3.5, 2.5]]
+    waypoints: [[3.5, -4.5], [3.5, 2.5]]  # at y = 0.7 at t = 13 s, going +y
     speed: 0.4
     loop: false
   - shape: box
     size: [0.4, 0.4]
-    waypoints: [[6.6, 2.5], [6.6, -2.5]]
+    waypoints: [[6.6, 3.25], [6.6, -2.5]]  # third pass at y = 0 at t = 24.6 s
     speed: 0.6
     loop: false
 robot: {v_max: 0.4}
