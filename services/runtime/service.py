@@ -258,11 +258,10 @@ class Service:
         elif kind == "call":
             content()
 
-    def _work_queued(self, max_items: int, stoppable: bool = False) -> int:
-        """Handle queued items in order (the caller holds the work lock); return how many.
-        stoppable: stop early once stop() is called (the loop must end within a second)."""
+    def _work_queued(self, max_items: int) -> int:
+        """Handle queued items in order (the caller holds the work lock); return how many."""
         done = 0
-        while done < max_items and self._shell_queue and not (stoppable and self._stop.is_set()):
+        while done < max_items and self._shell_queue:
             self._handle(self._shell_queue.popleft())
             done += 1
         return done
@@ -293,19 +292,25 @@ class Service:
         self.running.set()
         try:
             while not self._stop.is_set():
+                # one queued item, then the timers: a backlog must not hold a due timer back (the
+                # motor's deadline stop is one); the lock is let go in between
                 with self._shell_lock:
-                    self._work_queued(len(self._shell_queue), stoppable=True)
+                    if self._shell_queue:
+                        self._handle(self._shell_queue.popleft())
                     wait = self._run_timers()
+                    more = bool(self._shell_queue)
                 if deadline is not None:
                     left = deadline - time.monotonic()
                     if left <= 0:
                         break
                     wait = min(wait, left)
+                if more:
+                    continue
                 try:
                     self._shell_wake.get(timeout=max(wait, 0.0005))
                 except queue.Empty:
                     continue
-                while True:  # one pass handles everything queued; its other tokens are spent
+                while True:  # the loop works until the queue is empty, so the other tokens are spent
                     try:
                         self._shell_wake.get_nowait()
                     except queue.Empty:

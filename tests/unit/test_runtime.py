@@ -313,3 +313,36 @@ def test_nothing_is_handled_once_the_service_has_stopped():
     _stop(svc, thread)
     bus.transport().publish("antnav/r/odom", odom(1).encode())
     assert svc.seen == [] and not svc.running.is_set()
+
+
+def test_a_backlog_does_not_hold_back_a_due_timer():
+    """The loop runs due timers between queued items (a deadline stop must not wait for a backlog)."""
+    class Slow(Recording):
+        def setup(self):
+            super().setup()
+            self.timer_saw: list[int] = []
+            self.every(0.02, lambda: self.timer_saw.append(len(self.seen)))
+
+        def on_odom(self, msg):
+            super().on_odom(msg)
+            time.sleep(0.02)
+
+    bus = MemoryBus()
+    gate = threading.Event()
+    svc = Slow(ServiceConfig(service="recording", robot="r"), bus.transport(), gate=gate)
+    thread = _running(svc)
+    peer = bus.transport()
+    first = threading.Thread(target=peer.publish, args=("antnav/r/odom", odom(1).encode()))
+    first.start()
+    assert svc.first_started.wait(5.0)
+    for i in range(2, 12):
+        peer.publish("antnav/r/odom", odom(i).encode())  # ten queued behind the held first one
+    gate.set()
+    first.join(5.0)
+    deadline = time.monotonic() + 10.0
+    while len(svc.seen) < 11 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    _stop(svc, thread)
+    assert len(svc.seen) == 11
+    during = [n for n in svc.timer_saw if 1 < n < 11]  # fired while queued items were still waiting
+    assert len(during) >= 3, svc.timer_saw
