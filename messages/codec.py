@@ -92,53 +92,28 @@ def array(dtype: str, ndim: int, doc: str, inner: int | None = None, finite: boo
 def message(cls):
     """Class decorator of every message type: a frozen dataclass, with its `__init__`, `to_wire`
     and `from_wire` generated from its field specs (messages/fastcodec.py)."""
-    from .fastcodec import compile_init
+    from .fastcodec import compile_init, compile_wire_functions
 
     cls = dataclass(frozen=True)(cls)
-    init, source = compile_init(cls)
-    cls.__init__ = init
-    cls._INIT_SOURCE = source
-    cls._install_wire_functions()
+    cls.__init__, cls._INIT_SOURCE = compile_init(cls)
+    to_wire, from_wire, cls._WIRE_SOURCE = compile_wire_functions(cls)
+    cls.to_wire = to_wire
+    cls.from_wire = staticmethod(from_wire)
     return cls
 
 
 class Message:
-    """Mixin of the message dataclasses: `TYPE`, `VERSION`, and the codec."""
+    """Mixin of the message dataclasses: `TYPE`, `VERSION`, and the codec. Declare each type with
+    `@message`, which generates its `to_wire` and `from_wire`."""
 
     TYPE: ClassVar[str]
     VERSION: ClassVar[int] = 1
     TOPIC: ClassVar[str]  # default topic under antnav/<robot>/
 
-    # -- field table --------------------------------------------------------
-    @classmethod
-    def _field_table(cls) -> tuple[tuple[str, Field, bool], ...]:
-        """(name, spec, optional) per field, built once per class."""
-        table = cls.__dict__.get("_FIELD_TABLE")
-        if table is None:
-            table = tuple(
-                (f.name, f.metadata["spec"],
-                 f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING)
-                for f in dataclasses.fields(cls)  # type: ignore[arg-type]
-            )
-            setattr(cls, "_FIELD_TABLE", table)
-        return table
-
-    @classmethod
-    def _install_wire_functions(cls) -> None:
-        """Replace `to_wire` / `from_wire` on this class with the ones generated from its field
-        specs (messages/fastcodec.py); these base versions only run once per class, to do that."""
-        from .fastcodec import compile_wire_functions
-
-        to_wire, from_wire, source = compile_wire_functions(cls)
-        cls.to_wire = to_wire  # type: ignore[method-assign]
-        cls.from_wire = staticmethod(from_wire)  # type: ignore[method-assign, assignment]
-        cls._WIRE_SOURCE = source  # type: ignore[attr-defined]
-
     # -- encode -------------------------------------------------------------
     def to_wire(self) -> dict:
         """The msgpack-ready map of this message."""
-        type(self)._install_wire_functions()
-        return self.to_wire()
+        raise TypeError(f"{type(self).__name__} is not declared with @message")
 
     def encode(self) -> bytes:
         return _packer().pack(self.to_wire())
@@ -159,8 +134,7 @@ class Message:
     @classmethod
     def from_wire(cls, wire: Any):
         """The message of a decoded wire map, every field checked; MessageError if any is bad."""
-        cls._install_wire_functions()
-        return cls.from_wire(wire)
+        raise TypeError(f"{cls.__name__} is not declared with @message")
 
     # -- schema -------------------------------------------------------------
     @classmethod

@@ -143,6 +143,28 @@ class LidarFaults:
         """Pull the cable: the pty disappears now and a new one appears after ``down_s`` seconds."""
         self._actions.put(("unplug", down_s))
 
+    def _forget_link(self) -> None:
+        """What the device loses when its cable is pulled (scanning state, half-read requests)."""
+        raise NotImplementedError
+
+    def _apply_actions(self) -> None:
+        """Apply the queued faults, in order (called by the device loop between packets)."""
+        while True:
+            try:
+                kind, arg = self._actions.get_nowait()
+            except queue.Empty:
+                return
+            if kind == "garbage":
+                self.port.write(arg)
+            elif kind == "corrupt":
+                self._corrupt += arg
+            elif kind == "partial":
+                self._partial += arg
+            elif kind == "unplug":
+                self.port.unplug()
+                self._forget_link()
+                self._replug_at = self._clock() + int(arg * 1e9)
+
 
 class RplidarEmulator(PtyDevice, LidarFaults):
     """The emulated device; :meth:`start` runs it in a daemon thread, :meth:`stop` ends it."""
@@ -204,23 +226,9 @@ class RplidarEmulator(PtyDevice, LidarFaults):
             self._stream(self._clock())
             self.port.flush()
 
-    def _apply_actions(self) -> None:
-        while True:
-            try:
-                kind, arg = self._actions.get_nowait()
-            except queue.Empty:
-                return
-            if kind == "garbage":
-                self.port.write(arg)
-            elif kind == "corrupt":
-                self._corrupt += arg
-            elif kind == "partial":
-                self._partial += arg
-            elif kind == "unplug":
-                self.port.unplug()
-                self._mode = None
-                self._requests = rp.RequestParser()
-                self._replug_at = self._clock() + int(arg * 1e9)
+    def _forget_link(self) -> None:
+        self._mode = None
+        self._requests = rp.RequestParser()
 
     def _handle(self, cmd: int, payload: bytes) -> None:
         self.commands.append(cmd)

@@ -84,23 +84,9 @@ class YdlidarEmulator(PtyDevice, LidarFaults):
             self._stream(self._clock())
             self.port.flush()
 
-    def _apply_actions(self) -> None:
-        while True:
-            try:
-                kind, arg = self._actions.get_nowait()
-            except queue.Empty:
-                return
-            if kind == "garbage":
-                self.port.write(arg)
-            elif kind == "corrupt":
-                self._corrupt += arg
-            elif kind == "partial":
-                self._partial += arg
-            elif kind == "unplug":
-                self.port.unplug()
-                self._scanning = False
-                self._inbuf.clear()
-                self._replug_at = self._clock() + int(arg * 1e9)
+    def _forget_link(self) -> None:
+        self._scanning = False
+        self._inbuf.clear()
 
     def _commands(self) -> None:
         buf = self._inbuf

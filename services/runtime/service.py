@@ -258,13 +258,6 @@ class Service:
         elif kind == "call":
             content()
 
-    def _work_queued(self, max_items: int) -> int:
-        """Handle queued items in order (the caller holds the work lock); return how many."""
-        done = 0
-        while done < max_items and self._shell_queue:
-            self._handle(self._shell_queue.popleft())
-            done += 1
-        return done
 
     def _run_timers(self) -> float:
         """Run due timers; return the seconds until the next one is due."""
@@ -337,8 +330,12 @@ class Service:
 
     def drain(self, max_items: int = 100000) -> int:
         """Process what is queued now, without blocking (for tests over the in-memory transport)."""
+        done = 0
         with self._shell_lock:
-            return self._work_queued(max_items)
+            while done < max_items and self._shell_queue:
+                self._handle(self._shell_queue.popleft())
+                done += 1
+        return done
 
     def start_in_memory(self) -> "Service":
         """Declare everything without starting the loop; feed with the transport, then call drain()."""
