@@ -91,14 +91,21 @@ def array(dtype: str, ndim: int, doc: str, inner: int | None = None, finite: boo
 
 def message(cls):
     """Class decorator of every message type: a frozen dataclass, with its `__init__`, `to_wire`
-    and `from_wire` generated from its field specs (messages/fastcodec.py)."""
+    and `from_wire` generated from its field specs (messages/fastcodec.py), and where the type
+    has a fixed layout (messages/layout.py), the `encode` and `decode` of that layout."""
     from .fastcodec import compile_init, compile_wire_functions
+    from .layout import compile_layout, has_layout
 
     cls = dataclass(frozen=True)(cls)
     cls.__init__, cls._INIT_SOURCE = compile_init(cls)
     to_wire, from_wire, cls._WIRE_SOURCE = compile_wire_functions(cls)
     cls.to_wire = to_wire
     cls.from_wire = staticmethod(from_wire)
+    if has_layout(cls):
+        encode, decode, read, cls._LAYOUT_SOURCE = compile_layout(cls, Message.encode_map, cls.decode_map)
+        cls.encode = encode
+        cls.decode = staticmethod(decode)
+        cls._read_layout = staticmethod(read)
     return cls
 
 
@@ -109,6 +116,9 @@ class Message:
     TYPE: ClassVar[str]
     VERSION: ClassVar[int] = 1
     TOPIC: ClassVar[str]  # default topic under antnav/<robot>/
+    # the reader of the type's fixed layout (messages/layout.py): payload -> message, or None
+    _read_layout: ClassVar[Any] = None
+    _LAYOUT_SOURCE: ClassVar[str] = ""
 
     # -- encode -------------------------------------------------------------
     def to_wire(self) -> dict:
@@ -116,16 +126,29 @@ class Message:
         raise TypeError(f"{type(self).__name__} is not declared with @message")
 
     def encode(self) -> bytes:
+        """The payload: the type's fixed layout where it has one, else the map as msgpack writes it."""
+        return self.encode_map()
+
+    def encode_map(self) -> bytes:
+        """The map of `to_wire()` as msgpack writes it (the general form; any reader reads both)."""
         return _packer().pack(self.to_wire())
 
     # -- decode -------------------------------------------------------------
     @classmethod
     def decode(cls, payload: bytes | bytearray | memoryview, max_bytes: int = MAX_PAYLOAD_BYTES):
+        """The message of a payload, every field checked; MessageError if anything is wrong. (A type
+        with a fixed layout has a generated decode that reads that layout at once, and hands any
+        other payload to `decode_map`.)"""
         if type(payload) is not bytes:
             payload = bytes(payload)
         if len(payload) > max_bytes:
             raise MessageError("too_large", f"{len(payload)} bytes > limit {max_bytes}")
-        try:  # unpack() inlined: this is on every message's path
+        return cls.decode_map(payload)
+
+    @classmethod
+    def decode_map(cls, payload: bytes):
+        """The general path of `decode` (size already checked): the msgpack map, then `from_wire`."""
+        try:
             wire = _unpackb(payload)
         except Exception as exc:
             raise _unpack_error(exc) from None

@@ -83,6 +83,17 @@ def _slow_field(type_name: str, name: str, spec: Field, default: Callable[[], An
     return slow_field
 
 
+def shared_empty(f: dataclasses.Field) -> np.ndarray | None:
+    """The one read-only empty array a field defaults to, if it does (messages/codec.py `field`)."""
+    if f.default_factory is dataclasses.MISSING:
+        return None
+    value = f.default_factory()
+    if isinstance(value, np.ndarray) and value.size == 0 and not value.flags.writeable \
+            and value is f.default_factory():
+        return value
+    return None
+
+
 def _default_of(f: dataclasses.Field) -> Callable[[], Any] | None:
     """A maker of the field's default value (a fresh one per message for factories), None if required."""
     if f.default_factory is not dataclasses.MISSING:
@@ -122,7 +133,11 @@ def compile_init(cls) -> tuple[Callable[..., None], str]:
     ns: dict[str, Any] = {"FACTORY": ABSENT, "setattr_": object.__setattr__}
     params, body, values = ["self"], [], []
     for i, f in enumerate(dataclasses.fields(cls)):
-        if f.default_factory is not dataclasses.MISSING:
+        shared = shared_empty(f)
+        if shared is not None:  # read-only and the same every time: a plain default, no call
+            ns[f"default{i}"] = shared
+            params.append(f"{f.name}=default{i}")
+        elif f.default_factory is not dataclasses.MISSING:
             ns[f"factory{i}"] = f.default_factory
             params.append(f"{f.name}=FACTORY")
             body.append(f"    if {f.name} is FACTORY:\n        {f.name} = factory{i}()")

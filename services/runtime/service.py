@@ -66,6 +66,7 @@ class _Input:
     handler: Callable[[Any], None]
     check_age: bool
     latest_only: bool
+    dispatch: Callable[[bytes], None] | None = None  # the work of one arrival (Service._dispatcher)
 
 
 class Service:
@@ -129,8 +130,10 @@ class Service:
         check_age: refuse messages whose stamp is older than --max-age (counted as stale drops).
         latest_only: when inputs queue up, keep only the newest (older ones counted as superseded).
         """
-        self._inputs[topic] = _Input(topic, msg_type, handler, check_age, latest_only)
+        inp = self._inputs[topic] = _Input(topic, msg_type, handler, check_age, latest_only)
+        inp.dispatch = dispatch = self._dispatcher(inp)
         self.msgs_in.setdefault(topic, 0)
+        work = self._shell_lock
 
         def on_sample(payload: bytes, topic=topic, latest=latest_only):
             if latest:
@@ -141,14 +144,14 @@ class Service:
                     self.superseded += 1  # the token already queued delivers this newer one
                     return
                 self._enqueue(("latest", topic, None))
-            elif self._shell_live and self._shell_lock.acquire(blocking=False):
+            elif self._shell_live and work.acquire(False):
                 try:
                     if self._shell_live and not self._shell_queue:
-                        self._dispatch(topic, payload)  # idle: handle it now, on this thread
+                        dispatch(payload)  # idle: handle it now, on this thread
                         return
                     self._shell_queue.append(("msg", topic, payload))  # behind what is queued, in order
                 finally:
-                    self._shell_lock.release()
+                    work.release()
                 self._shell_wake.put(None)
             else:
                 self._enqueue(("msg", topic, payload))
@@ -156,7 +159,7 @@ class Service:
         self.transport.subscribe(self.key(topic), on_sample, with_key=False)
 
     def publish(self, topic: str, msg: Message) -> None:
-        self.transport.publish(self.key(topic), msg.encode())
+        self.transport.publish(self._keys.get(topic) or self.key(topic), msg.encode())
         self.msgs_out[topic] = self.msgs_out.get(topic, 0) + 1
 
     def event(self, kind: str, severity: str = "info", text: str = "", **data) -> None:
@@ -215,46 +218,60 @@ class Service:
         self._shell_queue.append(item)
         self._shell_wake.put(None)
 
-    def _dispatch(self, topic: str, payload: bytes) -> None:
-        inp = self._inputs[topic]
-        try:
-            msg = inp.msg_type.decode(payload)
-        except MessageError as exc:
-            self.decode_errors += 1
-            self.log(logging.WARNING, f"decode:{topic}", f"{self.name}: dropped a bad {topic} message: {exc}")
-            return
-        self.msgs_in[topic] = self.msgs_in.get(topic, 0) + 1
-        stamp = getattr(msg, "stamp", 0)
-        if stamp > self._newest_stamp:
-            self._newest_stamp = stamp
-        if inp.check_age and self.config.max_age_s > 0:
-            age_s = (self.now_ns() - stamp) / 1e9
-            if age_s > self.config.max_age_s:
-                self.stale_drops += 1
-                self.log(logging.WARNING, f"stale:{topic}",
-                         f"{self.name}: refused a {topic} message {age_s:.3f} s old (max {self.config.max_age_s} s)")
+    def _dispatcher(self, inp: _Input) -> Callable[[bytes], None]:
+        """The work of one arrival of `inp`, with what it needs bound once: decode, refuse if
+        stale, handle; the counting and timing come after the handler, off the message's path."""
+        topic, decode, handler, check_age = inp.topic, inp.msg_type.decode, inp.handler, inp.check_age
+        perf = time.perf_counter
+
+        def dispatch(payload: bytes) -> None:
+            try:
+                msg = decode(payload)
+            except MessageError as exc:
+                self.decode_errors += 1
+                self.log(logging.WARNING, f"decode:{topic}", f"{self.name}: dropped a bad {topic} message: {exc}")
                 return
-        t0 = time.perf_counter()
-        try:
-            inp.handler(msg)
-        except Exception as exc:  # one bad input must not stop the robot's pipeline
-            self.handler_errors += 1
-            self.state = "degraded"
-            self.log(logging.ERROR, f"handler:{topic}", f"{self.name}: {topic} handler failed: {exc!r}")
-        ms = (time.perf_counter() - t0) * 1e3
-        self.last_proc_ms = ms
-        self.max_proc_ms = max(self.max_proc_ms, ms)
-        self._proc_ms.append(ms)
+            stamp = msg.stamp
+            if stamp > self._newest_stamp:
+                self._newest_stamp = stamp
+            if check_age and self.config.max_age_s > 0 and self._refuse_stale(topic, stamp):
+                return
+            t0 = perf()
+            try:
+                handler(msg)
+            except Exception as exc:  # one bad input must not stop the robot's pipeline
+                self.handler_errors += 1
+                self.state = "degraded"
+                self.log(logging.ERROR, f"handler:{topic}", f"{self.name}: {topic} handler failed: {exc!r}")
+            ms = (perf() - t0) * 1e3
+            self.msgs_in[topic] += 1
+            self.last_proc_ms = ms
+            if ms > self.max_proc_ms:
+                self.max_proc_ms = ms
+            self._proc_ms.append(ms)
+
+        return dispatch
+
+    def _refuse_stale(self, topic: str, stamp: int) -> bool:
+        """Count and refuse an input older than --max-age (it counts as received)."""
+        age_s = (self.now_ns() - stamp) / 1e9
+        if age_s <= self.config.max_age_s:
+            return False
+        self.msgs_in[topic] += 1
+        self.stale_drops += 1
+        self.log(logging.WARNING, f"stale:{topic}",
+                 f"{self.name}: refused a {topic} message {age_s:.3f} s old (max {self.config.max_age_s} s)")
+        return True
 
     def _handle(self, item: tuple) -> None:
         """One inbox item: a message, the newest message of a latest-only topic, or a posted call."""
         kind, topic, content = item
         if kind == "msg":
-            self._dispatch(topic, content)
+            self._inputs[topic].dispatch(content)
         elif kind == "latest":
             with self._latest_lock:
                 payload = self._latest.pop(topic)
-            self._dispatch(topic, payload)
+            self._inputs[topic].dispatch(payload)
         elif kind == "call":
             content()
 
