@@ -244,7 +244,7 @@ class Service:
                 self.state = "degraded"
                 self.log(logging.ERROR, f"handler:{topic}", f"{self.name}: {topic} handler failed: {exc!r}")
             ms = (perf() - t0) * 1e3
-            self.msgs_in[topic] += 1
+            self.msgs_in[topic] = self.msgs_in.get(topic, 0) + 1
             self.last_proc_ms = ms
             if ms > self.max_proc_ms:
                 self.max_proc_ms = ms
@@ -257,7 +257,7 @@ class Service:
         age_s = (self.now_ns() - stamp) / 1e9
         if age_s <= self.config.max_age_s:
             return False
-        self.msgs_in[topic] += 1
+        self.msgs_in[topic] = self.msgs_in.get(topic, 0) + 1
         self.stale_drops += 1
         self.log(logging.WARNING, f"stale:{topic}",
                  f"{self.name}: refused a {topic} message {age_s:.3f} s old (max {self.config.max_age_s} s)")
