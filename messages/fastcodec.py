@@ -104,12 +104,14 @@ def _default_of(f: dataclasses.Field) -> Callable[[], Any] | None:
     return None
 
 
-def _fast_test(spec: Field, v: str, ns: dict, i: int) -> str:
-    """A Python expression, true when value `v` is valid for `spec` and kept as it is."""
+def fast_test(spec: Field, v: str, ns: dict, i: int, typed: bool = True) -> str:
+    """A Python expression, true when value `v` is valid for `spec` and kept as it is. typed=False:
+    `v` is known to be of the field's type (the fixed layout's struct gave it); "" if nothing is left."""
     kind = spec.kind
     tests = []
     if kind in ("int", "float"):
-        tests.append(f"type({v}) is {kind}")
+        if typed:
+            tests.append(f"type({v}) is {kind}")
         if kind == "float" and spec.finite:
             tests.append(f"{v} - {v} == 0.0")  # false for NaN and +-inf
         if spec.minimum is not None:
@@ -188,7 +190,7 @@ def compile_wire_functions(cls) -> tuple[Callable[[Any], dict], Callable[[Any], 
         else:
             wrap = {"map": "dict_", "str_list": "list_"}.get(spec.kind)
             enc.append(f"{key}: {wrap}(d[{key}])" if wrap else f"{key}: d[{key}]")
-            dec.append(f"    if not ({_fast_test(spec, v, ns, i)}):")
+            dec.append(f"    if not ({fast_test(spec, v, ns, i)}):")
             dec.append(f"        {v} = slow{i}({v})")
         values.append(f"{key}: {v}")
     dec.append("    msg = new(cls)")

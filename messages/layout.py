@@ -40,7 +40,7 @@ import msgpack
 import numpy as np
 
 from .codec import MAX_PAYLOAD_BYTES, MessageError, _dtype, _empty
-from .fastcodec import _fast_test, shared_empty
+from .fastcodec import fast_test, shared_empty
 
 SCALAR_KINDS = ("int", "float", "bool")
 VARIABLE_KINDS = ("str", "array")
@@ -158,9 +158,9 @@ def compile_layout(cls, general_encode: Callable[[Any], bytes], general_decode: 
         seg.const(_key(f.name) + (b"\xd3" if spec.kind == "int" else b"\xcb"))
         seg.slot("q" if spec.kind == "int" else "d", f"v{i}", f"v{i}")
         enc_guard.append(f"type(v{i}) is int" if spec.kind == "int" else f"(type(v{i}) is float or type(v{i}) is int)")
-        test = _fast_test(spec, f"v{i}", ns, i).split(" and ", 1)  # [the type test (the slot's), the rest]
-        if len(test) > 1:
-            valid.append(test[1])
+        test = fast_test(spec, f"v{i}", ns, i, typed=False)
+        if test:
+            valid.append(test)
         values[f.name] = f"v{i}"
 
     def close(name: str) -> None:
