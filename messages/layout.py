@@ -208,7 +208,11 @@ def compile_layout(cls, general_encode: Callable[[Any], bytes], general_decode: 
                 enc_parts.append(f"a{i}.tobytes()")
             size_bad = [f"{d} < 0" for d in dims] + ([f"{dims[-1]} != {spec.inner}"] if spec.inner is not None else [])
             size_bad.append(f"{' * '.join(dims)} * {dtype.itemsize} != nb{i}")
-            build = f"frombuffer(p, dt{i}, {' * '.join(dims)}, o)" + (f".reshape({', '.join(dims)})" if ndim > 1 else "")
+            # over the data's own bytes object, not a view into the payload: its start is aligned for
+            # the dtype. A view at an odd offset would be an unaligned array, slower in numpy and a
+            # separate compilation in every numba function it reaches.
+            build = (f"frombuffer(p[o:o + nb{i}], dt{i}, {' * '.join(dims)})"
+                     + (f".reshape({', '.join(dims)})" if ndim > 1 else ""))
             body += [f"if {' or '.join(size_bad)}:", "    raise NotLayout"]
             if empty is not None:  # a default-shaped empty: the field's own shared default
                 is_default = " and ".join(f"{d} == {n}" for d, n in zip(dims, empty.shape))

@@ -74,7 +74,8 @@ def test_the_reader_takes_the_layout_and_leaves_the_rest(msg):
     for f in dataclasses.fields(cls):
         value = getattr(fast, f.name)
         if isinstance(value, np.ndarray):
-            assert not value.flags.writeable  # a read-only view, as the general path gives
+            assert not value.flags.writeable  # read-only, as the general path gives
+            assert value.flags.aligned and value.ctypes.data % value.dtype.alignment == 0  # as numpy lays out
 
 
 def test_a_payload_of_another_type_is_not_read():
