@@ -7,7 +7,10 @@ a ``range_source() -> (angles_ccw_rad, ranges_m)`` (the simulated world plugs in
 here; the default is :func:`synthetic_room`). Standard scans send the source's
 beams as they are (converted to clockwise degrees, sorted along the sweep);
 express scans resample the source onto ``express_samples`` uniform angles (nearest
-beam) because a capsule's samples are evenly spread between capsule start angles.
+beam) because a capsule's samples are evenly spread between capsule start angles. An express
+scan is answered with express capsules (type 0x82), or with dense capsules (type 0x85, 40
+whole-mm distances each) when ``express_answer`` is ``"dense"``, as some modes of newer
+models (A2M12, A3, S-series) do.
 
 Faults on command, for testing a driver's robustness: :meth:`inject_garbage`,
 :meth:`corrupt_next` (a wrong express checksum, or failed check bits of a
@@ -32,6 +35,11 @@ from services.devices.pty_port import PtyDevice, PtyPort
 from services.lidar import rplidar as rp
 
 RangeSource = Callable[[], tuple[np.ndarray, np.ndarray]]
+# per capsule kind: samples per capsule, its encoder, the longest distance it holds (mm)
+CAPSULE_KINDS = {
+    "express": (rp.SAMPLES_PER_CAPSULE, rp.encode_capsule, rp.MAX_DISTANCE_MM_EXPRESS),
+    "dense": (rp.SAMPLES_PER_DENSE_CAPSULE, rp.encode_dense_capsule, rp.MAX_DISTANCE_MM_DENSE),
+}
 
 
 @dataclass(frozen=True)
@@ -39,7 +47,8 @@ class RplidarEmulatorParams:
     """What the emulated device reports and how fast it scans."""
 
     scan_rate_hz: float = 10.0
-    express_samples: int = 640  # samples per revolution in express mode (a multiple of 32)
+    express_samples: int = 640  # samples per revolution in express mode (a multiple of 32, or of 40 if dense)
+    express_answer: str = "capsule"  # what an express scan streams: "capsule" (0x82) or "dense" (0x85)
     model: int = 0x18  # an A1M8
     firmware: tuple[int, int] = (1, 29)
     hardware: int = 7
@@ -52,10 +61,12 @@ class RplidarEmulatorParams:
     def __post_init__(self) -> None:
         if self.scan_rate_hz <= 0:
             raise ValueError(f"scan_rate_hz must be positive, got {self.scan_rate_hz}")
-        if self.express_samples < 64 or self.express_samples % rp.SAMPLES_PER_CAPSULE:
+        if self.express_answer not in ("capsule", "dense"):
+            raise ValueError(f"express_answer must be 'capsule' or 'dense', got {self.express_answer!r}")
+        per = rp.SAMPLES_PER_DENSE_CAPSULE if self.express_answer == "dense" else rp.SAMPLES_PER_CAPSULE
+        if self.express_samples < 2 * per or self.express_samples % per:
             raise ValueError(
-                f"express_samples must be a multiple of {rp.SAMPLES_PER_CAPSULE} and >= 64, "
-                f"got {self.express_samples}"
+                f"express_samples must be a multiple of {per} and >= {2 * per}, got {self.express_samples}"
             )
         if len(self.serial_number) != 16:
             raise ValueError("serial_number must be 16 bytes")
@@ -184,7 +195,7 @@ class RplidarEmulator(PtyDevice, LidarFaults):
         self._clock = clock
         self._requests = rp.RequestParser()
         self._actions: queue.Queue = queue.Queue()
-        self._mode: str | None = None  # None (idle), "standard" or "express"
+        self._mode: str | None = None  # None (idle), "standard", "express" or "dense"
         self._packets: list[bytes] = []
         self._packet_times: list[int] = []
         self._next_packet = 0
@@ -243,8 +254,9 @@ class RplidarEmulator(PtyDevice, LidarFaults):
             self.port.write(rp.SCAN_DESCRIPTOR.encode())
             self._begin("standard")
         elif cmd == rp.CMD_EXPRESS_SCAN:
-            self.port.write(rp.EXPRESS_DESCRIPTOR.encode())
-            self._begin("express")
+            dense = p.express_answer == "dense"
+            self.port.write((rp.DENSE_DESCRIPTOR if dense else rp.EXPRESS_DESCRIPTOR).encode())
+            self._begin("dense" if dense else "express")
         elif cmd == rp.CMD_GET_INFO:
             info = rp.DeviceInfo(p.model, p.firmware[0], p.firmware[1], p.hardware, p.serial_number)
             self.port.write(rp.INFO_DESCRIPTOR.encode() + info.encode())
@@ -260,7 +272,7 @@ class RplidarEmulator(PtyDevice, LidarFaults):
 
     def _begin(self, mode: str) -> None:
         self._mode = mode
-        self._first_capsule = mode == "express"
+        self._first_capsule = mode in ("express", "dense")
         self._packets = []
         self._packet_times = []
         self._next_packet = 0
@@ -273,12 +285,13 @@ class RplidarEmulator(PtyDevice, LidarFaults):
             raise ValueError(f"range source gave {len(angles)} angles and {len(ranges)} ranges")
         deg, mm = to_device_units(angles, ranges)
         p = self.params
-        if self._mode == "express":
+        if self._mode in ("express", "dense"):
             deg, mm = resample_nearest(deg, mm, p.express_samples)
-            mm = np.clip(mm, 0, rp.MAX_DISTANCE_MM_EXPRESS)
+            per, encode, top = CAPSULE_KINDS[self._mode]
+            mm = np.clip(mm, 0, top)
             packets = []
-            for k in range(0, p.express_samples, rp.SAMPLES_PER_CAPSULE):
-                packets.append(rp.encode_capsule(deg[k], self._first_capsule, mm[k : k + rp.SAMPLES_PER_CAPSULE]))
+            for k in range(0, p.express_samples, per):
+                packets.append(encode(deg[k], self._first_capsule, mm[k : k + per]))
                 self._first_capsule = False
         else:
             mm = np.clip(mm, 0, rp.MAX_DISTANCE_MM_STANDARD)
@@ -304,7 +317,7 @@ class RplidarEmulator(PtyDevice, LidarFaults):
             if self._corrupt > 0:
                 self._corrupt -= 1
                 pkt = bytearray(pkt)
-                if self._mode == "express":
+                if self._mode != "standard":
                     pkt[10] ^= 0x5A  # payload change without a matching checksum
                 else:
                     pkt[1] &= 0xFE  # clear the angle check bit
@@ -331,8 +344,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--range-source", default="room", help="'room' or 'module:factory'")
     ap.add_argument("--rate", type=float, default=10.0, help="revolutions per second")
     ap.add_argument("--express-samples", type=int, default=640)
+    ap.add_argument("--express-answer", choices=("capsule", "dense"), default="capsule",
+                    help="express scans stream express capsules (0x82) or dense capsules (0x85)")
     args = ap.parse_args(argv)
-    params = RplidarEmulatorParams(scan_rate_hz=args.rate, express_samples=args.express_samples)
+    params = RplidarEmulatorParams(scan_rate_hz=args.rate, express_samples=args.express_samples,
+                                   express_answer=args.express_answer)
     emu = RplidarEmulator(params, _load_source(args.range_source), link=args.link)
     return emu.serve_forever("RPLIDAR emulator")
 

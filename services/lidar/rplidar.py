@@ -1,4 +1,4 @@
-"""Slamtec RPLIDAR serial protocol: requests, responses, measurement nodes, express capsules.
+"""Slamtec RPLIDAR serial protocol: requests, responses, measurement nodes, express and dense capsules.
 
 Pure codec (both directions, so the emulator in ``services.devices`` speaks it with
 the same definitions) and a streaming parser that turns arbitrary byte chunks into
@@ -50,6 +50,7 @@ NODE_LEN = 5
 CAPSULE_LEN = 84
 CABINS_PER_CAPSULE = 16
 SAMPLES_PER_CAPSULE = 2 * CABINS_PER_CAPSULE
+SAMPLES_PER_DENSE_CAPSULE = 40  # a dense capsule: 40 u16 distances, no angle offsets
 
 HEALTH_OK = 0
 HEALTH_WARNING = 1
@@ -58,6 +59,7 @@ HEALTH_ERROR = 2
 FULL_CIRCLE_Q6 = 360 << 6
 MAX_DISTANCE_MM_STANDARD = 0xFFFF / 4.0  # u16 in q2
 MAX_DISTANCE_MM_EXPRESS = (1 << 14) - 1  # 14 bits of whole millimetres
+MAX_DISTANCE_MM_DENSE = 0xFFFF  # a u16 of whole millimetres
 
 
 # --------------------------------------------------------------------------- requests
@@ -171,6 +173,7 @@ class Descriptor:
 
 SCAN_DESCRIPTOR = Descriptor(NODE_LEN, SEND_MODE_STREAM, RESP_MEASUREMENT)
 EXPRESS_DESCRIPTOR = Descriptor(CAPSULE_LEN, SEND_MODE_STREAM, RESP_CAPSULE)
+DENSE_DESCRIPTOR = Descriptor(CAPSULE_LEN, SEND_MODE_STREAM, RESP_DENSE_CAPSULE)
 INFO_DESCRIPTOR = Descriptor(INFO_LEN, SEND_MODE_SINGLE, RESP_INFO)
 HEALTH_DESCRIPTOR = Descriptor(HEALTH_LEN, SEND_MODE_SINGLE, RESP_HEALTH)
 
@@ -254,12 +257,13 @@ def decode_node(data: bytes) -> tuple[bool, int, int, int]:
 
 @dataclass(frozen=True)
 class Capsule:
-    """A decoded express capsule: start angle (q6, clockwise), new-scan flag, 32 samples."""
+    """A decoded capsule: start angle (q6, clockwise), new-scan flag, its samples (32 in an
+    express capsule, 40 in a dense one, whose offsets are all zero)."""
 
     start_angle_q6: int
     new_scan: bool
-    distance_mm: np.ndarray  # (32,) int, 0 = no measurement
-    offset_q3: np.ndarray  # (32,) int, 0..63: angle compensation in 1/8 degree (subtracted)
+    distance_mm: np.ndarray  # (n,) int, 0 = no measurement
+    offset_q3: np.ndarray  # (n,) int, 0..63: angle compensation in 1/8 degree (subtracted)
 
 
 def _xor(data) -> int:
@@ -299,26 +303,63 @@ def encode_capsule(
         w1 = (int(dmm[2 * c]) << 2) | (o1 >> 4)
         w2 = (int(dmm[2 * c + 1]) << 2) | (o2 >> 4)
         body += struct.pack("<HHB", w1, w2, (o1 & 0xF) | ((o2 & 0xF) << 4))
-    cs = _xor(body)
-    return bytes([0xA0 | (cs & 0xF), 0x50 | (cs >> 4)]) + bytes(body)
+    return _with_checksum(bytes(body))
 
 
 def capsule_sync_ok(b0: int, b1: int) -> bool:
     return (b0 >> 4) == 0xA and (b1 >> 4) == 0x5
 
 
-def decode_capsule(data: bytes) -> Capsule:
-    """Decode an 84-byte capsule; :class:`LidarChecksumError` when the XOR of bytes 2..83 fails."""
+def _checked_capsule_body(data: bytes, what: str) -> bytes:
+    """Bytes 2..83 of a capsule whose length, sync nibbles and XOR checksum hold."""
     if len(data) != CAPSULE_LEN:
-        raise LidarProtocolError(f"a capsule is {CAPSULE_LEN} bytes, got {len(data)}")
+        raise LidarProtocolError(f"a {what} is {CAPSULE_LEN} bytes, got {len(data)}")
     if not capsule_sync_ok(data[0], data[1]):
-        raise LidarProtocolError(f"capsule sync nibbles wrong: {data[0]:02X} {data[1]:02X}")
+        raise LidarProtocolError(f"{what} sync nibbles wrong: {data[0]:02X} {data[1]:02X}")
     expected = (data[0] & 0xF) | ((data[1] & 0xF) << 4)
     actual = _xor(data[2:])
     if expected != actual:
-        raise LidarChecksumError(f"capsule checksum 0x{expected:02X} != XOR 0x{actual:02X}")
-    (start_word,) = struct.unpack_from("<H", data, 2)
-    words = np.frombuffer(bytes(data[4:]), dtype=np.uint8).reshape(CABINS_PER_CAPSULE, 5)
+        raise LidarChecksumError(f"{what} checksum 0x{expected:02X} != XOR 0x{actual:02X}")
+    return bytes(data[2:])
+
+
+def _with_checksum(body: bytes) -> bytes:
+    cs = _xor(body)
+    return bytes([0xA0 | (cs & 0xF), 0x50 | (cs >> 4)]) + bytes(body)
+
+
+def encode_dense_capsule(start_angle_deg: float, new_scan: bool, distance_mm: np.ndarray) -> bytes:
+    """One 84-byte dense capsule (answer type 0x85).
+
+    Layout, as Slamtec's SDK reads it: the two sync/checksum bytes of an express capsule, u16
+    start angle q6 with bit 15 the new-scan flag, then 40 u16 distances in whole mm. No angle
+    offsets: the samples spread evenly up to the next capsule's start angle.
+    """
+    d = np.asarray(distance_mm)
+    if d.shape != (SAMPLES_PER_DENSE_CAPSULE,):
+        raise ValueError(f"a dense capsule holds {SAMPLES_PER_DENSE_CAPSULE} distances, got shape {d.shape}")
+    dmm = np.rint(d).astype(np.int64)
+    if np.any(dmm < 0) or np.any(dmm > MAX_DISTANCE_MM_DENSE):
+        raise ValueError(f"dense distances must be in 0..{MAX_DISTANCE_MM_DENSE} mm")
+    start_q6 = int(round(start_angle_deg * 64.0)) % FULL_CIRCLE_Q6
+    body = struct.pack("<H", start_q6 | (0x8000 if new_scan else 0)) + dmm.astype("<u2").tobytes()
+    return _with_checksum(body)
+
+
+def decode_dense_capsule(data: bytes) -> Capsule:
+    """Decode an 84-byte dense capsule; :class:`LidarChecksumError` when the XOR of bytes 2..83 fails."""
+    body = _checked_capsule_body(data, "dense capsule")
+    (start_word,) = struct.unpack_from("<H", body, 0)
+    dist = np.frombuffer(body, dtype="<u2", offset=2).astype(np.int64)
+    return Capsule(start_word & 0x7FFF, bool(start_word & 0x8000), dist,
+                   np.zeros(SAMPLES_PER_DENSE_CAPSULE, np.int64))
+
+
+def decode_capsule(data: bytes) -> Capsule:
+    """Decode an 84-byte capsule; :class:`LidarChecksumError` when the XOR of bytes 2..83 fails."""
+    body = _checked_capsule_body(data, "capsule")
+    (start_word,) = struct.unpack_from("<H", body, 0)
+    words = np.frombuffer(body[2:], dtype=np.uint8).reshape(CABINS_PER_CAPSULE, 5)
     w1 = words[:, 0].astype(np.int64) | (words[:, 1].astype(np.int64) << 8)
     w2 = words[:, 2].astype(np.int64) | (words[:, 3].astype(np.int64) << 8)
     ob = words[:, 4].astype(np.int64)
@@ -331,19 +372,21 @@ def decode_capsule(data: bytes) -> Capsule:
 
 
 def capsule_angles_q16(prev: Capsule, cur: Capsule) -> tuple[np.ndarray, int]:
-    """Raw (uncompensated, unwrapped) angles of ``prev``'s 32 samples in q16 degrees, and the step.
+    """Raw (uncompensated, unwrapped) angles of ``prev``'s n samples in q16 degrees, and the step.
 
     As the SDK: the samples of a capsule spread evenly from its start angle to the
     next capsule's start angle (plus 360 when the next one has wrapped); the
-    increment in q16 is the difference in q8 times 2^8 / 32 = ``<< 3``.
+    increment in q16 is the difference in q8 times 2^8 / n, in integers (exactly
+    ``<< 3`` for the 32 samples of an express capsule, truncated for the 40 of a dense one).
     """
+    n = len(prev.distance_mm)
     prev_q8 = prev.start_angle_q6 << 2
     cur_q8 = cur.start_angle_q6 << 2
     diff_q8 = cur_q8 - prev_q8
     if prev_q8 > cur_q8:
         diff_q8 += 360 << 8
-    inc_q16 = diff_q8 << 3
-    return (prev_q8 << 8) + inc_q16 * np.arange(SAMPLES_PER_CAPSULE, dtype=np.int64), inc_q16
+    inc_q16 = (diff_q8 << 8) // n
+    return (prev_q8 << 8) + inc_q16 * np.arange(n, dtype=np.int64), inc_q16
 
 
 def capsule_to_nodes(prev: Capsule, cur: Capsule) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -359,7 +402,7 @@ def capsule_to_nodes(prev: Capsule, cur: Capsule) -> tuple[np.ndarray, np.ndarra
     if inc_q16 > 0:
         start = (raw % (360 << 16)) < inc_q16
     else:
-        start = np.zeros(SAMPLES_PER_CAPSULE, dtype=bool)
+        start = np.zeros(len(raw), dtype=bool)
     return angle_q6, prev.distance_mm.copy(), start
 
 
@@ -387,13 +430,17 @@ class _Accumulator:
     started: bool = False  # True once a start-of-scan sample opened this revolution
 
 
-EXPRESS_QUALITY = 0x2F  # the SDK's fixed quality for express samples with a distance
+EXPRESS_QUALITY = 0x2F  # the SDK's fixed quality for express and dense samples with a distance
+PARSER_MODES = ("standard", "express", "dense")
+# the answers a scan stream may restart with (skipped inside the stream)
+_STREAM_DESCRIPTORS = (SCAN_DESCRIPTOR.encode(), EXPRESS_DESCRIPTOR.encode(), DENSE_DESCRIPTOR.encode())
 
 
 class ScanParser:
     """Turns measurement bytes (after the scan's response descriptor) into revolutions.
 
-    ``mode`` is ``"standard"`` (5-byte nodes) or ``"express"`` (84-byte capsules).
+    ``mode`` is ``"standard"`` (5-byte nodes), ``"express"`` (84-byte express capsules, answer
+    type 0x82) or ``"dense"`` (84-byte dense capsules, answer type 0x85).
     Feed it arbitrary chunks with the injected clock's stamp of their arrival;
     ``feed`` returns the revolutions completed by that chunk. Samples before the
     first start-of-scan flag are dropped (a partial revolution).
@@ -410,9 +457,7 @@ class ScanParser:
     """
 
     def __init__(self, mode: str = "standard") -> None:
-        if mode not in ("standard", "express"):
-            raise ValueError(f"scan mode must be 'standard' or 'express', got {mode!r}")
-        self.mode = mode
+        self.mode = self._checked_mode(mode)
         self._buf = bytearray()
         self._acc = _Accumulator()
         self._prev_capsule: Capsule | None = None
@@ -427,8 +472,17 @@ class ScanParser:
             "false_starts": 0,
         }
 
-    def reset(self) -> None:
-        """Forget buffered bytes and the partial revolution (after a reconnect or scan restart)."""
+    @staticmethod
+    def _checked_mode(mode: str) -> str:
+        if mode not in PARSER_MODES:
+            raise ValueError(f"scan mode must be one of {PARSER_MODES}, got {mode!r}")
+        return mode
+
+    def reset(self, mode: str | None = None) -> None:
+        """Forget buffered bytes and the partial revolution (after a reconnect or scan restart);
+        ``mode``: parse what follows in that mode (the answer type the device announced)."""
+        if mode is not None:
+            self.mode = self._checked_mode(mode)
         self._buf.clear()
         self._acc = _Accumulator()
         self._prev_capsule = None
@@ -444,7 +498,7 @@ class ScanParser:
         return (
             buf[i] == SYNC_BYTE
             and buf[i + 1] == SYNC_BYTE2
-            and bytes(buf[i : i + DESCRIPTOR_LEN]) in (SCAN_DESCRIPTOR.encode(), EXPRESS_DESCRIPTOR.encode())
+            and bytes(buf[i : i + DESCRIPTOR_LEN]) in _STREAM_DESCRIPTORS
         )
 
     def _add(self, start: bool, angle_q6: int, dist_q2: int, quality: int, stamp: int, out: list) -> None:
@@ -481,7 +535,7 @@ class ScanParser:
         if self.mode == "standard":
             self._feed_standard(stamp_ns, out)
         else:
-            self._feed_express(stamp_ns, out)
+            self._feed_capsules(stamp_ns, out)
         return out
 
     def _feed_standard(self, stamp: int, out: list) -> None:
@@ -506,7 +560,8 @@ class ScanParser:
             i += NODE_LEN
         del buf[:i]
 
-    def _feed_express(self, stamp: int, out: list) -> None:
+    def _feed_capsules(self, stamp: int, out: list) -> None:
+        decode = decode_dense_capsule if self.mode == "dense" else decode_capsule
         buf = self._buf
         n = len(buf)
         i = 0
@@ -525,7 +580,7 @@ class ScanParser:
             if n - i < CAPSULE_LEN:
                 break
             try:
-                cap = decode_capsule(bytes(buf[i : i + CAPSULE_LEN]))
+                cap = decode(bytes(buf[i : i + CAPSULE_LEN]))
             except LidarChecksumError:
                 self.counters["checksum_errors"] += 1
                 self._prev_capsule = None
@@ -541,7 +596,7 @@ class ScanParser:
             prev = self._prev_capsule
             if prev is not None:
                 angle_q6, dist_mm, start = capsule_to_nodes(prev, cap)
-                for k in range(SAMPLES_PER_CAPSULE):
+                for k in range(len(dist_mm)):
                     d = int(dist_mm[k])
                     self._add(bool(start[k]), int(angle_q6[k]), d * 4, EXPRESS_QUALITY if d else 0,
                               self._prev_stamp, out)

@@ -1,4 +1,5 @@
-"""RPLIDAR backend over pyserial: get-info, get-health, motor start, standard or express scan.
+"""RPLIDAR backend over pyserial: get-info, get-health, motor start, standard or express scan
+(express capsules or dense capsules, whichever the device answers).
 
 Implements :class:`services.lidar.backends.LidarBackend`. Reconnection and the
 request/reply helpers live in :mod:`services.lidar.serial_link`.
@@ -12,7 +13,12 @@ from typing import Callable
 import serial
 
 from services.lidar import rplidar as rp
-from services.lidar.backends import LidarDeviceError, RawScan, raw_scan_from_device
+from services.lidar.backends import (
+    LidarDeviceError,
+    LidarProtocolError,
+    RawScan,
+    raw_scan_from_device,
+)
 from services.lidar.serial_link import SerialFactory, SerialLidarLink, SerialParams
 
 MOTOR_CONTROLS = ("dtr", "pwm", "none")
@@ -25,6 +31,9 @@ class RplidarParams:
 
     serial: SerialParams
     scan_mode: str = "standard"  # "standard" (5-byte nodes) or "express" (84-byte capsules)
+    # the express scan's working mode: 0 the legacy express capsules; the other modes of an A2M12,
+    # A3 or S-series (their ids from Slamtec's documents) may answer dense capsules, read as well
+    express_mode: int = 0
     motor: str = "dtr"
     motor_pwm: int = 660  # the SDK's default duty for the A2
     fail_on_warning: bool = False  # health "warning" is reported in health; only "error" stops
@@ -32,10 +41,16 @@ class RplidarParams:
     def __post_init__(self) -> None:
         if self.scan_mode not in ("standard", "express"):
             raise ValueError(f"scan_mode must be 'standard' or 'express', got {self.scan_mode!r}")
+        if not 0 <= self.express_mode <= 255:
+            raise ValueError(f"express_mode must be in 0..255, got {self.express_mode}")
         if self.motor not in MOTOR_CONTROLS:
             raise ValueError(f"motor must be one of {MOTOR_CONTROLS}, got {self.motor!r}")
         if not 0 <= self.motor_pwm <= 1023:
             raise ValueError(f"motor_pwm must be in 0..1023, got {self.motor_pwm}")
+
+
+# the answers to an express scan, and how to parse what follows each
+CAPSULE_ANSWERS = {rp.EXPRESS_DESCRIPTOR.encode(): "express", rp.DENSE_DESCRIPTOR.encode(): "dense"}
 
 
 class RplidarBackend(SerialLidarLink):
@@ -55,6 +70,11 @@ class RplidarBackend(SerialLidarLink):
         self.info: rp.DeviceInfo | None = None
         self.device_health: rp.Health | None = None
         self.health.update({"health_warnings": 0, "motor_control_unsupported": 0, "false_starts": 0})
+
+    @property
+    def stream(self) -> str:
+        """What the device streams: "standard" nodes, "express" capsules or "dense" capsules."""
+        return self._parser.mode
 
     # -- device start / stop --------------------------------------------------------
     def _request(self, cmd: int, descriptor: rp.Descriptor, what: str) -> bytes:
@@ -92,8 +112,12 @@ class RplidarBackend(SerialLidarLink):
         self._set_motor(True)
         self._parser.reset()
         if self.rp_params.scan_mode == "express":
-            self._write(rp.express_scan_request())
-            self._expect(rp.EXPRESS_DESCRIPTOR.encode(), "express-scan")
+            self._write(rp.express_scan_request(self.rp_params.express_mode))
+            answer = self._read_descriptor("express-scan")
+            if answer not in CAPSULE_ANSWERS:
+                expected = " or ".join(d.hex(" ") for d in CAPSULE_ANSWERS)
+                raise LidarProtocolError(f"express-scan: expected descriptor {expected}, got {answer.hex(' ')}")
+            self._parser.reset(CAPSULE_ANSWERS[answer])
         else:
             self._write(rp.encode_request(rp.CMD_SCAN))
             self._expect(rp.SCAN_DESCRIPTOR.encode(), "scan")

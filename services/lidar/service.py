@@ -2,7 +2,8 @@
 
 Backends (`backend` parameter):
   sim      the simulator's ray-cast sweeps, received on `sim/scan` and republished on `scan`.
-  rplidar  a Slamtec RPLIDAR on `port` (`scan_mode` standard or express, `motor` dtr/pwm/none).
+  rplidar  a Slamtec RPLIDAR on `port` (`scan_mode` standard or express, `express_mode` the working
+           mode of an express scan, answered with express or dense capsules; `motor` dtr/pwm/none).
   ydlidar  an EAI YDLIDAR (X4/G4 family point packets) on `port`.
   replay   the scans of an MCAP recording (`file`; the first topic ending in `/scan`, or `topic`),
            published with their original spacing (times `rate`), re-stamped with the current time
@@ -42,6 +43,7 @@ class LidarServiceParams:
     range_min: float = 0.15
     range_max: float = 12.0
     scan_mode: str = "standard"
+    express_mode: int = 0  # rplidar express scans: the working mode requested (0 = legacy capsules)
     motor: str = "dtr"
     read_timeout_s: float = 1.0
     stamp: str = "end"  # a device revolution's stamp: its last sample ("end") or its first ("start")
@@ -90,7 +92,8 @@ def make_serial_backend(p: LidarServiceParams):
     if p.backend == "rplidar":
         from services.lidar.rplidar_backend import RplidarBackend, RplidarParams
 
-        return RplidarBackend(RplidarParams(serial=serial, scan_mode=p.scan_mode, motor=p.motor))
+        return RplidarBackend(RplidarParams(serial=serial, scan_mode=p.scan_mode, express_mode=p.express_mode,
+                                            motor=p.motor))
     from services.lidar.ydlidar_backend import YdlidarBackend, YdlidarParams
 
     return YdlidarBackend(YdlidarParams(serial=serial))

@@ -38,7 +38,7 @@ def _backend(path, mode, **kw):
 
 def _expected(source, mode, n_express):
     deg, mm = to_device_units(*source())
-    if mode == "express":
+    if mode != "standard":
         deg, mm = resample_nearest(deg, mm, n_express)
         mm = np.rint(mm)
     ccw = np.mod(-np.deg2rad(deg) + np.pi, 2 * np.pi) - np.pi
@@ -60,12 +60,15 @@ def _assert_matches(scan, source, mode, n_express=640):
     assert scan.t_start_ns < scan.t_end_ns
 
 
-@pytest.fixture(params=["standard", "express"])
+@pytest.fixture(params=["standard", "express", "dense"])
 def rig(request):
+    """mode "dense": an express scan answered with dense capsules (A2M12 / A3 / S-series)."""
     source = _source()
-    emu = RplidarEmulator(RplidarEmulatorParams(scan_rate_hz=RATE), source).start()
-    backend = _backend(emu.path, request.param)
+    answer = "dense" if request.param == "dense" else "capsule"
+    emu = RplidarEmulator(RplidarEmulatorParams(scan_rate_hz=RATE, express_answer=answer), source).start()
+    backend = _backend(emu.path, "standard" if request.param == "standard" else "express")
     backend.open()
+    assert backend.stream == request.param  # the parser follows the answer type the device announced
     yield request.param, emu, backend, source
     backend.close()
     emu.stop()
@@ -102,14 +105,14 @@ def test_survives_garbage_bad_checksum_and_partial_packet(rig):
                 continue
     assert good is not None
     assert backend.health["bytes_discarded"] > 0 and backend.health["resyncs"] > 0
-    if mode == "express":
+    if mode != "standard":
         assert backend.health["checksum_errors"] >= 1
 
 
 def test_unplug_gives_a_clear_error_then_recovers(rig):
     mode, emu, backend, source = rig
     assert backend.read_scan(1.0) is not None
-    scans_before = emu.commands.count(rp.CMD_EXPRESS_SCAN if mode == "express" else rp.CMD_SCAN)
+    scans_before = emu.commands.count(rp.CMD_SCAN if mode == "standard" else rp.CMD_EXPRESS_SCAN)
     emu.unplug(down_s=0.3)
     errors, scan = [], None
     t_end = time.monotonic() + 5.0
@@ -124,7 +127,7 @@ def test_unplug_gives_a_clear_error_then_recovers(rig):
     _assert_matches(scan, source, mode)
     assert backend.health["disconnects"] == 1 and backend.health["reconnects"] == 1
     # The backend re-issued the scan start on the new port.
-    assert emu.commands.count(rp.CMD_EXPRESS_SCAN if mode == "express" else rp.CMD_SCAN) == scans_before + 1
+    assert emu.commands.count(rp.CMD_SCAN if mode == "standard" else rp.CMD_EXPRESS_SCAN) == scans_before + 1
 
 
 def test_health_error_refuses_to_start():
@@ -162,3 +165,29 @@ def test_emulator_runs_as_a_program(tmp_path):
     finally:
         proc.terminate()
         proc.wait(timeout=5)
+
+
+def test_an_express_answer_it_cannot_read_is_a_clear_error():
+    """A device answering an express scan with ultra capsules (0x84): refused, both answers named."""
+
+    class UltraAnswer(RplidarEmulator):
+        def _handle(self, cmd, payload):
+            if cmd == rp.CMD_EXPRESS_SCAN:
+                self.commands.append(cmd)
+                self.express_payloads.append(payload)
+                self.port.write(rp.Descriptor(rp.CAPSULE_LEN, rp.SEND_MODE_STREAM, rp.RESP_ULTRA_CAPSULE).encode())
+                return
+            super()._handle(cmd, payload)
+
+    emu = UltraAnswer(RplidarEmulatorParams(scan_rate_hz=RATE), _source())
+    emu.express_payloads = []
+    emu.start()
+    backend = _backend(emu.path, "express", express_mode=2)
+    try:
+        with pytest.raises(rp.LidarProtocolError, match="40 84") as err:
+            backend.open()
+        assert "40 82" in str(err.value) and "40 85" in str(err.value)
+        assert [p[0] for p in emu.express_payloads] == [2]  # the working mode asked for
+    finally:
+        backend.close()
+        emu.stop()

@@ -106,6 +106,66 @@ def test_capsule_interpolation_as_sdk():
     assert np.flatnonzero(start_w).tolist() == [16]  # 355 + 16 * 10/32 = 360
 
 
+def test_dense_capsule_round_trip_and_checksum():
+    dist = np.arange(40) * 1500 + 3  # up to 58503 mm: more than an express capsule's 14 bits hold
+    cap = rp.encode_dense_capsule(200.25, True, dist)
+    assert len(cap) == 84 and cap[0] >> 4 == 0xA and cap[1] >> 4 == 0x5
+    assert cap[2:4] == (round(200.25 * 64) | 0x8000).to_bytes(2, "little")  # start angle q6 + new-scan bit
+    assert cap[4:6] == (3).to_bytes(2, "little") and cap[82:84] == (39 * 1500 + 3).to_bytes(2, "little")
+    dec = rp.decode_dense_capsule(cap)
+    assert dec.start_angle_q6 == round(200.25 * 64) and dec.new_scan
+    np.testing.assert_array_equal(dec.distance_mm, dist)
+    assert not dec.offset_q3.any()
+    broken = bytearray(cap)
+    broken[50] ^= 0x04
+    with pytest.raises(LidarChecksumError):
+        rp.decode_dense_capsule(bytes(broken))
+    with pytest.raises(ValueError):
+        rp.encode_dense_capsule(0.0, False, np.full(40, 70000))
+
+
+def test_dense_interpolation_as_sdk():
+    """40 samples from one start angle to the next, the q16 step truncated as the SDK's integer
+    division: 10 degrees = 2560 q8, (2560 << 8) // 40 = 16384 q16 = 0.25 degree exactly; 7 degrees
+    = 1792 q8, (1792 << 8) // 40 = 11468 (11468.8 truncated)."""
+    d = np.full(40, 1000)
+    prev = rp.decode_dense_capsule(rp.encode_dense_capsule(10.0, False, d))
+    cur = rp.decode_dense_capsule(rp.encode_dense_capsule(20.0, False, d))
+    ang, dist, start = rp.capsule_to_nodes(prev, cur)
+    np.testing.assert_array_equal(ang, (10 * 64) + np.arange(40) * 16)  # q6: 0.25 degree = 16
+    assert not start.any() and (dist == 1000).all()
+    raw, inc = rp.capsule_angles_q16(prev, rp.decode_dense_capsule(rp.encode_dense_capsule(17.0, False, d)))
+    assert inc == 11468 and raw[39] == (10 * 64 << 10) + 39 * 11468
+    prev_w = rp.decode_dense_capsule(rp.encode_dense_capsule(355.0, False, d))
+    cur_w = rp.decode_dense_capsule(rp.encode_dense_capsule(5.0, False, d))
+    ang_w, _, start_w = rp.capsule_to_nodes(prev_w, cur_w)
+    np.testing.assert_allclose(ang_w / 64.0, (355.0 + np.arange(40) * 0.25) % 360.0)
+    assert np.flatnonzero(start_w).tolist() == [20]  # 355 + 20 * 0.25 = 360
+
+
+def test_dense_parser_revolutions_resync_and_checksum_errors():
+    n = 400
+    ang = np.arange(n) * 360.0 / n
+    dist = np.linspace(150, 40000, n).round()
+    caps = [rp.encode_dense_capsule(ang[k], rev == 0 and k == 0, dist[k:k + 40])
+            for rev in range(4) for k in range(0, n, 40)]
+    bad = bytearray(caps[14])
+    bad[20] ^= 0x10
+    caps[14] = bytes(bad)
+    stream = b"\x13\x37" + b"".join(caps[:25]) + rp.DENSE_DESCRIPTOR.encode() + b"".join(caps[25:])
+    p = rp.ScanParser("dense")
+    revs = p.feed(stream, 0)
+    assert p.counters["checksum_errors"] == 1 and p.counters["descriptors_skipped"] == 1
+    assert p.counters["bytes_discarded"] >= 2
+    good = [r for r in revs if len(r.angle_deg) == n]
+    assert len(good) >= 1
+    np.testing.assert_allclose(good[-1].angle_deg, ang, atol=1 / 64)
+    np.testing.assert_array_equal(good[-1].distance_mm, dist)  # whole mm, beyond the express range
+    assert (good[-1].quality == rp.EXPRESS_QUALITY).all()
+    with pytest.raises(ValueError):
+        rp.ScanParser("ultra")
+
+
 def _revolutions(n_rev, n=360):
     ang = np.arange(n) * 360.0 / n
     dist = 500.0 + 10.0 * np.arange(n)
