@@ -8,6 +8,7 @@ zenoh:
 services:
   lidar:
     host: robot
+    # a model that reports intensity (three-byte samples): add intensity: true
     params: {backend: ydlidar, port: /dev/ttyUSB0, baudrate: 128000, beams: 720, range_max: 10.0}
   motor:
     host: robot

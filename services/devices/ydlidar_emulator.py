@@ -1,4 +1,4 @@
-"""A YDLIDAR (X4-like, two-byte samples) on a pseudo-terminal.
+"""A YDLIDAR (X4-like, two-byte samples; or three-byte samples with intensity) on a pseudo-terminal.
 
 Answers scan (``A5 60``), stop (``A5 65``, ``A5 00``), health (``A5 92``) and
 device info (``A5 90``), and while scanning streams one revolution per
@@ -20,6 +20,8 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
+import numpy as np
+
 from services.devices.pty_port import PtyDevice, PtyPort
 from services.devices.rplidar_emulator import LidarFaults, RangeSource, synthetic_room, to_device_units
 from services.lidar import ydlidar as yd
@@ -33,12 +35,20 @@ class YdlidarEmulatorParams:
     health_error_code: int = 0
     model: int = 6  # X4
     max_pending: int = 1 << 16
+    intensity: bool = False  # 3-byte samples with an intensity (see emulated_intensity)
 
     def __post_init__(self) -> None:
         if self.scan_rate_hz <= 0:
             raise ValueError(f"scan_rate_hz must be positive, got {self.scan_rate_hz}")
         if not 1 <= self.samples_per_packet <= yd.MAX_SAMPLES:
             raise ValueError(f"samples_per_packet must be in 1..{yd.MAX_SAMPLES}")
+
+
+def emulated_intensity(distance_mm: np.ndarray) -> np.ndarray:
+    """The intensity the emulator reports (0..1023): a stand-in that falls with distance, 0 for
+    no return. Real intensity depends on the surface; this only gives the field known values."""
+    d = np.asarray(distance_mm, dtype=np.float64)
+    return np.where(d > 0, np.clip(1023.0 - d / 16.0, 0.0, 1023.0), 0.0).round()
 
 
 class YdlidarEmulator(PtyDevice, LidarFaults):
@@ -113,11 +123,13 @@ class YdlidarEmulator(PtyDevice, LidarFaults):
 
     def _next_revolution(self) -> None:
         deg, mm = to_device_units(*self.range_source())
-        data = yd.encode_revolution(deg, mm, self.params.samples_per_packet, self.params.scan_rate_hz)
+        p = self.params
+        level = emulated_intensity(np.rint(mm)) if p.intensity else None
+        data = yd.encode_revolution(deg, mm, p.samples_per_packet, p.scan_rate_hz, intensity=level)
         # Split the encoded stream back at packet boundaries to pace it.
         packets, i = [], 0
         while i < len(data):
-            n = yd.HEADER_LEN + 2 * data[i + 3]
+            n = yd.HEADER_LEN + yd.SAMPLE_BYTES[p.intensity] * data[i + 3]
             packets.append(data[i : i + n])
             i += n
         period = int(1e9 / self.params.scan_rate_hz)

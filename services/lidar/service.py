@@ -4,7 +4,8 @@ Backends (`backend` parameter):
   sim      the simulator's ray-cast sweeps, received on `sim/scan` and republished on `scan`.
   rplidar  a Slamtec RPLIDAR on `port` (`scan_mode` standard or express, `express_mode` the working
            mode of an express scan, answered with express or dense capsules; `motor` dtr/pwm/none).
-  ydlidar  an EAI YDLIDAR (X4/G4 family point packets) on `port`.
+  ydlidar  an EAI YDLIDAR (X4/G4 family point packets) on `port` (`intensity` for a model with
+           3-byte samples).
   replay   the scans of an MCAP recording (`file`; the first topic ending in `/scan`, or `topic`),
            published with their original spacing (times `rate`), re-stamped with the current time
            (`restamp`, default true, so that consumers judge their age as for a live sensor), and
@@ -45,6 +46,7 @@ class LidarServiceParams:
     scan_mode: str = "standard"
     express_mode: int = 0  # rplidar express scans: the working mode requested (0 = legacy capsules)
     motor: str = "dtr"
+    intensity: bool = False  # ydlidar: the model sends 3-byte samples with intensity
     read_timeout_s: float = 1.0
     stamp: str = "end"  # a device revolution's stamp: its last sample ("end") or its first ("start")
     # replay backend
@@ -96,7 +98,7 @@ def make_serial_backend(p: LidarServiceParams):
                                             motor=p.motor))
     from services.lidar.ydlidar_backend import YdlidarBackend, YdlidarParams
 
-    return YdlidarBackend(YdlidarParams(serial=serial))
+    return YdlidarBackend(YdlidarParams(serial=serial, intensity=p.intensity))
 
 
 class LidarService(Service):

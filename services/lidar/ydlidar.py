@@ -13,7 +13,14 @@ spread evenly between them; a sample's distance is ``value / 4`` mm (0 = no
 return) and its angle is corrected by ``atan(21.8 * (155.3 - d) / (155.3 * d))``
 (degrees, ``d`` in mm; 0 when ``d = 0``) for the triangulation geometry. ``CS`` is
 the 16-bit XOR of the header word, FSA, every sample, the word ``LSN << 8 | CT``
-and LSA. Models that report intensity (3-byte samples) are not handled here.
+and LSA.
+
+Models that report intensity send 3-byte samples instead (the vendor SDK's ``intensity``
+setting): a quality byte, then the u16 word whose bits 15..2 are the distance in whole mm and
+bits 1..0 the intensity's high bits, so intensity = ``(word & 3) << 8 | quality`` (0..1023).
+The checksum then takes each quality byte as a word of its own (zero high byte) as well as
+each distance word. A parser is told which layout to expect: the two cannot be told apart
+from the bytes alone.
 """
 from __future__ import annotations
 
@@ -41,6 +48,7 @@ INFO_DESCRIPTOR = bytes.fromhex("a55a1400000004")
 HEALTH_DESCRIPTOR = bytes.fromhex("a55a0300000006")
 
 MAX_SAMPLES = 255  # LSN is one byte
+SAMPLE_BYTES = {False: 2, True: 3}  # per sample, without and with intensity
 
 
 @dataclass(frozen=True)
@@ -50,7 +58,8 @@ class PointPacket:
     ct: int
     fsa: int  # raw word: angle q6 << 1 | check bit
     lsa: int
-    samples: np.ndarray  # (LSN,) raw u16: distance q2 (mm * 4)
+    samples: np.ndarray  # (LSN,) raw u16: distance q2 (mm * 4; with intensity, its low 2 bits are intensity)
+    quality: np.ndarray | None = None  # (LSN,) the quality bytes of 3-byte samples, None for 2-byte ones
 
     @property
     def start_of_scan(self) -> bool:
@@ -61,13 +70,28 @@ class PointPacket:
         return (self.ct >> 1) / 10.0
 
     def checksum(self) -> int:
-        return packet_checksum(self.ct, len(self.samples), self.fsa, self.lsa, self.samples)
+        return packet_checksum(self.ct, len(self.samples), self.fsa, self.lsa, self.samples, self.quality)
+
+    @property
+    def distance_mm(self) -> np.ndarray:
+        if self.quality is None:
+            return self.samples / 4.0
+        return (self.samples >> 2).astype(np.float64)  # whole mm above the intensity bits
+
+    @property
+    def intensity(self) -> np.ndarray:
+        """0..1023 for 3-byte samples, zeros for 2-byte ones."""
+        if self.quality is None:
+            return np.zeros(len(self.samples))
+        return (((self.samples & 0x3) << 8) | self.quality).astype(np.float64)
 
 
-def packet_checksum(ct: int, lsn: int, fsa: int, lsa: int, samples) -> int:
+def packet_checksum(ct: int, lsn: int, fsa: int, lsa: int, samples, quality=None) -> int:
     cs = HEADER ^ fsa ^ ((lsn << 8) | ct) ^ lsa
     for s in samples:
         cs ^= int(s)
+    for q in () if quality is None else quality:
+        cs ^= int(q)
     return cs & 0xFFFF
 
 
@@ -84,28 +108,44 @@ def angle_correction_deg(distance_mm: np.ndarray) -> np.ndarray:
     return np.where(d > 0, corr, 0.0)
 
 
-def encode_packet(ct: int, fsa: int, lsa: int, samples, corrupt_checksum: bool = False) -> bytes:
-    """Encode a packet from raw words (see :func:`angle_word`); samples are distance q2 words."""
+def encode_packet(ct: int, fsa: int, lsa: int, samples, corrupt_checksum: bool = False, quality=None) -> bytes:
+    """Encode a packet from raw words (see :func:`angle_word`); samples are distance q2 words.
+    ``quality``: one byte per sample, for the 3-byte samples of a model with intensity."""
     s = [int(v) for v in samples]
     if not 1 <= len(s) <= MAX_SAMPLES:
         raise ValueError(f"a packet holds 1..{MAX_SAMPLES} samples, got {len(s)}")
     if any(not 0 <= v <= 0xFFFF for v in s):
         raise ValueError("samples must be u16 words")
-    cs = packet_checksum(ct, len(s), fsa, lsa, s)
+    q = None if quality is None else [int(v) for v in quality]
+    if q is not None and (len(q) != len(s) or any(not 0 <= v <= 0xFF for v in q)):
+        raise ValueError("quality must be one byte per sample")
+    cs = packet_checksum(ct, len(s), fsa, lsa, s, q)
     if corrupt_checksum:
         cs ^= 0x0101
-    return struct.pack(f"<HBBHHH{len(s)}H", HEADER, ct & 0xFF, len(s), fsa, lsa, cs, *s)
+    head = struct.pack("<HBBHHH", HEADER, ct & 0xFF, len(s), fsa, lsa, cs)
+    if q is None:
+        return head + struct.pack(f"<{len(s)}H", *s)
+    return head + b"".join(struct.pack("<BH", qv, sv) for qv, sv in zip(q, s))
 
 
-def decode_packet(data: bytes) -> PointPacket:
-    """Decode one complete packet; :class:`LidarChecksumError` when CS does not match."""
-    if len(data) < HEADER_LEN + 2 or data[:2] != HEADER_BYTES:
+_WITH_INTENSITY = np.dtype([("quality", "u1"), ("word", "<u2")])
+
+
+def decode_packet(data: bytes, intensity: bool = False) -> PointPacket:
+    """Decode one complete packet (3-byte samples with ``intensity``); :class:`LidarChecksumError`
+    when CS does not match."""
+    size = SAMPLE_BYTES[intensity]
+    if len(data) < HEADER_LEN + size or data[:2] != HEADER_BYTES:
         raise LidarProtocolError(f"not a point packet: {bytes(data[:12]).hex(' ')}")
     _, ct, lsn, fsa, lsa, cs = struct.unpack_from("<HBBHHH", data)
-    if len(data) != HEADER_LEN + 2 * lsn:
-        raise LidarProtocolError(f"packet with LSN {lsn} must be {HEADER_LEN + 2 * lsn} bytes, got {len(data)}")
-    samples = np.frombuffer(bytes(data[HEADER_LEN:]), dtype="<u2").astype(np.int64)
-    pkt = PointPacket(ct, fsa, lsa, samples)
+    if len(data) != HEADER_LEN + size * lsn:
+        raise LidarProtocolError(f"packet with LSN {lsn} must be {HEADER_LEN + size * lsn} bytes, got {len(data)}")
+    if intensity:
+        raw = np.frombuffer(bytes(data[HEADER_LEN:]), dtype=_WITH_INTENSITY)
+        pkt = PointPacket(ct, fsa, lsa, raw["word"].astype(np.int64), raw["quality"].astype(np.int64))
+    else:
+        samples = np.frombuffer(bytes(data[HEADER_LEN:]), dtype="<u2").astype(np.int64)
+        pkt = PointPacket(ct, fsa, lsa, samples)
     actual = pkt.checksum()
     if actual != cs:
         raise LidarChecksumError(f"point packet checksum 0x{cs:04X} != computed 0x{actual:04X}")
@@ -121,7 +161,7 @@ def packet_angles_distances(pkt: PointPacket, correct: bool = True) -> tuple[np.
     if diff < 0:
         diff += 360.0  # the packet straddles 0 degrees
     step = diff / (n - 1) if n > 1 else 0.0
-    dist = pkt.samples / 4.0
+    dist = pkt.distance_mm
     ang = first + step * np.arange(n)
     if correct:
         ang = ang + angle_correction_deg(dist)
@@ -129,22 +169,32 @@ def packet_angles_distances(pkt: PointPacket, correct: bool = True) -> tuple[np.
 
 
 def encode_revolution(
-    angle_deg: np.ndarray, distance_mm: np.ndarray, samples_per_packet: int = 40, freq_hz: float = 7.0
+    angle_deg: np.ndarray, distance_mm: np.ndarray, samples_per_packet: int = 40, freq_hz: float = 7.0,
+    intensity: np.ndarray | None = None,
 ) -> bytes:
     """Packets for one revolution: a one-sample start packet, then data packets.
 
     ``angle_deg`` are the sweep angles before the triangulation correction (the
     device's evenly spaced measurement instants), clockwise degrees; each data
     packet stores its first and last. The decoder adds the correction back.
+    ``intensity`` (0..1023 per sample): 3-byte samples, the distance in whole mm.
     """
     a = np.asarray(angle_deg, dtype=np.float64)
     d = np.asarray(distance_mm, dtype=np.float64)
-    q2 = np.clip(np.rint(d * 4.0), 0, 0xFFFF).astype(np.int64)
+    if intensity is None:
+        words = np.clip(np.rint(d * 4.0), 0, 0xFFFF).astype(np.int64)
+        quality = None
+    else:
+        level = np.clip(np.rint(np.asarray(intensity, dtype=np.float64)), 0, 1023).astype(np.int64)
+        words = (np.clip(np.rint(d), 0, 0x3FFF).astype(np.int64) << 2) | (level >> 8)
+        quality = level & 0xFF
     ct_freq = (int(round(freq_hz * 10)) << 1) & 0xFE
-    out = bytearray(encode_packet(ct_freq | CT_START, angle_word(a[0]), angle_word(a[0]), [0]))
+    out = bytearray(encode_packet(ct_freq | CT_START, angle_word(a[0]), angle_word(a[0]), [0],
+                                  quality=None if quality is None else [0]))
     for k in range(0, len(a), samples_per_packet):
         seg = slice(k, min(k + samples_per_packet, len(a)))
-        out += encode_packet(ct_freq, angle_word(a[seg][0]), angle_word(a[seg][-1]), q2[seg])
+        out += encode_packet(ct_freq, angle_word(a[seg][0]), angle_word(a[seg][-1]), words[seg],
+                             quality=None if quality is None else quality[seg])
     return bytes(out)
 
 
@@ -152,6 +202,7 @@ def encode_revolution(
 class _Acc:
     angles: list = field(default_factory=list)
     dists: list = field(default_factory=list)
+    levels: list = field(default_factory=list)
     t_start_ns: int = 0
     t_end_ns: int = 0
     started: bool = False
@@ -163,18 +214,20 @@ class YdRevolution:
     distance_mm: np.ndarray
     t_start_ns: int
     t_end_ns: int
+    intensity: np.ndarray  # 0..1023 with 3-byte samples, else zeros
 
 
 class PacketParser:
     """Turns the point-packet byte stream into revolutions (bounded by start-of-scan packets).
 
     The start packet itself carries the zero-position sample, not a measurement, and
-    is not part of the revolution. Counters: ``bytes_discarded``, ``checksum_errors``,
-    ``resyncs``, ``revolutions``.
+    is not part of the revolution. ``intensity``: the stream has 3-byte samples. Counters:
+    ``bytes_discarded``, ``checksum_errors``, ``resyncs``, ``revolutions``.
     """
 
-    def __init__(self, correct_angles: bool = True) -> None:
+    def __init__(self, correct_angles: bool = True, intensity: bool = False) -> None:
         self.correct_angles = correct_angles
+        self.intensity = intensity
         self._buf = bytearray()
         self._acc = _Acc()
         self._discarding = False
@@ -202,7 +255,7 @@ class PacketParser:
                 i += 1
                 continue
             lsn = buf[i + 3]
-            end = i + HEADER_LEN + 2 * lsn
+            end = i + HEADER_LEN + SAMPLE_BYTES[self.intensity] * lsn
             if lsn == 0:
                 self._discard()
                 i += 1
@@ -210,7 +263,7 @@ class PacketParser:
             if end > len(buf):
                 break
             try:
-                pkt = decode_packet(bytes(buf[i:end]))
+                pkt = decode_packet(bytes(buf[i:end]), self.intensity)
             except LidarChecksumError:
                 self.counters["checksum_errors"] += 1
                 self._discard()
@@ -227,9 +280,8 @@ class PacketParser:
         if pkt.start_of_scan:
             if acc.started and acc.angles:
                 self.counters["revolutions"] += 1
-                out.append(
-                    YdRevolution(np.concatenate(acc.angles), np.concatenate(acc.dists), acc.t_start_ns, acc.t_end_ns)
-                )
+                out.append(YdRevolution(np.concatenate(acc.angles), np.concatenate(acc.dists), acc.t_start_ns,
+                                        acc.t_end_ns, np.concatenate(acc.levels)))
             self._acc = _Acc(started=True, t_start_ns=stamp, t_end_ns=stamp)
             return
         if not acc.started:
@@ -239,4 +291,5 @@ class PacketParser:
             acc.t_start_ns = stamp
         acc.angles.append(ang)
         acc.dists.append(dist)
+        acc.levels.append(pkt.intensity)
         acc.t_end_ns = stamp

@@ -11,7 +11,6 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
-import numpy as np
 import serial
 
 from services.lidar import ydlidar as yd
@@ -27,6 +26,7 @@ class YdlidarParams:
     single_channel: bool = False
     query_health: bool = True
     correct_angles: bool = True  # apply the triangulation angle correction
+    intensity: bool = False  # the model sends 3-byte samples with intensity (the vendor SDK's setting)
 
     def __post_init__(self) -> None:
         if self.single_channel and self.query_health:
@@ -45,7 +45,7 @@ class YdlidarBackend(SerialLidarLink):
     ) -> None:
         super().__init__(params.serial, clock=clock, sleep=sleep, serial_factory=serial_factory)
         self.yd_params = params
-        self._parser = yd.PacketParser(params.correct_angles)
+        self._parser = yd.PacketParser(params.correct_angles, params.intensity)
         self._counted = dict.fromkeys(("bytes_discarded", "checksum_errors", "resyncs"), 0)
         self.device_health: tuple[int, int] | None = None
 
@@ -78,7 +78,7 @@ class YdlidarBackend(SerialLidarLink):
             self.health[key] += now - self._counted[key]
             self._counted[key] = now
         return [
-            raw_scan_from_device(r.angle_deg, r.distance_mm, np.zeros(len(r.angle_deg)), r.t_start_ns, r.t_end_ns)
+            raw_scan_from_device(r.angle_deg, r.distance_mm, r.intensity, r.t_start_ns, r.t_end_ns)
             for r in revs
         ]
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from services.devices.rplidar_emulator import synthetic_room, to_device_units
-from services.devices.ydlidar_emulator import YdlidarEmulator, YdlidarEmulatorParams
+from services.devices.ydlidar_emulator import YdlidarEmulator, YdlidarEmulatorParams, emulated_intensity
 from services.lidar import ydlidar as yd
 from services.lidar.backends import LidarDeviceError, LidarDisconnected
 from services.lidar.serial_link import SerialParams
@@ -14,10 +14,10 @@ from services.lidar.ydlidar_backend import YdlidarBackend, YdlidarParams
 SOURCE = synthetic_room(n_beams=400)
 
 
-def _backend(path, correct=False):
+def _backend(path, correct=False, intensity=False):
     serial = SerialParams(path, baudrate=128000, poll_s=0.01, reply_timeout_s=0.5, settle_s=0.005,
                           backoff_initial_s=0.05, backoff_max_s=0.2)
-    return YdlidarBackend(YdlidarParams(serial, correct_angles=correct))
+    return YdlidarBackend(YdlidarParams(serial, correct_angles=correct, intensity=intensity))
 
 
 def _expected():
@@ -96,5 +96,31 @@ def test_health_error_refuses_to_start():
     try:
         with pytest.raises(LidarDeviceError, match="0x0102"):
             _backend(emu.path).open()
+    finally:
+        emu.stop()
+
+
+def test_a_model_with_intensity():
+    """3-byte samples: whole-mm ranges and the device's intensities, through faults as well."""
+    emu = YdlidarEmulator(YdlidarEmulatorParams(scan_rate_hz=25.0, intensity=True), SOURCE).start()
+    try:
+        backend = _backend(emu.path, intensity=True)
+        backend.open()
+        _deg, mm = _expected()
+        scan = backend.read_scan(1.0)
+        assert len(scan) == len(mm)
+        np.testing.assert_allclose(scan.ranges, np.rint(mm) / 1000.0, atol=1e-6)
+        np.testing.assert_array_equal(scan.intensities, emulated_intensity(np.rint(mm)))
+        assert scan.intensities.max() > 0
+        emu.corrupt_next(1)
+        complete = None
+        for _ in range(6):
+            scan = backend.read_scan(1.0)
+            if scan is not None and len(scan) == len(mm):
+                complete = scan
+                break
+        assert complete is not None and backend.health["checksum_errors"] >= 1
+        np.testing.assert_array_equal(complete.intensities, emulated_intensity(np.rint(mm)))
+        backend.close()
     finally:
         emu.stop()

@@ -249,3 +249,19 @@ def test_bin_uniform_keeps_nearest_and_marks_empty_beams():
     # beams at -pi/2, 0, pi/2, pi
     assert ranges[1] == 2.0 and ranges[2] == np.inf
     assert np.isnan(ranges[0]) and np.isnan(ranges[3])
+
+
+def test_the_lidar_service_passes_the_device_options_on():
+    from services.lidar.service import LidarServiceParams, make_serial_backend
+    from services.runtime.params import build_params
+
+    rp_backend = make_serial_backend(build_params(LidarServiceParams, {
+        "backend": "rplidar", "port": "/dev/null", "scan_mode": "express", "express_mode": 3}, "lidar"))
+    assert rp_backend.rp_params.scan_mode == "express" and rp_backend.rp_params.express_mode == 3
+    yd_backend = make_serial_backend(build_params(LidarServiceParams, {
+        "backend": "ydlidar", "port": "/dev/null", "intensity": True}, "lidar"))
+    assert yd_backend.yd_params.intensity is True
+    with pytest.raises(ValueError):
+        from services.lidar.rplidar_backend import RplidarParams, SerialParams
+
+        RplidarParams(SerialParams("/dev/null"), express_mode=256)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from services.lidar import ydlidar as yd
-from services.lidar.backends import LidarChecksumError
+from services.lidar.backends import LidarChecksumError, LidarProtocolError
 
 VENDOR_EXAMPLE = bytes.fromhex("aa55010153ae53aeab540000")
 
@@ -65,3 +65,42 @@ def test_parser_revolutions_resync_and_checksum_errors():
     np.testing.assert_allclose(out[0].angle_deg, ang, atol=1 / 64)
     np.testing.assert_allclose(out[0].distance_mm, dist, atol=0.25)
     assert len(out[1].angle_deg) == n - 40  # the corrupted packet is dropped, nothing else
+
+
+def test_three_byte_samples_hand_computed():
+    """Two samples with intensity: quality byte, then the word (whole mm << 2 | intensity >> 8).
+
+    1000 mm at intensity 0x2A5 (677): word 1000 << 2 | 2 = 0x0FA2, quality 0xA5. 0 mm (no return)
+    at 0: word 0, quality 0. CS = 0x55AA ^ FSA ^ (LSN << 8 | CT) ^ LSA ^ 0x00A5 ^ 0x0FA2 ^ 0 ^ 0,
+    as the vendor SDK's checksum takes each quality byte as a word of its own.
+    """
+    fsa, lsa = yd.angle_word(90.0), yd.angle_word(91.0)
+    raw = yd.encode_packet(0x0E, fsa, lsa, [0x0FA2, 0], quality=[0xA5, 0])
+    assert raw[10:] == bytes([0xA5, 0xA2, 0x0F, 0x00, 0x00, 0x00])
+    cs = 0x55AA ^ fsa ^ (2 << 8 | 0x0E) ^ lsa ^ 0x00A5 ^ 0x0FA2
+    assert raw[8:10] == cs.to_bytes(2, "little")
+    pkt = yd.decode_packet(raw, intensity=True)
+    np.testing.assert_array_equal(pkt.distance_mm, [1000.0, 0.0])
+    np.testing.assert_array_equal(pkt.intensity, [677.0, 0.0])
+    with pytest.raises(LidarProtocolError):  # three-byte samples read as two-byte ones: the lengths disagree
+        yd.decode_packet(raw)
+    broken = bytearray(raw)
+    broken[10] ^= 0x01  # a quality bit: covered by the checksum
+    with pytest.raises(LidarChecksumError):
+        yd.decode_packet(bytes(broken), intensity=True)
+
+
+def test_parser_with_intensity():
+    n = 120
+    ang = np.arange(n) * 360.0 / n
+    dist = 300.0 + 7.0 * np.arange(n)
+    level = (np.arange(n) * 8) % 1024
+    rev = yd.encode_revolution(ang, dist, samples_per_packet=30, intensity=level)
+    p = yd.PacketParser(correct_angles=False, intensity=True)
+    out = p.feed(b"\x13" + rev * 3, 0)
+    assert len(out) == 2 and p.counters["checksum_errors"] == 0
+    np.testing.assert_allclose(out[0].angle_deg, ang, atol=1 / 64)
+    np.testing.assert_array_equal(out[0].distance_mm, np.rint(dist))  # whole mm
+    np.testing.assert_array_equal(out[1].intensity, level)
+    plain = yd.PacketParser(correct_angles=False)  # told the wrong layout: nothing passes
+    assert plain.feed(rev * 3, 0) == [] and plain.counters["revolutions"] == 0
