@@ -13,8 +13,8 @@ restart: {enabled: true, backoff_s: 0.5, max_backoff_s: 8.0, max_restarts: 50, s
 services:
   lidar:
     host: robot
-    # An A2M12, A3 or S-series at its own baud rate: scan_mode: express, and express_mode: the id of
-    # the mode wanted (Slamtec's documents); express or dense capsules are read, whichever it answers.
+    # Express scans: scan_mode: express, and express_mode: the id of the mode wanted (per model, in
+    # Slamtec's documents); express or dense capsules are read, whichever the device answers.
     params: {backend: rplidar, port: /dev/ttyUSB0, baudrate: 115200, scan_mode: standard, motor: dtr,
              beams: 720, range_max: 12.0}
   motor:

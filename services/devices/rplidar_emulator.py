@@ -9,8 +9,8 @@ beams as they are (converted to clockwise degrees, sorted along the sweep);
 express scans resample the source onto ``express_samples`` uniform angles (nearest
 beam) because a capsule's samples are evenly spread between capsule start angles. An express
 scan is answered with express capsules (type 0x82), or with dense capsules (type 0x85, 40
-whole-mm distances each) when ``express_answer`` is ``"dense"``, as some modes of newer
-models (A2M12, A3, S-series) do.
+whole-mm distances each) when ``express_answer`` is ``"dense"``, as some models do in some
+modes.
 
 Faults on command, for testing a driver's robustness: :meth:`inject_garbage`,
 :meth:`corrupt_next` (a wrong express checksum, or failed check bits of a

@@ -31,8 +31,8 @@ class RplidarParams:
 
     serial: SerialParams
     scan_mode: str = "standard"  # "standard" (5-byte nodes) or "express" (84-byte capsules)
-    # the express scan's working mode: 0 the legacy express capsules; the other modes of an A2M12,
-    # A3 or S-series (their ids from Slamtec's documents) may answer dense capsules, read as well
+    # the express scan's working mode: 0 the legacy express capsules; other modes (their ids per
+    # model in Slamtec's documents) may be answered with dense capsules, read as well
     express_mode: int = 0
     motor: str = "dtr"
     motor_pwm: int = 660  # the SDK's default duty for the A2

@@ -62,7 +62,7 @@ def _assert_matches(scan, source, mode, n_express=640):
 
 @pytest.fixture(params=["standard", "express", "dense"])
 def rig(request):
-    """mode "dense": an express scan answered with dense capsules (A2M12 / A3 / S-series)."""
+    """mode "dense": an express scan answered with dense capsules (as some models do in some modes)."""
     source = _source()
     answer = "dense" if request.param == "dense" else "capsule"
     emu = RplidarEmulator(RplidarEmulatorParams(scan_rate_hz=RATE, express_answer=answer), source).start()
