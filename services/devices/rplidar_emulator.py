@@ -9,8 +9,8 @@ beams as they are (converted to clockwise degrees, sorted along the sweep);
 express scans resample the source onto ``express_samples`` uniform angles (nearest
 beam) because a capsule's samples are evenly spread between capsule start angles. An express
 scan is answered with express capsules (type 0x82), or with dense capsules (type 0x85, 40
-whole-mm distances each) when ``express_answer`` is ``"dense"``, as some models do in some
-modes.
+whole-mm distances each) when ``express_answer`` is ``"dense"``, or with ultra capsules (type
+0x84, 96 samples each) when it is ``"ultra"``, as some models do in some modes.
 
 Faults on command, for testing a driver's robustness: :meth:`inject_garbage`,
 :meth:`corrupt_next` (a wrong express checksum, or failed check bits of a
@@ -35,6 +35,15 @@ from services.devices.pty_port import PtyDevice, PtyPort
 from services.lidar import rplidar as rp
 
 RangeSource = Callable[[], tuple[np.ndarray, np.ndarray]]
+# what an express scan is answered with: (stream mode, samples per capsule, descriptor)
+EXPRESS_ANSWERS = {
+    "capsule": ("express", rp.SAMPLES_PER_CAPSULE, rp.EXPRESS_DESCRIPTOR),
+    "dense": ("dense", rp.SAMPLES_PER_DENSE_CAPSULE, rp.DENSE_DESCRIPTOR),
+    "ultra": ("ultra", rp.SAMPLES_PER_ULTRA_CAPSULE, rp.ULTRA_DESCRIPTOR),
+}
+# An ultra sample's angle is its sweep angle less a distance-dependent optical offset of about
+# 7.5 degrees (rp.ultra_angle_offset_q16); the emulated sweep runs this much ahead of the source.
+ULTRA_SWEEP_AHEAD_DEG = 7.5
 # per capsule kind: samples per capsule, its encoder, the longest distance it holds (mm)
 CAPSULE_KINDS = {
     "express": (rp.SAMPLES_PER_CAPSULE, rp.encode_capsule, rp.MAX_DISTANCE_MM_EXPRESS),
@@ -48,7 +57,7 @@ class RplidarEmulatorParams:
 
     scan_rate_hz: float = 10.0
     express_samples: int = 640  # samples per revolution in express mode (a multiple of 32, or of 40 if dense)
-    express_answer: str = "capsule"  # what an express scan streams: "capsule" (0x82) or "dense" (0x85)
+    express_answer: str = "capsule"  # what an express scan streams: "capsule" (0x82), "dense" (0x85), "ultra" (0x84)
     model: int = 0x18  # an A1M8
     firmware: tuple[int, int] = (1, 29)
     hardware: int = 7
@@ -61,9 +70,9 @@ class RplidarEmulatorParams:
     def __post_init__(self) -> None:
         if self.scan_rate_hz <= 0:
             raise ValueError(f"scan_rate_hz must be positive, got {self.scan_rate_hz}")
-        if self.express_answer not in ("capsule", "dense"):
-            raise ValueError(f"express_answer must be 'capsule' or 'dense', got {self.express_answer!r}")
-        per = rp.SAMPLES_PER_DENSE_CAPSULE if self.express_answer == "dense" else rp.SAMPLES_PER_CAPSULE
+        if self.express_answer not in EXPRESS_ANSWERS:
+            raise ValueError(f"express_answer must be one of {tuple(EXPRESS_ANSWERS)}, got {self.express_answer!r}")
+        per = EXPRESS_ANSWERS[self.express_answer][1]
         if self.express_samples < 2 * per or self.express_samples % per:
             raise ValueError(
                 f"express_samples must be a multiple of {per} and >= {2 * per}, got {self.express_samples}"
@@ -254,9 +263,9 @@ class RplidarEmulator(PtyDevice, LidarFaults):
             self.port.write(rp.SCAN_DESCRIPTOR.encode())
             self._begin("standard")
         elif cmd == rp.CMD_EXPRESS_SCAN:
-            dense = p.express_answer == "dense"
-            self.port.write((rp.DENSE_DESCRIPTOR if dense else rp.EXPRESS_DESCRIPTOR).encode())
-            self._begin("dense" if dense else "express")
+            mode, _per, descriptor = EXPRESS_ANSWERS[p.express_answer]
+            self.port.write(descriptor.encode())
+            self._begin(mode)
         elif cmd == rp.CMD_GET_INFO:
             info = rp.DeviceInfo(p.model, p.firmware[0], p.firmware[1], p.hardware, p.serial_number)
             self.port.write(rp.INFO_DESCRIPTOR.encode() + info.encode())
@@ -272,7 +281,7 @@ class RplidarEmulator(PtyDevice, LidarFaults):
 
     def _begin(self, mode: str) -> None:
         self._mode = mode
-        self._first_capsule = mode in ("express", "dense")
+        self._first_capsule = mode != "standard"
         self._packets = []
         self._packet_times = []
         self._next_packet = 0
@@ -285,7 +294,13 @@ class RplidarEmulator(PtyDevice, LidarFaults):
             raise ValueError(f"range source gave {len(angles)} angles and {len(ranges)} ranges")
         deg, mm = to_device_units(angles, ranges)
         p = self.params
-        if self._mode in ("express", "dense"):
+        if self._mode == "ultra":
+            deg, mm = resample_nearest(deg, mm, p.express_samples)
+            per = rp.SAMPLES_PER_ULTRA_CAPSULE
+            packets = rp.encode_ultra_capsules(deg[::per] + ULTRA_SWEEP_AHEAD_DEG, self._first_capsule, mm,
+                                               next_first_mm=mm[0])  # the next revolution's, alike
+            self._first_capsule = False
+        elif self._mode in ("express", "dense"):
             deg, mm = resample_nearest(deg, mm, p.express_samples)
             per, encode, top = CAPSULE_KINDS[self._mode]
             mm = np.clip(mm, 0, top)
@@ -344,8 +359,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--range-source", default="room", help="'room' or 'module:factory'")
     ap.add_argument("--rate", type=float, default=10.0, help="revolutions per second")
     ap.add_argument("--express-samples", type=int, default=640)
-    ap.add_argument("--express-answer", choices=("capsule", "dense"), default="capsule",
-                    help="express scans stream express capsules (0x82) or dense capsules (0x85)")
+    ap.add_argument("--express-answer", choices=tuple(EXPRESS_ANSWERS), default="capsule",
+                    help="express scans stream express (0x82), dense (0x85) or ultra (0x84) capsules")
     args = ap.parse_args(argv)
     params = RplidarEmulatorParams(scan_rate_hz=args.rate, express_samples=args.express_samples,
                                    express_answer=args.express_answer)

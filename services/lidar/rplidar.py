@@ -1,4 +1,4 @@
-"""Slamtec RPLIDAR serial protocol: requests, responses, measurement nodes, express and dense capsules.
+"""Slamtec RPLIDAR serial protocol: requests, responses, measurement nodes, express, dense and ultra capsules.
 
 Pure codec (both directions, so the emulator in ``services.devices`` speaks it with
 the same definitions) and a streaming parser that turns arbitrary byte chunks into
@@ -51,6 +51,9 @@ CAPSULE_LEN = 84
 CABINS_PER_CAPSULE = 16
 SAMPLES_PER_CAPSULE = 2 * CABINS_PER_CAPSULE
 SAMPLES_PER_DENSE_CAPSULE = 40  # a dense capsule: 40 u16 distances, no angle offsets
+ULTRA_CAPSULE_LEN = 132  # 4 header bytes and 32 ultra cabins of a u32 each
+ULTRA_CABINS = 32
+SAMPLES_PER_ULTRA_CAPSULE = 3 * ULTRA_CABINS
 
 HEALTH_OK = 0
 HEALTH_WARNING = 1
@@ -174,6 +177,7 @@ class Descriptor:
 SCAN_DESCRIPTOR = Descriptor(NODE_LEN, SEND_MODE_STREAM, RESP_MEASUREMENT)
 EXPRESS_DESCRIPTOR = Descriptor(CAPSULE_LEN, SEND_MODE_STREAM, RESP_CAPSULE)
 DENSE_DESCRIPTOR = Descriptor(CAPSULE_LEN, SEND_MODE_STREAM, RESP_DENSE_CAPSULE)
+ULTRA_DESCRIPTOR = Descriptor(ULTRA_CAPSULE_LEN, SEND_MODE_STREAM, RESP_ULTRA_CAPSULE)
 INFO_DESCRIPTOR = Descriptor(INFO_LEN, SEND_MODE_SINGLE, RESP_INFO)
 HEALTH_DESCRIPTOR = Descriptor(HEALTH_LEN, SEND_MODE_SINGLE, RESP_HEALTH)
 
@@ -310,10 +314,10 @@ def capsule_sync_ok(b0: int, b1: int) -> bool:
     return (b0 >> 4) == 0xA and (b1 >> 4) == 0x5
 
 
-def _checked_capsule_body(data: bytes, what: str) -> bytes:
-    """Bytes 2..83 of a capsule whose length, sync nibbles and XOR checksum hold."""
-    if len(data) != CAPSULE_LEN:
-        raise LidarProtocolError(f"a {what} is {CAPSULE_LEN} bytes, got {len(data)}")
+def _checked_capsule_body(data: bytes, what: str, length: int = CAPSULE_LEN) -> bytes:
+    """Bytes 2.. of a capsule whose length, sync nibbles and XOR checksum hold."""
+    if len(data) != length:
+        raise LidarProtocolError(f"a {what} is {length} bytes, got {len(data)}")
     if not capsule_sync_ok(data[0], data[1]):
         raise LidarProtocolError(f"{what} sync nibbles wrong: {data[0]:02X} {data[1]:02X}")
     expected = (data[0] & 0xF) | ((data[1] & 0xF) << 4)
@@ -406,6 +410,153 @@ def capsule_to_nodes(prev: Capsule, cur: Capsule) -> tuple[np.ndarray, np.ndarra
     return angle_q6, prev.distance_mm.copy(), start
 
 
+# --------------------------------------------------------------------------- ultra capsules
+# Answer type 0x84, as Slamtec's SDK reads it (`_ultraCapsuleToNormal`): after the sync/checksum
+# bytes and the start angle, 32 cabins of one u32 each. A cabin holds three samples: bits 11..0
+# the first distance in a variable-bit scale, bits 21..12 and 31..22 two signed 10-bit
+# predictions of the second and third, relative to this cabin's and the next cabin's first
+# distance (the next capsule's first cabin for the last). A prediction of -512 or 511 means no
+# return. The 96 angles spread evenly up to the next capsule's start angle, and each is corrected
+# by an offset that depends on its distance.
+
+_VBS_SCALED_BASE = (3328, 1792, 1280, 512, 0)
+_VBS_LEVEL = (4, 3, 2, 1, 0)
+_VBS_TARGET_BASE = (1 << 14, 1 << 12, 1 << 11, 1 << 9, 0)
+MAX_DISTANCE_MM_ULTRA = _VBS_TARGET_BASE[0] + ((0xFFF - _VBS_SCALED_BASE[0]) << _VBS_LEVEL[0])  # 28656
+
+
+def varbitscale_decode(scaled: int) -> tuple[int, int]:
+    """(distance mm, scale level) of a 12-bit scaled first distance, as the SDK."""
+    for base, level, target in zip(_VBS_SCALED_BASE, _VBS_LEVEL, _VBS_TARGET_BASE):
+        if scaled >= base:
+            return target + ((scaled - base) << level), level
+    return 0, 0
+
+
+def varbitscale_encode(distance_mm: int) -> int:
+    """The 12-bit scaled value whose decoding is the largest distance not above ``distance_mm``."""
+    for base, level, target in zip(_VBS_SCALED_BASE, _VBS_LEVEL, _VBS_TARGET_BASE):
+        if distance_mm >= target:
+            return min(0xFFF, base + ((distance_mm - target) >> level))
+    return 0
+
+
+@dataclass(frozen=True)
+class UltraCapsule:
+    start_angle_q6: int
+    new_scan: bool
+    cabins: np.ndarray  # (32,) int: the u32 of each cabin
+
+
+def decode_ultra_capsule(data: bytes) -> UltraCapsule:
+    """Decode a 132-byte ultra capsule; :class:`LidarChecksumError` when the XOR of bytes 2.. fails."""
+    body = _checked_capsule_body(data, "ultra capsule", ULTRA_CAPSULE_LEN)
+    (start_word,) = struct.unpack_from("<H", body, 0)
+    cabins = np.frombuffer(body, dtype="<u4", offset=2).astype(np.int64)
+    return UltraCapsule(start_word & 0x7FFF, bool(start_word & 0x8000), cabins)
+
+
+def _signed10(value: int) -> int:
+    return value - 1024 if value & 0x200 else value
+
+
+def _varbitscale_decode_all(scaled: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`varbitscale_decode` of every element."""
+    tiers = [scaled >= base for base in _VBS_SCALED_BASE[:-1]]
+    level = np.select(tiers, _VBS_LEVEL[:-1], 0)
+    base = np.select(tiers, _VBS_SCALED_BASE[:-1], 0)
+    target = np.select(tiers, _VBS_TARGET_BASE[:-1], 0)
+    return target + ((scaled - base) << level), level
+
+
+def _signed10(value: np.ndarray) -> np.ndarray:
+    return np.where(value & 0x200, value - 1024, value)
+
+
+def ultra_distances_mm(prev: UltraCapsule, cur: UltraCapsule) -> np.ndarray:
+    """The 96 distances of ``prev`` (mm, 0 = no return); ``cur`` gives the last cabin's neighbour."""
+    words = prev.cabins
+    nxt = np.concatenate([words[1:], cur.cabins[:1]])
+    major, level1 = _varbitscale_decode_all(words & 0xFFF)
+    major2, level2 = _varbitscale_decode_all(nxt & 0xFFF)
+    borrow = (major == 0) & (major2 != 0)  # a first sample without return: the next base
+    base1, level1 = np.where(borrow, major2, major), np.where(borrow, level2, level1)
+    p1, p2 = _signed10((words >> 12) & 0x3FF), _signed10((words >> 22) & 0x3FF)
+    d1 = np.where((p1 == -512) | (p1 == 511), 0, (p1 << level1) + base1)
+    d2 = np.where((p2 == -512) | (p2 == 511), 0, (p2 << level2) + major2)
+    out = np.stack([major, d1, d2], axis=1).reshape(-1)
+    return np.maximum(out, 0)  # a prediction below its base would be a negative distance: none
+
+
+def ultra_angle_offset_q16(distance_mm: np.ndarray) -> np.ndarray:
+    """The SDK's distance-dependent angle correction of ultra samples, q16 degrees (subtracted):
+    7.5 degrees below 50 mm, else 8 degrees less terms in k2 = 98361 // (mm * 4), in the SDK's
+    integer steps and its two values of pi."""
+    q2 = np.asarray(distance_mm, dtype=np.int64) * 4
+    near = int(7.5 * 3.1415926535 * (1 << 16) / 180.0)
+    k2 = 98361 // np.maximum(q2, 1)
+    far = int(8 * 3.1415926535 * (1 << 16) / 180) - (k2 << 6) - (k2 * k2 * k2) // 98304
+    rad_q16 = np.where(q2 >= 50 * 4, far, near)
+    return np.trunc(rad_q16 * 180 / 3.14159265).astype(np.int64)
+
+
+def ultra_to_nodes(prev: UltraCapsule, cur: UltraCapsule) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(angle_q6, distance_mm, start)`` of ``prev``'s 96 samples, as :func:`capsule_to_nodes`."""
+    prev_q8, cur_q8 = prev.start_angle_q6 << 2, cur.start_angle_q6 << 2
+    diff_q8 = cur_q8 - prev_q8
+    if prev_q8 > cur_q8:
+        diff_q8 += 360 << 8
+    inc_q16 = (diff_q8 << 3) // 3  # (diff_q8 << 8) / 96
+    raw = (prev_q8 << 8) + inc_q16 * np.arange(SAMPLES_PER_ULTRA_CAPSULE, dtype=np.int64)
+    dist = ultra_distances_mm(prev, cur)
+    angle_q6 = ((raw - ultra_angle_offset_q16(dist)) >> 10) % FULL_CIRCLE_Q6
+    start = (raw % (360 << 16)) < inc_q16 if inc_q16 > 0 else np.zeros(len(raw), dtype=bool)
+    return angle_q6, dist, start
+
+
+def encode_ultra_capsules(start_angles_deg, new_scan: bool, distance_mm: np.ndarray,
+                          next_first_mm: float) -> list[bytes]:
+    """Ultra capsules for consecutive runs of 96 distances (for the emulator).
+
+    Lossy, as the format is: each cabin's first distance is rounded down onto the variable-bit
+    scale, the two others onto its level's step from their bases, and a prediction out of range
+    becomes no return. ``next_first_mm``: the first distance after the last capsule (the last
+    cabin's third sample is predicted from it). The decoder gets back exactly what
+    :func:`ultra_distances_mm` computes from these bytes."""
+    d = np.rint(np.asarray(distance_mm, dtype=np.float64)).astype(np.int64)
+    starts = list(start_angles_deg)
+    if d.shape != (SAMPLES_PER_ULTRA_CAPSULE * len(starts),):
+        raise ValueError(f"need {SAMPLES_PER_ULTRA_CAPSULE} distances per start angle, got {d.shape}")
+    if np.any(d < 0):
+        raise ValueError("distances must be >= 0 mm")
+    d = np.minimum(d, MAX_DISTANCE_MM_ULTRA)
+    majors = [varbitscale_encode(int(v)) for v in d[0::3]]
+    majors.append(varbitscale_encode(int(min(max(next_first_mm, 0), MAX_DISTANCE_MM_ULTRA))))
+
+    def predict(value: int, base: int, level: int) -> int:
+        if value <= 0:
+            return 511  # no return
+        p = (value - base) >> level
+        return p & 0x3FF if -512 < p < 511 else 511
+
+    out = []
+    for c, start in enumerate(starts):
+        start_q6 = int(round(start * 64.0)) % FULL_CIRCLE_Q6
+        body = bytearray(struct.pack("<H", start_q6 | (0x8000 if new_scan and c == 0 else 0)))
+        for pos in range(ULTRA_CABINS):
+            k = c * ULTRA_CABINS + pos
+            major, level1 = varbitscale_decode(majors[k])
+            major2, level2 = varbitscale_decode(majors[k + 1])
+            base1 = major
+            if not major and major2:  # as the decoder: a first sample without return borrows the next base
+                base1, level1 = major2, level2
+            p1 = predict(int(d[3 * k + 1]), base1, level1)
+            p2 = predict(int(d[3 * k + 2]), major2, level2)
+            body += struct.pack("<I", majors[k] | (p1 << 12) | (p2 << 22))
+        out.append(_with_checksum(bytes(body)))
+    return out
+
+
 # --------------------------------------------------------------------------- streaming parser
 
 
@@ -431,16 +582,23 @@ class _Accumulator:
 
 
 EXPRESS_QUALITY = 0x2F  # the SDK's fixed quality for express and dense samples with a distance
-PARSER_MODES = ("standard", "express", "dense")
+PARSER_MODES = ("standard", "express", "dense", "ultra")
 # the answers a scan stream may restart with (skipped inside the stream)
-_STREAM_DESCRIPTORS = (SCAN_DESCRIPTOR.encode(), EXPRESS_DESCRIPTOR.encode(), DENSE_DESCRIPTOR.encode())
+_STREAM_DESCRIPTORS = tuple(d.encode() for d in (SCAN_DESCRIPTOR, EXPRESS_DESCRIPTOR, DENSE_DESCRIPTOR, ULTRA_DESCRIPTOR))
+# per capsule mode: its length, its decoder, and its samples from a pair of capsules
+_CAPSULE_MODES = {
+    "express": (CAPSULE_LEN, decode_capsule, capsule_to_nodes),
+    "dense": (CAPSULE_LEN, decode_dense_capsule, capsule_to_nodes),
+    "ultra": (ULTRA_CAPSULE_LEN, decode_ultra_capsule, ultra_to_nodes),
+}
 
 
 class ScanParser:
     """Turns measurement bytes (after the scan's response descriptor) into revolutions.
 
     ``mode`` is ``"standard"`` (5-byte nodes), ``"express"`` (84-byte express capsules, answer
-    type 0x82) or ``"dense"`` (84-byte dense capsules, answer type 0x85).
+    type 0x82), ``"dense"`` (84-byte dense capsules, 0x85) or ``"ultra"`` (132-byte ultra
+    capsules, 0x84).
     Feed it arbitrary chunks with the injected clock's stamp of their arrival;
     ``feed`` returns the revolutions completed by that chunk. Samples before the
     first start-of-scan flag are dropped (a partial revolution).
@@ -503,9 +661,11 @@ class ScanParser:
 
     def _add(self, start: bool, angle_q6: int, dist_q2: int, quality: int, stamp: int, out: list) -> None:
         acc = self._acc
-        if start and acc.started and acc.angle_q6 and angle_q6 >= acc.angle_q6[-1]:
+        if start and self.mode == "standard" and acc.started and acc.angle_q6 and angle_q6 >= acc.angle_q6[-1]:
             # A start flag without the sweep wrapping around: a garbage byte that passed
             # the check bits (standard nodes carry no checksum). Keep the revolution whole.
+            # (A capsule's flags come from checksummed angles; an ultra sample's angle is
+            # corrected by its own distance, so it need not wrap exactly where the sweep does.)
             self.counters["false_starts"] += 1
             start = False
         if start:
@@ -561,7 +721,7 @@ class ScanParser:
         del buf[:i]
 
     def _feed_capsules(self, stamp: int, out: list) -> None:
-        decode = decode_dense_capsule if self.mode == "dense" else decode_capsule
+        length, decode, to_nodes = _CAPSULE_MODES[self.mode]
         buf = self._buf
         n = len(buf)
         i = 0
@@ -577,10 +737,10 @@ class ScanParser:
                 self._discard()
                 i += 1
                 continue
-            if n - i < CAPSULE_LEN:
+            if n - i < length:
                 break
             try:
-                cap = decode(bytes(buf[i : i + CAPSULE_LEN]))
+                cap = decode(bytes(buf[i : i + length]))
             except LidarChecksumError:
                 self.counters["checksum_errors"] += 1
                 self._prev_capsule = None
@@ -588,14 +748,14 @@ class ScanParser:
                 i += 1
                 continue
             self._discarding = False
-            i += CAPSULE_LEN
+            i += length
             if cap.new_scan:
                 # First capsule after the scan (re)started: nothing to pair it with.
                 self._prev_capsule = None
                 self._acc = _Accumulator()
             prev = self._prev_capsule
             if prev is not None:
-                angle_q6, dist_mm, start = capsule_to_nodes(prev, cap)
+                angle_q6, dist_mm, start = to_nodes(prev, cap)
                 for k in range(len(dist_mm)):
                     d = int(dist_mm[k])
                     self._add(bool(start[k]), int(angle_q6[k]), d * 4, EXPRESS_QUALITY if d else 0,

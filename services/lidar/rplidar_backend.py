@@ -1,5 +1,5 @@
 """RPLIDAR backend over pyserial: get-info, get-health, motor start, standard or express scan
-(express capsules or dense capsules, whichever the device answers).
+(express, dense or ultra capsules, whichever the device answers).
 
 Implements :class:`services.lidar.backends.LidarBackend`. Reconnection and the
 request/reply helpers live in :mod:`services.lidar.serial_link`.
@@ -32,7 +32,7 @@ class RplidarParams:
     serial: SerialParams
     scan_mode: str = "standard"  # "standard" (5-byte nodes) or "express" (84-byte capsules)
     # the express scan's working mode: 0 the legacy express capsules; other modes (their ids per
-    # model in Slamtec's documents) may be answered with dense capsules, read as well
+    # model in Slamtec's documents) may be answered with dense or ultra capsules, read as well
     express_mode: int = 0
     motor: str = "dtr"
     motor_pwm: int = 660  # the SDK's default duty for the A2
@@ -50,7 +50,8 @@ class RplidarParams:
 
 
 # the answers to an express scan, and how to parse what follows each
-CAPSULE_ANSWERS = {rp.EXPRESS_DESCRIPTOR.encode(): "express", rp.DENSE_DESCRIPTOR.encode(): "dense"}
+CAPSULE_ANSWERS = {rp.EXPRESS_DESCRIPTOR.encode(): "express", rp.DENSE_DESCRIPTOR.encode(): "dense",
+                   rp.ULTRA_DESCRIPTOR.encode(): "ultra"}
 
 
 class RplidarBackend(SerialLidarLink):
@@ -73,7 +74,7 @@ class RplidarBackend(SerialLidarLink):
 
     @property
     def stream(self) -> str:
-        """What the device streams: "standard" nodes, "express" capsules or "dense" capsules."""
+        """What the device streams: "standard" nodes, or "express", "dense" or "ultra" capsules."""
         return self._parser.mode
 
     # -- device start / stop --------------------------------------------------------

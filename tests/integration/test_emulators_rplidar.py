@@ -168,26 +168,75 @@ def test_emulator_runs_as_a_program(tmp_path):
 
 
 def test_an_express_answer_it_cannot_read_is_a_clear_error():
-    """A device answering an express scan with ultra capsules (0x84): refused, both answers named."""
+    """A device answering an express scan with another answer type (here 0x83): refused, with the
+    answer and the three expected named."""
 
-    class UltraAnswer(RplidarEmulator):
+    class OtherAnswer(RplidarEmulator):
         def _handle(self, cmd, payload):
             if cmd == rp.CMD_EXPRESS_SCAN:
                 self.commands.append(cmd)
                 self.express_payloads.append(payload)
-                self.port.write(rp.Descriptor(rp.CAPSULE_LEN, rp.SEND_MODE_STREAM, rp.RESP_ULTRA_CAPSULE).encode())
+                self.port.write(rp.Descriptor(rp.CAPSULE_LEN, rp.SEND_MODE_STREAM, 0x83).encode())
                 return
             super()._handle(cmd, payload)
 
-    emu = UltraAnswer(RplidarEmulatorParams(scan_rate_hz=RATE), _source())
+    emu = OtherAnswer(RplidarEmulatorParams(scan_rate_hz=RATE), _source())
     emu.express_payloads = []
     emu.start()
     backend = _backend(emu.path, "express", express_mode=2)
     try:
-        with pytest.raises(rp.LidarProtocolError, match="40 84") as err:
+        with pytest.raises(rp.LidarProtocolError, match="40 83") as err:
             backend.open()
-        assert "40 82" in str(err.value) and "40 85" in str(err.value)
+        assert all(code in str(err.value) for code in ("40 82", "40 85", "84 00 00 40 84"))
         assert [p[0] for p in emu.express_payloads] == [2]  # the working mode asked for
+    finally:
+        backend.close()
+        emu.stop()
+
+
+def _ultra_expected(source, n):
+    """What the backend must give for an emulator sending ultra capsules: the emulator's capsules
+    decoded with the codec (the format is lossy: its scale, its prediction range, its optical
+    offset), as (angle ccw rad, range m) pairs sorted by angle."""
+    from services.devices.rplidar_emulator import ULTRA_SWEEP_AHEAD_DEG
+
+    deg, mm = resample_nearest(*to_device_units(*source()), n)
+    per = rp.SAMPLES_PER_ULTRA_CAPSULE
+    caps = [rp.decode_ultra_capsule(c) for c in
+            rp.encode_ultra_capsules(deg[::per] + ULTRA_SWEEP_AHEAD_DEG, False, mm, next_first_mm=mm[0])]
+    angle_q6, dist = [], []
+    for k, cap in enumerate(caps):
+        a, d, _start = rp.ultra_to_nodes(cap, caps[(k + 1) % len(caps)])
+        angle_q6.append(a)
+        dist.append(d)
+    ang = np.mod(-np.deg2rad(np.concatenate(angle_q6) / 64.0) + np.pi, 2 * np.pi) - np.pi
+    rng = np.where(np.concatenate(dist) > 0, np.concatenate(dist) / 1000.0, np.inf)
+    order = np.argsort(ang, kind="stable")
+    return ang[order], rng[order]
+
+
+def test_ultra_capsules_from_the_emulator():
+    source, n = _source(), 576  # 6 ultra capsules of 96 samples per revolution
+    params = RplidarEmulatorParams(scan_rate_hz=RATE, express_answer="ultra", express_samples=n)
+    emu = RplidarEmulator(params, source).start()
+    backend = _backend(emu.path, "express")
+    try:
+        backend.open()
+        assert backend.stream == "ultra"
+        exp_ang, exp_rng = _ultra_expected(source, n)
+        for _ in range(2):
+            scan = backend.read_scan(1.0)
+            assert scan is not None and len(scan) == n
+            order = np.argsort(scan.angles, kind="stable")
+            assert np.max(_angle_diff(scan.angles[order], exp_ang)) <= ANGLE_TOL
+            np.testing.assert_array_equal(scan.ranges[order], exp_rng.astype(np.float32))
+        # The format's loss: predictions out of range become no return; most returns survive.
+        _deg, mm = resample_nearest(*to_device_units(*source()), n)
+        assert np.isfinite(exp_rng).sum() >= 0.9 * (mm > 0).sum()
+        emu.corrupt_next(1)
+        for _ in range(3):
+            backend.read_scan(1.0)
+        assert backend.health["checksum_errors"] >= 1
     finally:
         backend.close()
         emu.stop()

@@ -1,4 +1,6 @@
 """RPLIDAR codec and streaming parser: hand-computed bytes, round trips, resynchronisation."""
+import struct
+
 import numpy as np
 import pytest
 
@@ -163,7 +165,7 @@ def test_dense_parser_revolutions_resync_and_checksum_errors():
     np.testing.assert_array_equal(good[-1].distance_mm, dist)  # whole mm, beyond the express range
     assert (good[-1].quality == rp.EXPRESS_QUALITY).all()
     with pytest.raises(ValueError):
-        rp.ScanParser("ultra")
+        rp.ScanParser("bogus")
 
 
 def _revolutions(n_rev, n=360):
@@ -265,3 +267,74 @@ def test_the_lidar_service_passes_the_device_options_on():
         from services.lidar.rplidar_backend import RplidarParams, SerialParams
 
         RplidarParams(SerialParams("/dev/null"), express_mode=256)
+
+
+def test_ultra_varbitscale_as_the_sdk():
+    # Values from public tests of ports of the SDK's _varbitscale_decode.
+    for scaled, value, level in [(0x1E0, 0x1E0, 0), (0x20B, 0x216, 1), (0x219, 0x232, 1), (0x504, 0x810, 2),
+                                 (0x507, 0x81C, 2), (0x51E, 0x878, 2), (1000, 1488, 1), (2000, 5760, 3),
+                                 (1500, 2928, 2), (0, 0, 0)]:
+        assert rp.varbitscale_decode(scaled) == (value, level), scaled
+    assert rp.varbitscale_decode(0xFFF)[0] == rp.MAX_DISTANCE_MM_ULTRA == 28656
+    for mm in range(0, rp.MAX_DISTANCE_MM_ULTRA + 1, 3):  # the encoder rounds down onto the scale
+        scaled = rp.varbitscale_encode(mm)
+        assert rp.varbitscale_decode(scaled)[0] <= mm < rp.varbitscale_decode(scaled + 1)[0] or scaled == 0xFFF
+
+
+def test_ultra_cabin_hand_computed():
+    """Cabin 0: major 0x20B (534 mm, level 1), prediction 1 = -3 -> -3 << 1 + 534 = 528 mm,
+    prediction 2 = 511 (no return). Cabin 1: major 0 (no return) and the next major 0x1E0 (480,
+    level 0): its prediction 1 = +5 borrows the next base -> 485 mm; prediction 2 = -7 -> 473."""
+    words = np.zeros(32, np.int64)
+    words[0] = 0x20B | ((-3 & 0x3FF) << 12) | (511 << 22)
+    words[1] = 0 | (5 << 12) | ((-7 & 0x3FF) << 22)
+    words[2] = 0x1E0
+    prev = rp.UltraCapsule(0, False, words)
+    cur = rp.UltraCapsule(30 * 64, False, np.zeros(32, np.int64))
+    dist = rp.ultra_distances_mm(prev, cur)
+    assert dist[:7].tolist() == [534, 528, 0, 0, 485, 473, 480]
+    body = struct.pack("<H", 0) + words.astype("<u4").tobytes()
+    cap = rp._with_checksum(body)
+    assert len(cap) == 132 and rp.decode_ultra_capsule(cap).cabins.tolist() == words.tolist()
+    broken = bytearray(cap)
+    broken[100] ^= 0x20
+    with pytest.raises(LidarChecksumError):
+        rp.decode_ultra_capsule(bytes(broken))
+
+
+def test_ultra_angles_as_the_sdk():
+    """The step (diff_q8 << 3) // 3 over 96 samples, less the SDK's optical offset: at 1000 mm,
+    k2 = 98361 // 4000 = 24, offset int(8 pi 2^16 / 180) - (24 << 6) - 24^3 // 98304 = 9150 - 1536
+    = 7614 (radians q16) = int(7614 * 180 / 3.14159265) = 436250 q16 degrees (6.657 degrees);
+    below 50 mm it is 7.5 degrees (491483)."""
+    assert rp.ultra_angle_offset_q16(np.array([1000, 10, 0])).tolist() == [436250, 491483, 491483]
+    d = np.full(96 * 2, 1000.0)
+    caps = [rp.decode_ultra_capsule(c) for c in rp.encode_ultra_capsules([10.0, 40.0], False, d, 1000.0)]
+    angle_q6, dist, start = rp.ultra_to_nodes(caps[0], caps[1])
+    assert (dist == 1000).all() and not start.any()
+    inc = ((40 * 64 << 2) - (10 * 64 << 2) << 3) // 3
+    raw = ((10 * 64) << 10) + inc * np.arange(96)
+    np.testing.assert_array_equal(angle_q6, (raw - 436250) >> 10)
+
+
+def test_ultra_round_trip_and_parser():
+    n = 96 * 4
+    ang = np.arange(n) * 360.0 / n
+    dist = (2000 + 1500 * np.sin(np.arange(n) / 40.0)).round()  # smooth: every prediction in range
+    dist[100] = 0
+    per = rp.SAMPLES_PER_ULTRA_CAPSULE
+    revs = []
+    for rev in range(3):
+        revs += rp.encode_ultra_capsules(ang[::per], rev == 0, dist, next_first_mm=dist[0])
+    bad = bytearray(revs[6])
+    bad[40] ^= 0x01
+    revs[6] = bytes(bad)
+    p = rp.ScanParser("ultra")
+    out = p.feed(b"\x00" + b"".join(revs) + rp.ULTRA_DESCRIPTOR.encode(), 0)
+    assert p.counters["checksum_errors"] == 1 and p.counters["descriptors_skipped"] == 1
+    full = [r for r in out if len(r.distance_mm) == n]
+    assert full
+    got = np.sort(full[-1].distance_mm)
+    step = np.array([2 ** rp.varbitscale_decode(rp.varbitscale_encode(int(v)))[1] for v in np.sort(dist)])
+    assert np.all(np.abs(got - np.sort(dist)) <= 2 * step)  # the scale's step, twice at most (prediction)
+    assert (full[-1].distance_mm == 0).sum() == 1  # the one no-return sample, nothing lost
