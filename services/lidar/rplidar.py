@@ -456,10 +456,6 @@ def decode_ultra_capsule(data: bytes) -> UltraCapsule:
     return UltraCapsule(start_word & 0x7FFF, bool(start_word & 0x8000), cabins)
 
 
-def _signed10(value: int) -> int:
-    return value - 1024 if value & 0x200 else value
-
-
 def _varbitscale_decode_all(scaled: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """:func:`varbitscale_decode` of every element."""
     tiers = [scaled >= base for base in _VBS_SCALED_BASE[:-1]]
