@@ -580,7 +580,8 @@ class _Accumulator:
 EXPRESS_QUALITY = 0x2F  # the SDK's fixed quality for express and dense samples with a distance
 PARSER_MODES = ("standard", "express", "dense", "ultra")
 # the answers a scan stream may restart with (skipped inside the stream)
-_STREAM_DESCRIPTORS = tuple(d.encode() for d in (SCAN_DESCRIPTOR, EXPRESS_DESCRIPTOR, DENSE_DESCRIPTOR, ULTRA_DESCRIPTOR))
+_STREAM_DESCRIPTORS = tuple(
+    d.encode() for d in (SCAN_DESCRIPTOR, EXPRESS_DESCRIPTOR, DENSE_DESCRIPTOR, ULTRA_DESCRIPTOR))
 # per capsule mode: its length, its decoder, and its samples from a pair of capsules
 _CAPSULE_MODES = {
     "express": (CAPSULE_LEN, decode_capsule, capsule_to_nodes),
