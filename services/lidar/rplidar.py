@@ -277,6 +277,23 @@ def _xor(data) -> int:
     return c
 
 
+def _whole_mm(distance_mm, n: int, max_mm: int, what: str) -> np.ndarray:
+    """The ``n`` distances of a capsule rounded to whole mm, checked against the format's range."""
+    d = np.asarray(distance_mm)
+    if d.shape != (n,):
+        raise ValueError(f"{what} holds {n} distances, got shape {d.shape}")
+    dmm = np.rint(d).astype(np.int64)
+    if np.any(dmm < 0) or np.any(dmm > max_mm):
+        raise ValueError(f"the distances of {what} must be in 0..{max_mm} mm")
+    return dmm
+
+
+def _start_word(start_angle_deg: float, new_scan: bool) -> bytes:
+    """A capsule's u16 start angle in q6, with bit 15 the new-scan flag."""
+    start_q6 = int(round(start_angle_deg * 64.0)) % FULL_CIRCLE_Q6
+    return struct.pack("<H", start_q6 | (0x8000 if new_scan else 0))
+
+
 def encode_capsule(
     start_angle_deg: float,
     new_scan: bool,
@@ -291,17 +308,11 @@ def encode_capsule(
     bits of its 6-bit angle offset in bits 1..0; the offsets byte holds the low
     nibbles (sample 1 low, sample 2 high).
     """
-    d = np.asarray(distance_mm)
-    if d.shape != (SAMPLES_PER_CAPSULE,):
-        raise ValueError(f"a capsule holds {SAMPLES_PER_CAPSULE} distances, got shape {d.shape}")
-    dmm = np.rint(d).astype(np.int64)
-    if np.any(dmm < 0) or np.any(dmm > MAX_DISTANCE_MM_EXPRESS):
-        raise ValueError(f"express distances must be in 0..{MAX_DISTANCE_MM_EXPRESS} mm")
+    dmm = _whole_mm(distance_mm, SAMPLES_PER_CAPSULE, MAX_DISTANCE_MM_EXPRESS, "an express capsule")
     off = np.zeros(SAMPLES_PER_CAPSULE, np.int64) if offset_q3 is None else np.asarray(offset_q3, np.int64)
     if off.shape != (SAMPLES_PER_CAPSULE,) or np.any(off < 0) or np.any(off > 63):
         raise ValueError("express angle offsets must be 32 values in 0..63 (q3 degrees)")
-    start_q6 = int(round(start_angle_deg * 64.0)) % FULL_CIRCLE_Q6
-    body = bytearray(struct.pack("<H", start_q6 | (0x8000 if new_scan else 0)))
+    body = bytearray(_start_word(start_angle_deg, new_scan))
     for c in range(CABINS_PER_CAPSULE):
         o1, o2 = int(off[2 * c]), int(off[2 * c + 1])
         w1 = (int(dmm[2 * c]) << 2) | (o1 >> 4)
@@ -339,15 +350,8 @@ def encode_dense_capsule(start_angle_deg: float, new_scan: bool, distance_mm: np
     start angle q6 with bit 15 the new-scan flag, then 40 u16 distances in whole mm. No angle
     offsets: the samples spread evenly up to the next capsule's start angle.
     """
-    d = np.asarray(distance_mm)
-    if d.shape != (SAMPLES_PER_DENSE_CAPSULE,):
-        raise ValueError(f"a dense capsule holds {SAMPLES_PER_DENSE_CAPSULE} distances, got shape {d.shape}")
-    dmm = np.rint(d).astype(np.int64)
-    if np.any(dmm < 0) or np.any(dmm > MAX_DISTANCE_MM_DENSE):
-        raise ValueError(f"dense distances must be in 0..{MAX_DISTANCE_MM_DENSE} mm")
-    start_q6 = int(round(start_angle_deg * 64.0)) % FULL_CIRCLE_Q6
-    body = struct.pack("<H", start_q6 | (0x8000 if new_scan else 0)) + dmm.astype("<u2").tobytes()
-    return _with_checksum(body)
+    dmm = _whole_mm(distance_mm, SAMPLES_PER_DENSE_CAPSULE, MAX_DISTANCE_MM_DENSE, "a dense capsule")
+    return _with_checksum(_start_word(start_angle_deg, new_scan) + dmm.astype("<u2").tobytes())
 
 
 def decode_dense_capsule(data: bytes) -> Capsule:
@@ -537,8 +541,7 @@ def encode_ultra_capsules(start_angles_deg, new_scan: bool, distance_mm: np.ndar
 
     out = []
     for c, start in enumerate(starts):
-        start_q6 = int(round(start * 64.0)) % FULL_CIRCLE_Q6
-        body = bytearray(struct.pack("<H", start_q6 | (0x8000 if new_scan and c == 0 else 0)))
+        body = bytearray(_start_word(start, new_scan and c == 0))
         for pos in range(ULTRA_CABINS):
             k = c * ULTRA_CABINS + pos
             major, level1 = varbitscale_decode(majors[k])

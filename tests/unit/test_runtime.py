@@ -234,6 +234,13 @@ def _running(svc):
     return thread
 
 
+def _wait_seen(svc, n, timeout_s):
+    """Until the service has seen n messages (or the time is up; the caller asserts)."""
+    deadline = time.monotonic() + timeout_s
+    while len(svc.seen) < n and time.monotonic() < deadline:
+        time.sleep(0.01)
+
+
 def _stop(svc, thread):
     svc.stop()
     thread.join(5.0)
@@ -271,9 +278,7 @@ def test_a_busy_service_queues_arrivals_for_its_loop_and_keeps_their_order():
     assert svc.seen == []
     gate.set()
     first.join(5.0)
-    deadline = time.monotonic() + 5.0
-    while len(svc.seen) < 7 and time.monotonic() < deadline:
-        time.sleep(0.01)
+    _wait_seen(svc, 7, 5.0)
     _stop(svc, thread)
     assert [seq for seq, _ in svc.seen] == [1, 2, 3, 4, 5, 6, 7]
     assert {tid for _, tid in svc.seen[1:6]} == {thread.ident}  # the queued ones ran on the loop thread
@@ -296,9 +301,7 @@ def test_concurrent_publishers_never_run_two_handlers_at_once_and_keep_each_orde
         t.start()
     for t in senders:
         t.join(20.0)
-    deadline = time.monotonic() + 10.0
-    while len(svc.seen) < per * publishers and time.monotonic() < deadline:
-        time.sleep(0.01)
+    _wait_seen(svc, per * publishers, 10.0)
     _stop(svc, thread)
     assert len(svc.seen) == per * publishers and svc.overlaps == 0
     for k in range(publishers):
@@ -339,9 +342,7 @@ def test_a_backlog_does_not_hold_back_a_due_timer():
         peer.publish("antnav/r/odom", odom(i).encode())  # ten queued behind the held first one
     gate.set()
     first.join(5.0)
-    deadline = time.monotonic() + 10.0
-    while len(svc.seen) < 11 and time.monotonic() < deadline:
-        time.sleep(0.01)
+    _wait_seen(svc, 11, 10.0)
     _stop(svc, thread)
     assert len(svc.seen) == 11
     during = [n for n in svc.timer_saw if 1 < n < 11]  # fired while queued items were still waiting
