@@ -18,7 +18,7 @@ def example_scan(stamp: int, seq: int = 0, beams: int = 720, seed: int = 1) -> t
 
 
 def example_messages(stamp: int = 10, seed: int = 1) -> list:
-    """A list holding one example of each type of `messages.ALL_TYPES`, in that order."""
+    """A list holding one example of each type of `antnav.messages.ALL_TYPES`, in that order."""
     rng = np.random.default_rng(seed)
     s = stamp
     return [

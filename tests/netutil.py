@@ -9,8 +9,8 @@ import subprocess
 import sys
 import time
 
-from services.runtime.config import ServiceConfig
-from services.runtime.transport import ZenohTransport
+from antnav.services.runtime.config import ServiceConfig
+from antnav.services.runtime.transport import ZenohTransport
 
 
 def free_port() -> int:
@@ -30,7 +30,7 @@ def router(port: int, robot: str = "test") -> ZenohTransport:
 
 
 def service_cmd(name: str, port: int, robot: str = "test", *extra: str) -> list[str]:
-    return [sys.executable, "-m", "services.launch.registry", name, "--robot", robot, "--mode", "peer",
+    return [sys.executable, "-m", "antnav.launch.registry", name, "--robot", robot, "--mode", "peer",
             "--connect", endpoint(port), "--listen", "tcp/127.0.0.1:0", "--multicast", "off", *extra]
 
 

@@ -1,8 +1,8 @@
 """RPLIDAR backend over pyserial: get-info, get-health, motor start, standard or express scan
 (express, dense or ultra capsules, whichever the device answers).
 
-Implements :class:`services.lidar.backends.LidarBackend`. Reconnection and the
-request/reply helpers live in :mod:`services.lidar.serial_link`.
+Implements :class:`antnav.services.lidar.backends.LidarBackend`. Reconnection and the
+request/reply helpers live in :mod:`antnav.services.lidar.serial_link`.
 """
 from __future__ import annotations
 
@@ -12,14 +12,14 @@ from typing import Callable
 
 import serial
 
-from services.lidar import rplidar as rp
-from services.lidar.backends import (
+from antnav.services.common.protocols import rplidar as rp
+from antnav.services.lidar.backends import (
     LidarDeviceError,
     LidarProtocolError,
     RawScan,
     raw_scan_from_device,
 )
-from services.lidar.serial_link import SerialFactory, SerialLidarLink, SerialParams
+from antnav.services.lidar.serial_link import SerialFactory, SerialLidarLink, SerialParams
 
 MOTOR_CONTROLS = ("dtr", "pwm", "none")
 

@@ -14,7 +14,7 @@ from typing import Callable
 
 import serial
 
-from services.lidar.backends import (
+from antnav.services.lidar.backends import (
     LidarDisconnected,
     LidarError,
     LidarProtocolError,

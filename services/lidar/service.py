@@ -26,10 +26,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from messages import MessageError, Scan
-from services.lidar.backends import LidarError, RawScan, bin_uniform
-from services.runtime import Service
-from services.runtime.params import build_params
+from antnav.messages import MessageError, Scan
+from antnav.services.lidar.backends import LidarError, RawScan, bin_uniform
+from antnav.services.runtime import Service
+from antnav.services.runtime.params import build_params
 
 BACKENDS = ("sim", "rplidar", "ydlidar", "replay")
 STAMPS = ("end", "start")
@@ -74,7 +74,7 @@ class LidarServiceParams:
 def scan_from_raw(raw: RawScan, params: LidarServiceParams, seq: int, stamp: int) -> Scan:
     """A device revolution -> the uniform `Scan` message (ranges outside the limits per conventions).
 
-    The beams sit on the simulator's full-circle lattice (`services.sim.scenario.LidarParams`):
+    The beams sit on the simulator's full-circle lattice (`antnav.services.sim.scenario.LidarParams`):
     beam i at `-pi + i * 2 pi / beams`, so that a device and the `sim` backend publish the same
     angle for the same beam index. `bin_uniform` numbers its beams from `-pi + increment` to
     `+pi`; `+pi` and `-pi` are one direction, so its last beam becomes beam 0.
@@ -88,15 +88,15 @@ def scan_from_raw(raw: RawScan, params: LidarServiceParams, seq: int, stamp: int
 
 
 def make_serial_backend(p: LidarServiceParams):
-    from services.lidar.serial_link import SerialParams
+    from antnav.services.lidar.serial_link import SerialParams
 
     serial = SerialParams(port=p.port, baudrate=p.baudrate)
     if p.backend == "rplidar":
-        from services.lidar.rplidar_backend import RplidarBackend, RplidarParams
+        from antnav.services.lidar.rplidar_backend import RplidarBackend, RplidarParams
 
         return RplidarBackend(RplidarParams(serial=serial, scan_mode=p.scan_mode, express_mode=p.express_mode,
                                             motor=p.motor))
-    from services.lidar.ydlidar_backend import YdlidarBackend, YdlidarParams
+    from antnav.services.lidar.ydlidar_backend import YdlidarBackend, YdlidarParams
 
     return YdlidarBackend(YdlidarParams(serial=serial, intensity=p.intensity))
 
@@ -150,7 +150,7 @@ class LidarService(Service):
         """Replay thread: the recording's scans at their recorded spacing, handed to the loop."""
         import time
 
-        from services.runtime.mcapfile import iter_messages
+        from antnav.services.runtime.mcapfile import iter_messages
 
         p = self.params
         while not self.stopping:

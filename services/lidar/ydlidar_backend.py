@@ -1,7 +1,7 @@
 """YDLIDAR backend over pyserial: stop, optional health / info query, scan start, point packets.
 
-Implements :class:`services.lidar.backends.LidarBackend` on the shared
-:mod:`services.lidar.serial_link` plumbing (reconnect with backoff, typed errors).
+Implements :class:`antnav.services.lidar.backends.LidarBackend` on the shared
+:mod:`antnav.services.lidar.serial_link` plumbing (reconnect with backoff, typed errors).
 Single-channel models (X2) stream from power-on and never answer a command: set
 ``single_channel=True`` and no command is sent.
 """
@@ -13,9 +13,9 @@ from typing import Callable
 
 import serial
 
-from services.lidar import ydlidar as yd
-from services.lidar.backends import LidarDeviceError, RawScan, raw_scan_from_device
-from services.lidar.serial_link import SerialFactory, SerialLidarLink, SerialParams
+from antnav.services.common.protocols import ydlidar as yd
+from antnav.services.lidar.backends import LidarDeviceError, RawScan, raw_scan_from_device
+from antnav.services.lidar.serial_link import SerialFactory, SerialLidarLink, SerialParams
 
 
 @dataclass(frozen=True)

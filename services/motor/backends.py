@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Protocol
 
-from services.motor.rosarduino import MotorDisconnected, MotorError, MotorProtocolError, MotorTimeout
+from antnav.services.common.protocols.rosarduino import MotorDisconnected, MotorError, MotorProtocolError, MotorTimeout
 
 __all__ = ["MotorBackend", "MotorError", "MotorProtocolError", "MotorTimeout", "MotorDisconnected"]
 

@@ -1,4 +1,4 @@
-"""ROSArduinoBridge backend over pyserial, implementing :class:`services.motor.backends.MotorBackend`.
+"""ROSArduinoBridge backend over pyserial, implementing :class:`antnav.services.motor.backends.MotorBackend`.
 
 Wheel speeds in rad/s become encoder ticks per PID frame:
 ``ticks_per_frame = round(rad_s * ticks_per_rev / (2 pi) / pid_rate_hz)``.
@@ -17,8 +17,8 @@ from typing import Callable
 
 import serial
 
-from services.motor import rosarduino as ra
-from services.motor.rosarduino import MotorDisconnected, MotorProtocolError, MotorTimeout
+from antnav.services.common.protocols import rosarduino as ra
+from antnav.services.common.protocols.rosarduino import MotorDisconnected, MotorProtocolError, MotorTimeout
 
 try:
     from termios import error as _TermiosError  # tcdrain on a vanished pty raises this, not OSError

@@ -15,10 +15,10 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 
-from messages import CmdVel, WheelCmd, WheelTicks
-from services.motor.safety import Deadman, InvalidCommand, VelocityLimits, clamp_cmd, diff_drive_wheels
-from services.runtime import Service
-from services.runtime.params import build_params
+from antnav.messages import CmdVel, WheelCmd, WheelTicks
+from antnav.services.motor.safety import Deadman, InvalidCommand, VelocityLimits, clamp_cmd, diff_drive_wheels
+from antnav.services.runtime import Service
+from antnav.services.runtime.params import build_params
 
 BACKENDS = ("sim", "serial")
 
@@ -124,7 +124,7 @@ class MotorService(Service):
             self.backend = SimMotorBackend(self)
             self.subscribe("sim/wheel_ticks", WheelTicks, self.on_sim_ticks)
         else:
-            from services.motor.rosarduino_backend import RosArduinoBackend, RosArduinoParams
+            from antnav.services.motor.rosarduino_backend import RosArduinoBackend, RosArduinoParams
 
             self.backend = RosArduinoBackend(RosArduinoParams(
                 port=p.port, baudrate=p.baudrate, ticks_per_rev=p.ticks_per_rev, pid_rate_hz=p.pid_rate_hz,

@@ -6,11 +6,11 @@ simulator sets it to the scenario's start so that goals share the world frame).
 """
 from __future__ import annotations
 
-from messages import Odometry, WheelTicks
-from services.odometry.diffdrive import DiffDriveOdometry, DiffDriveParams, OdometryError
-from services.runtime import Service
-from services.runtime.config import ConfigError
-from services.runtime.params import build_params
+from antnav.messages import Odometry, WheelTicks
+from antnav.services.odometry.diffdrive import DiffDriveOdometry, DiffDriveParams, OdometryError
+from antnav.services.runtime import Service
+from antnav.services.runtime.config import ConfigError
+from antnav.services.runtime.params import build_params
 
 
 class OdometryStage:

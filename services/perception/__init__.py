@@ -3,10 +3,10 @@
 The algorithm modules are pure (numpy and numba, no transport); ``service.py`` wires them to
 Zenoh. Entry point: ``build_grid``; see docs/perception_and_subgoal.md for every rule.
 """
-from services.perception.errors import PerceptionError
+from antnav.services.perception.errors import PerceptionError
 from services.perception.params import PerceptionParams
-from services.perception.pipeline import PerceptionResult, build_grid, warmup
-from services.perception.sectors import SectorStats
+from antnav.services.perception.pipeline import PerceptionResult, build_grid, warmup
+from antnav.services.perception.sectors import SectorStats
 
 __all__ = [
     "PerceptionError",

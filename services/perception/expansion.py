@@ -22,8 +22,8 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
-from services.common.grid import EXPANDED, FREE, OCCUPIED
-from services.perception.errors import PerceptionError
+from antnav.services.common.grid import EXPANDED, FREE, OCCUPIED
+from antnav.services.perception.errors import PerceptionError
 
 EXPANSION_METRICS = ("euclidean", "chebyshev")
 

@@ -36,8 +36,8 @@ import math
 import numpy as np
 from numba import njit
 
-from services.common.grid import FREE, OCCUPIED, UNKNOWN
-from services.perception.errors import PerceptionError
+from antnav.services.common.grid import FREE, OCCUPIED, UNKNOWN
+from antnav.services.perception.errors import PerceptionError
 
 # A cell centre plus half its diagonal bounds every point of the cell.
 _HALF_DIAGONAL = math.sqrt(2.0) / 2.0

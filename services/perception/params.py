@@ -6,9 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.perception.errors import PerceptionError
-from services.perception.expansion import EXPANSION_METRICS
-from services.perception.points import ANGLE_CONVENTIONS
+from antnav.services.perception.errors import PerceptionError
+from antnav.services.perception.expansion import EXPANSION_METRICS
+from antnav.services.perception.points import ANGLE_CONVENTIONS
 
 
 def _positive(name: str, value) -> None:

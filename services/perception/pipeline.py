@@ -17,14 +17,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.common.grid import LocalGrid
-from services.perception.errors import PerceptionError
-from services.perception.expansion import expand_obstacles, radius_cells
-from services.perception.local_grid import grid_frame, grid_size, rasterise
+from antnav.services.common.grid import LocalGrid
+from antnav.services.perception.errors import PerceptionError
+from antnav.services.perception.expansion import expand_obstacles, radius_cells
+from antnav.services.perception.local_grid import grid_frame, grid_size, rasterise
 from services.perception.params import PerceptionParams
-from services.perception.points import check_angles, check_convention, check_pose
-from services.perception.readings import INVALID, NO_RETURN, VALID, as_ranges, check_scan_limits, classify
-from services.perception.sectors import SectorStats, sector_stats
+from antnav.services.perception.points import check_angles, check_convention, check_pose
+from antnav.services.perception.readings import INVALID, NO_RETURN, VALID, as_ranges, check_scan_limits, classify
+from antnav.services.perception.sectors import SectorStats, sector_stats
 
 # Largest |x| / resolution accepted: far below 2**53, so cell indices and offsets stay exact.
 _MAX_LATTICE_INDEX = 1e12

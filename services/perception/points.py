@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from services.perception.errors import PerceptionError
+from antnav.services.perception.errors import PerceptionError
 
 ANGLE_CONVENTIONS = ("ccw", "cw")
 

@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from services.perception.errors import PerceptionError
+from antnav.services.perception.errors import PerceptionError
 
 VALID = 0
 NO_RETURN = 1

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.perception.errors import PerceptionError
-from services.perception.points import check_convention
+from antnav.services.perception.errors import PerceptionError
+from antnav.services.perception.points import check_convention
 
 # Fraction of a sector width under which a bearing counts as on the next boundary.
 _BOUNDARY_SNAP = 1e-9

@@ -14,12 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from messages import Grid, Odometry, Scan
-from services.perception.errors import PerceptionError
+from antnav.messages import Grid, Odometry, Scan
+from antnav.services.perception.errors import PerceptionError
 from services.perception.params import PerceptionParams
-from services.perception.pipeline import build_grid, warmup
-from services.runtime import Service
-from services.runtime.params import build_params, split_params
+from antnav.services.perception.pipeline import build_grid, warmup
+from antnav.services.runtime import Service
+from antnav.services.runtime.params import build_params, split_params
 
 PAIRINGS = ("latest", "wait")
 

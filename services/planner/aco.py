@@ -7,7 +7,7 @@ per step: a 20-ant, 30-iteration colony on a 17x17 grid takes about half a milli
 Model (docs/planners.md gives the reasoning and the measured defaults):
 
 * Pheromone lives on directed edges, ``tau[cell, direction]`` (8 directions, the order
-  of ``services.common.grid.MOVES``), initialised to ``tau0``.
+  of ``antnav.services.common.grid.MOVES``), initialised to ``tau0``.
 * Transition (Eq. 10): from cell i an ant picks j among the allowed cells J_k(i)
   (traversable, 8-connected, no corner cutting, not yet visited by this ant: the tabu
   list) with probability proportional to ``tau_ij^phi * eta_ij^gamma * v_ij``, by roulette.
@@ -48,7 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from services.planner.base import (
+from antnav.services.planner.base import (
     PlannerParamsError,
     PlanResult,
     PlanStatus,
@@ -56,7 +56,7 @@ from services.planner.base import (
     validate_endpoints,
 )
 
-# Same order as services.common.grid.MOVES: counter-clockwise from east.
+# Same order as antnav.services.common.grid.MOVES: counter-clockwise from east.
 _DR = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)
 _DC = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
 _STEP = np.array([1.0, math.sqrt(2.0)] * 4)

@@ -15,7 +15,7 @@ On the local grid, every cell gets a potential ``U = U_att + U_rep``:
 The path is a greedy descent of ``U`` over the 8-connected traversable
 neighbours (no corner cutting, no cell visited twice): from the start, step to
 the unvisited neighbour of lowest potential (ties: the first in
-``services.common.grid.MOVES`` order). The goal is entered as soon as it is a
+``antnav.services.common.grid.MOVES`` order). The goal is entered as soon as it is a
 neighbour: with repulsion from cells next to the goal its own potential may
 exceed a neighbour's, and arrival within one step is the usual termination of a
 discrete field. When no unvisited neighbour has a lower potential than the
@@ -23,10 +23,10 @@ current cell, the robot sits in a local minimum: the method's known weakness
 (paper section 2). It is reported as a typed failure with the reason "local
 minimum at (r, c)", and deliberately not repaired by a search of another kind;
 the partial descent is returned in ``info["partial"]`` for plots. The status
-follows the contract of ``services.planner.base``: ``BUDGET_EXCEEDED`` when the
+follows the contract of ``antnav.services.planner.base``: ``BUDGET_EXCEEDED`` when the
 goal was reachable (the method failed to find it), ``NO_PATH`` only when it is
 not reachable at all (checked with the flood fill of
-``services.subgoal.frontier.reachable``, no corner cutting).
+``antnav.services.subgoal.frontier.reachable``, no corner cutting).
 
 APF is deterministic: ``rng`` is accepted for the Planner interface and unused.
 Pure numpy; no transport imports.
@@ -38,15 +38,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.common.grid import EXPANDED, MOVES, OCCUPIED
-from services.planner.base import (
+from antnav.services.common.grid import EXPANDED, MOVES, OCCUPIED
+from antnav.services.planner.base import (
     PlannerParamsError,
     PlanResult,
     PlanStatus,
     traversable,
     validate_endpoints,
 )
-from services.subgoal.frontier import reachable
+from antnav.services.subgoal.frontier import reachable
 
 ATTRACTIVE_FORMS = ("quadratic", "conic")
 

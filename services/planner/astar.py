@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from services.planner.base import (
+from antnav.services.planner.base import (
     PlanInputError,
     PlannerParamsError,
     PlanResult,
@@ -34,7 +34,7 @@ from services.planner.base import (
     validate_endpoints,
 )
 
-# Same order as services.common.grid.MOVES: counter-clockwise from east.
+# Same order as antnav.services.common.grid.MOVES: counter-clockwise from east.
 _DR = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)
 _DC = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
 _SQRT2 = math.sqrt(2.0)

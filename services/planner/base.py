@@ -2,9 +2,9 @@
 
 A planner is built from a frozen parameter dataclass and then answers one call,
 ``plan(cells, start, goal, rng) -> PlanResult``, so that planners are chosen by
-name in a profile (``services.planner.registry``) and tested in one loop.
+name in a profile (``antnav.services.planner.registry``) and tested in one loop.
 
-Cells use the codes of ``services.common.grid``. Only FREE is traversable; the
+Cells use the codes of ``antnav.services.common.grid``. Only FREE is traversable; the
 start cell may be FREE or EXPANDED (a robot that drifted into the safety margin
 must be able to leave it), never OCCUPIED or UNKNOWN; the goal must be FREE.
 Moves are 8-connected without corner cutting: a diagonal move needs both
@@ -22,7 +22,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from services.common.grid import CELL_NAMES, EXPANDED, FREE, count_corners, path_length
+from antnav.services.common.grid import CELL_NAMES, EXPANDED, FREE, count_corners, path_length
 
 
 class PlanStatus(enum.Enum):

@@ -45,9 +45,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from services.common.grid import EXPANDED, OCCUPIED
-from services.planner.apf import failure_status
-from services.planner.base import (
+from antnav.services.common.grid import EXPANDED, OCCUPIED
+from antnav.services.planner.apf import failure_status
+from antnav.services.planner.base import (
     PlanInputError,
     PlannerParamsError,
     PlanResult,
@@ -56,7 +56,7 @@ from services.planner.base import (
     validate_endpoints,
 )
 
-_DR = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)  # services.common.grid.MOVES order
+_DR = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)  # antnav.services.common.grid.MOVES order
 _DC = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
 _BLOCKED_PENALTY = 1e6
 

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.planner.base import PlannerError
+from antnav.services.planner.base import PlannerError
 
 
 class FollowerError(PlannerError, ValueError):

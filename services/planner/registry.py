@@ -10,17 +10,17 @@ from __future__ import annotations
 import dataclasses
 import importlib
 
-from services.planner.base import Planner, PlannerError
+from antnav.services.planner.base import Planner, PlannerError
 
 DEFAULT_PLANNER = "improved_aco"
 
 # name -> (module, planner class, params class)
 _ENTRIES: dict[str, tuple[str, str, str]] = {
-    "improved_aco": ("services.planner.aco", "ImprovedACO", "ACOParams"),
-    "aco": ("services.planner.aco", "ConventionalACO", "ACOParams"),
-    "astar": ("services.planner.astar", "AStar", "AStarParams"),
-    "apf": ("services.planner.apf", "APF", "APFParams"),
-    "bfo": ("services.planner.bfo", "BFO", "BFOParams"),
+    "improved_aco": ("antnav.services.planner.aco", "ImprovedACO", "ACOParams"),
+    "aco": ("antnav.services.planner.aco", "ConventionalACO", "ACOParams"),
+    "astar": ("antnav.services.planner.astar", "AStar", "AStarParams"),
+    "apf": ("antnav.services.planner.apf", "APF", "APFParams"),
+    "bfo": ("antnav.services.planner.bfo", "BFO", "BFOParams"),
 }
 
 PLANNER_NAMES: tuple[str, ...] = tuple(_ENTRIES)

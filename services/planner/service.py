@@ -14,12 +14,12 @@ import time
 
 import numpy as np
 
-from messages import CmdVel, Grid, Path, SubGoal
-from services.planner.follower import FollowerParams, follow
-from services.planner.registry import DEFAULT_PLANNER, make_planner
-from services.runtime import Service
-from services.runtime.config import ConfigError
-from services.runtime.params import build_params, split_params
+from antnav.messages import CmdVel, Grid, Path, SubGoal
+from antnav.services.planner.follower import FollowerParams, follow
+from antnav.services.planner.registry import DEFAULT_PLANNER, make_planner
+from antnav.services.runtime import Service
+from antnav.services.runtime.config import ConfigError
+from antnav.services.runtime.params import build_params, split_params
 
 STOP_REASONS = {"reached": "reached", "no_goal": "stop", "no_subgoal": "stop"}
 

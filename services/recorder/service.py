@@ -1,7 +1,7 @@
 """The recorder service (`antnav record OUT.mcap`, or the `recorder` service of a launch profile).
 
 It subscribes to everything under ``antnav/<robot>/**`` with one raw subscription (payloads of
-every type, not decoded), and writes MCAP through services.runtime.mcapwriter. The Zenoh callback
+every type, not decoded), and writes MCAP through antnav.services.runtime.mcapwriter. The Zenoh callback
 only stamps the receive time and appends to a bounded queue; a writer thread of its own empties
 the queue, writes, closes a chunk and flushes the file every `flush_period_s`, and rolls split
 files. When the queue is full a sample is dropped and counted, never silently: the counts
@@ -31,11 +31,11 @@ import time
 from dataclasses import asdict, dataclass
 from typing import Any, Sequence
 
-from messages.keys import robot_wildcard, split_key
-from services.runtime import ConfigError, Service, ServiceConfig
-from services.runtime.transport import Transport
+from antnav.messages.keys import robot_wildcard, split_key
+from antnav.services.runtime import ConfigError, Service, ServiceConfig
+from antnav.services.runtime.transport import Transport
 
-from services.runtime.mcapwriter import RecordingError, RecordingWriter, WriterOptions
+from antnav.services.runtime.mcapwriter import RecordingError, RecordingWriter, WriterOptions
 
 _SHELL_KEYS = ("alive", "status", "param")
 

@@ -24,7 +24,7 @@ from typing import Any, Mapping, Sequence
 
 import yaml
 
-from messages.keys import check_name
+from antnav.messages.keys import check_name
 
 
 class ConfigError(ValueError):

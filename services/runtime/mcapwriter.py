@@ -23,8 +23,8 @@ from typing import Any, Mapping
 
 from mcap.writer import CompressionType, Writer
 
-from messages import BY_NAME, BY_TOPIC, MessageError
-from messages.codec import unpack
+from antnav.messages import BY_NAME, BY_TOPIC, MessageError
+from antnav.messages.codec import unpack
 
 MESSAGE_ENCODING = "msgpack"
 SCHEMA_ENCODING = "jsonschema"

@@ -29,8 +29,8 @@ from typing import Any, Callable, Sequence
 
 import msgpack
 
-from messages import Event, Health, Message, MessageError
-from messages.keys import alive_key, param_key, status_key, topic_key
+from antnav.messages import Event, Health, Message, MessageError
+from antnav.messages.keys import alive_key, param_key, status_key, topic_key
 
 from .config import ConfigError, ServiceConfig, parse_service_args
 from .transport import MemoryTransport, Transport, ZenohTransport

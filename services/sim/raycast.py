@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from services.sim.scenario import Box, Circle, Polygon, StaticShape, Wall
+from antnav.services.sim.scenario import Box, Circle, Polygon, StaticShape, Wall
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ from typing import Any, Mapping
 
 import yaml
 
-from services.sim.movingai import MapFormatError, MovingAIMap, cell_to_world, read_map, read_scen
+from antnav.services.sim.movingai import MapFormatError, MovingAIMap, cell_to_world, read_map, read_scen
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 

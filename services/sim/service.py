@@ -12,7 +12,7 @@ Clocks:
              so a run is deterministic for a seed and as fast as the pipeline.
 
 Emulated devices (`emulate_devices`, real time only): the process also hosts an RPLIDAR and a
-ROSArduinoBridge controller on ptys under `device_dir` (`services.sim.devices`), fed by the world,
+ROSArduinoBridge controller on ptys under `device_dir` (`antnav.services.sim.emulators.hosted`), fed by the world,
 for lidar and motor services with their serial backends. The world's scan and encoder counts then
 reach the stack through the devices only, so `sim/scan` and `sim/wheel_ticks` are not published.
 """
@@ -27,11 +27,11 @@ from pathlib import Path
 
 import numpy as np
 
-from messages import Event, Goal, Scan, SimState, WheelCmd, WheelTicks
-from services.runtime import Service
-from services.runtime.params import build_params
-from services.sim.scenario import Scenario, load_scenario
-from services.sim.world import World
+from antnav.messages import Event, Goal, Scan, SimState, WheelCmd, WheelTicks
+from antnav.services.runtime import Service
+from antnav.services.runtime.params import build_params
+from antnav.services.sim.scenario import Scenario, load_scenario
+from antnav.services.sim.world import World
 
 NS = 1_000_000_000
 
@@ -50,7 +50,7 @@ class SimParams:
     start_delay_s: float = 0.5  # after they are alive, let their subscriptions settle
     time_limit_s: float = 0.0  # 0: the scenario's
     stop_on_collision: bool = True
-    emulate_devices: bool = False  # host the RPLIDAR and motor-controller emulators (services.sim.devices)
+    emulate_devices: bool = False  # host the RPLIDAR and motor-controller emulators (antnav.services.sim.emulators.hosted)
     device_dir: str = ""  # folder of the emulated ports' symlinks
 
     def __post_init__(self):
@@ -168,7 +168,7 @@ class SimService(Service):
         self.world_lock = threading.Lock()
         self.devices = None
         if p.emulate_devices:
-            from services.sim.devices import SimDevices
+            from antnav.services.sim.emulators.hosted import SimDevices
 
             self.devices = SimDevices(self.scenario, lambda: self.core.world, self.on_device_wheels,
                                       self.world_lock, p.device_dir).start()

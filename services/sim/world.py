@@ -14,14 +14,14 @@ import math
 
 import numpy as np
 
-from services.sim.raycast import (
+from antnav.services.sim.raycast import (
     Geometry,
     cast_rays,
     geometry_from_grid,
     geometry_from_shapes,
     signed_distance,
 )
-from services.sim.scenario import Scenario
+from antnav.services.sim.scenario import Scenario
 
 # The motion of one step is checked for collisions at sub-steps of at most this
 # fraction of the robot radius, so that a fast robot cannot tunnel through a thin wall.

@@ -4,9 +4,9 @@ Pure modules (numpy and numba, no transport); ``service.py`` wires them to Zenoh
 ``select_subgoal``; ``reachable`` is shared with the planners. See
 docs/perception_and_subgoal.md.
 """
-from services.subgoal.cost import SubgoalParams, SubgoalResult, select_subgoal, warmup
-from services.subgoal.errors import NoSubgoal, SubgoalError
-from services.subgoal.frontier import frontier, reachable
+from antnav.services.subgoal.cost import SubgoalParams, SubgoalResult, select_subgoal, warmup
+from antnav.services.subgoal.errors import NoSubgoal, SubgoalError
+from antnav.services.subgoal.frontier import frontier, reachable
 
 __all__ = [
     "NoSubgoal",

@@ -38,9 +38,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.common.grid import EXPANDED, FREE, LocalGrid
-from services.subgoal.errors import NoSubgoal, SubgoalError
-from services.subgoal.frontier import frontier, reachable
+from antnav.services.common.grid import EXPANDED, FREE, LocalGrid
+from antnav.services.subgoal.errors import NoSubgoal, SubgoalError
+from antnav.services.subgoal.frontier import frontier, reachable
 
 THETA2_MODES = ("cell_to_goal", "goal_bearing", "literal")
 

@@ -7,7 +7,7 @@ candidates. Here that is the frontier of the free space the robot can actually r
   cutting (a diagonal move needs both orthogonal neighbours passable), the same motion rule as
   every planner (docs/conventions.md, "Paths"). The robot's cell is the start even if it is
   EXPANDED (a robot that drifted into the safety margin can still leave it), and counts as
-  passable for the corner test of the first move, exactly as ``services.planner.base.traversable``.
+  passable for the corner test of the first move, exactly as ``antnav.services.planner.base.traversable``.
 * frontier: a reachable FREE cell, other than the robot's own cell, that lies on the border of
   the square or has an UNKNOWN cell among its eight neighbours. Beyond such a cell lies space
   the scan has not shown, which is where progress towards a goal outside the square happens.
@@ -17,8 +17,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from services.common.grid import FREE, UNKNOWN
-from services.subgoal.errors import SubgoalError
+from antnav.services.common.grid import FREE, UNKNOWN
+from antnav.services.subgoal.errors import SubgoalError
 
 # 8-connected moves, (drow, dcol); diagonals are checked for corner cutting.
 _MOVES = np.array(

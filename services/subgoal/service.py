@@ -11,12 +11,12 @@ import math
 
 import numpy as np
 
-from messages import Goal, Grid, SubGoal
-from services.common.grid import LocalGrid
-from services.runtime import Service
-from services.runtime.params import build_params
-from services.subgoal.cost import SubgoalParams, select_subgoal, warmup
-from services.subgoal.errors import NoSubgoal
+from antnav.messages import Goal, Grid, SubGoal
+from antnav.services.common.grid import LocalGrid
+from antnav.services.runtime import Service
+from antnav.services.runtime.params import build_params
+from antnav.services.subgoal.cost import SubgoalParams, select_subgoal, warmup
+from antnav.services.subgoal.errors import NoSubgoal
 
 
 def local_grid(grid: Grid) -> LocalGrid:

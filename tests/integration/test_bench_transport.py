@@ -11,7 +11,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 
 def test_quick_bench_reports_latencies_ratio_and_recorder_steps():
-    res = subprocess.run([sys.executable, "-m", "services.bench.transport", "--json", "--count", "40", "--rate", "200",
+    res = subprocess.run([sys.executable, "-m", "antnav.bench.transport", "--json", "--count", "40", "--rate", "200",
                           "--rounds", "1", "--steps", "400", "--step-seconds", "0.5"],
                          cwd=ROOT, capture_output=True, text=True, timeout=90)
     assert res.returncode == 0, res.stderr[-3000:]

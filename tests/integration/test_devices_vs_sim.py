@@ -34,19 +34,19 @@ import time
 import numpy as np
 import pytest
 
-from messages import CmdVel, Scan
-from services.devices.motor_emulator import MotorEmulator, MotorEmulatorParams
-from services.devices.rplidar_emulator import RplidarEmulator, RplidarEmulatorParams
-from services.lidar.rplidar_backend import RplidarBackend, RplidarParams, SerialParams
-from services.lidar.service import LidarServiceParams, scan_from_raw
-from services.motor.rosarduino_backend import RosArduinoBackend, RosArduinoParams, rad_s_to_ticks_per_frame
-from services.motor.service import MotorParams, MotorStage
-from services.sim.scenario import Pose, load_scenario
-from services.runtime import MemoryBus, ServiceConfig
-from services.sim.devices import device_paths
-from services.sim.service import SimCore, SimParams, SimService
-from services.stack.profile import stack_params
-from services.runtime.mcapfile import iter_messages
+from antnav.messages import CmdVel, Scan
+from antnav.services.sim.emulators.motor_emulator import MotorEmulator, MotorEmulatorParams
+from antnav.services.sim.emulators.rplidar_emulator import RplidarEmulator, RplidarEmulatorParams
+from antnav.services.lidar.rplidar_backend import RplidarBackend, RplidarParams, SerialParams
+from antnav.services.lidar.service import LidarServiceParams, scan_from_raw
+from antnav.services.motor.rosarduino_backend import RosArduinoBackend, RosArduinoParams, rad_s_to_ticks_per_frame
+from antnav.services.motor.service import MotorParams, MotorStage
+from antnav.services.sim.scenario import Pose, load_scenario
+from antnav.services.runtime import MemoryBus, ServiceConfig
+from antnav.services.sim.emulators.hosted import device_paths
+from antnav.services.sim.service import SimCore, SimParams, SimService
+from antnav.stack.profile import stack_params
+from antnav.services.runtime.mcapfile import iter_messages
 
 S = 1_000_000_000
 SCENARIO = load_scenario("default")
@@ -243,7 +243,7 @@ def test_serial_motor_backend_drives_the_world_as_the_sim_backend():
 
 
 def _antnav_sim(folder, *args, timeout):
-    cmd = [sys.executable, "-m", "services.cli", "sim", "--json", "--quiet", "--no-plot", *args]
+    cmd = [sys.executable, "-m", "antnav.cli", "sim", "--json", "--quiet", "--no-plot", *args]
     return subprocess.run(cmd, cwd=folder, capture_output=True, text=True, timeout=timeout)
 
 

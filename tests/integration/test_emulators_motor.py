@@ -5,11 +5,11 @@ import time
 
 import pytest
 
-from services.devices.motor_emulator import MotorEmulator, MotorEmulatorParams
-from services.devices.pty_port import PtyPort
-from services.motor.rosarduino import MotorDisconnected, MotorProtocolError, MotorTimeout
-from services.motor.rosarduino_backend import RosArduinoBackend, RosArduinoParams
-from services.odometry.diffdrive import DiffDriveOdometry, DiffDriveParams
+from antnav.services.sim.emulators.motor_emulator import MotorEmulator, MotorEmulatorParams
+from antnav.services.sim.emulators.pty_port import PtyPort
+from antnav.services.common.protocols.rosarduino import MotorDisconnected, MotorProtocolError, MotorTimeout
+from antnav.services.motor.rosarduino_backend import RosArduinoBackend, RosArduinoParams
+from antnav.services.odometry.diffdrive import DiffDriveOdometry, DiffDriveParams
 
 S = 1_000_000_000
 

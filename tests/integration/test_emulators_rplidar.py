@@ -7,16 +7,16 @@ import time
 import numpy as np
 import pytest
 
-from services.devices.rplidar_emulator import (
+from antnav.services.sim.emulators.rplidar_emulator import (
     RplidarEmulator,
     RplidarEmulatorParams,
     resample_nearest,
     synthetic_room,
     to_device_units,
 )
-from services.lidar import rplidar as rp
-from services.lidar.backends import LidarDeviceError, LidarDisconnected
-from services.lidar.rplidar_backend import RplidarBackend, RplidarParams, SerialParams
+from antnav.services.common.protocols import rplidar as rp
+from antnav.services.lidar.backends import LidarDeviceError, LidarDisconnected
+from antnav.services.lidar.rplidar_backend import RplidarBackend, RplidarParams, SerialParams
 
 ANGLE_TOL = np.deg2rad(1 / 64) + 1e-6  # q6 degrees, plus float32 rounding
 RATE = 25.0  # revolutions per second: fast, to keep the tests short
@@ -151,7 +151,7 @@ def test_emulator_runs_as_a_program(tmp_path):
     link = str(tmp_path / "rplidar")
     env = dict(os.environ, PYTHONPATH=os.getcwd() + os.pathsep + os.environ.get("PYTHONPATH", ""))
     proc = subprocess.Popen(
-        [sys.executable, "-m", "services.devices.rplidar_emulator", "--link", link, "--rate", str(RATE)],
+        [sys.executable, "-m", "antnav.services.sim.emulators.rplidar_emulator", "--link", link, "--rate", str(RATE)],
         stdout=subprocess.PIPE, text=True, env=env,
     )
     try:
@@ -198,7 +198,7 @@ def _ultra_expected(source, n):
     """What the backend must give for an emulator sending ultra capsules: the emulator's capsules
     decoded with the codec (the format is lossy: its scale, its prediction range, its optical
     offset), as (angle ccw rad, range m) pairs sorted by angle."""
-    from services.devices.rplidar_emulator import ULTRA_SWEEP_AHEAD_DEG
+    from antnav.services.sim.emulators.rplidar_emulator import ULTRA_SWEEP_AHEAD_DEG
 
     deg, mm = resample_nearest(*to_device_units(*source()), n)
     per = rp.SAMPLES_PER_ULTRA_CAPSULE

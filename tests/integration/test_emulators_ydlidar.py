@@ -4,12 +4,12 @@ import time
 import numpy as np
 import pytest
 
-from services.devices.rplidar_emulator import synthetic_room, to_device_units
-from services.devices.ydlidar_emulator import YdlidarEmulator, YdlidarEmulatorParams, emulated_intensity
-from services.lidar import ydlidar as yd
-from services.lidar.backends import LidarDeviceError, LidarDisconnected
-from services.lidar.serial_link import SerialParams
-from services.lidar.ydlidar_backend import YdlidarBackend, YdlidarParams
+from antnav.services.sim.emulators.rplidar_emulator import synthetic_room, to_device_units
+from antnav.services.sim.emulators.ydlidar_emulator import YdlidarEmulator, YdlidarEmulatorParams, emulated_intensity
+from antnav.services.common.protocols import ydlidar as yd
+from antnav.services.lidar.backends import LidarDeviceError, LidarDisconnected
+from antnav.services.lidar.serial_link import SerialParams
+from antnav.services.lidar.ydlidar_backend import YdlidarBackend, YdlidarParams
 
 SOURCE = synthetic_room(n_beams=400)
 

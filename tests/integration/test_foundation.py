@@ -8,8 +8,8 @@ import sys
 import time
 
 
-from messages import ALL_TYPES, Health
-from services.launch.status import collect
+from antnav.messages import ALL_TYPES, Health
+from antnav.launch.status import collect
 from tests.netutil import endpoint, free_port, pid_alive, router, service_cmd, spawn, stop, wait_for
 
 ROBOT = "itest"
@@ -64,7 +64,7 @@ def test_status_command_lists_a_running_service(tmp_path):
         proc = spawn(service_cmd("talker", port, ROBOT), str(tmp_path / "t.log"))
         try:
             def listed():
-                out = subprocess.run([sys.executable, "-m", "services.cli", "status", "--robot", ROBOT,
+                out = subprocess.run([sys.executable, "-m", "antnav.cli", "status", "--robot", ROBOT,
                                       "--connect", endpoint(port), "--multicast", "off"],
                                      capture_output=True, text=True, timeout=20)
                 return out.stdout if "talker" in out.stdout else None
@@ -87,11 +87,11 @@ def write_profile(path, port, restart=True):
 def test_launcher_restarts_a_killed_service_and_ctrl_c_leaves_nothing(tmp_path):
     port = free_port()
     profile = write_profile(tmp_path / "p.yaml", port)
-    launcher = subprocess.Popen([sys.executable, "-m", "services.cli", "launch", profile, "--table-period", "0.5",
+    launcher = subprocess.Popen([sys.executable, "-m", "antnav.cli", "launch", profile, "--table-period", "0.5",
                                  "--log-dir", str(tmp_path / "logs")],
                                 stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    from services.runtime.config import ServiceConfig
-    from services.runtime.transport import ZenohTransport
+    from antnav.services.runtime.config import ServiceConfig
+    from antnav.services.runtime.transport import ZenohTransport
     pids_seen = set()
     try:
         time.sleep(1.0)
@@ -123,11 +123,11 @@ def test_launcher_restarts_a_killed_service_and_ctrl_c_leaves_nothing(tmp_path):
 def test_services_stop_by_themselves_when_the_launcher_is_killed(tmp_path):
     port = free_port()
     profile = write_profile(tmp_path / "p.yaml", port)
-    launcher = subprocess.Popen([sys.executable, "-m", "services.cli", "launch", profile, "--table-period", "0",
+    launcher = subprocess.Popen([sys.executable, "-m", "antnav.cli", "launch", profile, "--table-period", "0",
                                  "--log-dir", str(tmp_path / "logs")], stdin=subprocess.DEVNULL,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    from services.runtime.config import ServiceConfig
-    from services.runtime.transport import ZenohTransport
+    from antnav.services.runtime.config import ServiceConfig
+    from antnav.services.runtime.transport import ZenohTransport
     try:
         time.sleep(1.0)
         with ZenohTransport(ServiceConfig(service="probe", robot=ROBOT, mode="client", connect=(endpoint(port),),

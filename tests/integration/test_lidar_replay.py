@@ -6,10 +6,10 @@ import time
 
 import numpy as np
 
-from messages import Scan
-from services.importers.cli import import_carmen
-from services.lidar.service import LidarService
-from services.runtime import MemoryBus, ServiceConfig
+from antnav.messages import Scan
+from antnav.importers.cli import import_carmen
+from antnav.services.lidar.service import LidarService
+from antnav.services.runtime import MemoryBus, ServiceConfig
 
 
 def test_replay_backend_publishes_the_logged_scans_with_their_spacing(shared_data, tmp_path):

@@ -13,11 +13,11 @@ from __future__ import annotations
 import threading
 import time
 
-from messages import CmdVel, Event
-from messages.keys import topic_key
-from services.devices.motor_emulator import MotorEmulator, MotorEmulatorParams
-from services.motor.service import MotorService
-from services.runtime import MemoryBus, ServiceConfig
+from antnav.messages import CmdVel, Event
+from antnav.messages.keys import topic_key
+from antnav.services.sim.emulators.motor_emulator import MotorEmulator, MotorEmulatorParams
+from antnav.services.motor.service import MotorService
+from antnav.services.runtime import MemoryBus, ServiceConfig
 
 ROBOT = "deadline"
 DEADLINE_S = 0.3

@@ -8,9 +8,9 @@ import subprocess
 import sys
 import time
 
-from services.sim.scenario import load_scenario
-from services.stack.sim import RunWatch, Stack, connect
-from services.stack.summary import read_run
+from antnav.services.sim.scenario import load_scenario
+from antnav.stack.sim import RunWatch, Stack, connect
+from antnav.stack.summary import read_run
 
 
 def test_replacing_the_planner_mid_run(tmp_path):
@@ -29,7 +29,7 @@ def test_replacing_the_planner_mid_run(tmp_path):
             old.send_signal(signal.SIGTERM)
             old.wait(timeout=10)
             time.sleep(1.5)  # longer than the motor's 0.3 s deadline
-            cmd = [sys.executable, "-m", "services.launch.registry", "planner", "--robot", "swap", "--mode", "peer",
+            cmd = [sys.executable, "-m", "antnav.launch.registry", "planner", "--robot", "swap", "--mode", "peer",
                    "--connect", f"tcp/127.0.0.1:{stack.port}", "--listen", "tcp/127.0.0.1:0", "--multicast", "off",
                    "--profile", stack.profile_path, "--param", "planner=astar"]
             new_planner = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=open(tmp_path / "p.log", "wb"),

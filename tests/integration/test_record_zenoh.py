@@ -18,8 +18,8 @@ import time
 import pytest
 from mcap.reader import make_reader
 
-from messages import Scan
-from services.runtime.mcapfile import McapFileError, ScanReport, read_summary, scan_records
+from antnav.messages import Scan
+from antnav.services.runtime.mcapfile import McapFileError, ScanReport, read_summary, scan_records
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -65,8 +65,8 @@ def start_pair(tmp_path, robot: str, count: int, rate: float, recorder_args=()):
     port = free_port()
     out = str(tmp_path / f"{robot}.mcap")
     net = ["--robot", robot, "--multicast", "off"]
-    rec = program("-m", "services.recorder.service", out, *recorder_args, *net, "--listen", f"tcp/127.0.0.1:{port}")
-    send = program("-m", "services.bench.transport", "--role", "antnav-send", "--count", str(count),
+    rec = program("-m", "antnav.services.recorder.service", out, *recorder_args, *net, "--listen", f"tcp/127.0.0.1:{port}")
+    send = program("-m", "antnav.bench.transport", "--role", "antnav-send", "--count", str(count),
                    "--rate", str(rate), "--topic", "scan", "--wait-for", "recorder", "--timeout", "15",
                    *net, "--connect", f"tcp/127.0.0.1:{port}")
     return out, rec, send
@@ -90,7 +90,7 @@ def test_10000_messages_at_1khz_recorded_without_loss(tmp_path):
     assert [seq for seq, _s, _t in rows] == list(range(10000))  # every number once, in order
     assert all(b[2] >= a[2] for a, b in zip(rows, rows[1:]))  # log time never goes back
 
-    info = subprocess.run([sys.executable, "-m", "services.tools.info", out, "--json"], cwd=ROOT,
+    info = subprocess.run([sys.executable, "-m", "antnav.tools.info", out, "--json"], cwd=ROOT,
                           capture_output=True, text=True, timeout=30)
     assert info.returncode == 0, info.stderr
     d = json.loads(info.stdout)
@@ -120,7 +120,7 @@ def test_sigkill_leaves_a_file_recover_gets_everything_older_than_the_flush_peri
     assert read_summary(out) is None  # killed: no summary, the seeking reader has nothing to go on
 
     fixed = str(tmp_path / "fixed.mcap")
-    res = subprocess.run([sys.executable, "-m", "services.tools.recover", out, fixed], cwd=ROOT,
+    res = subprocess.run([sys.executable, "-m", "antnav.tools.recover", out, fixed], cwd=ROOT,
                          capture_output=True, text=True, timeout=30)
     assert res.returncode == 0, res.stderr
     assert "kept:" in res.stdout and "lost:" in res.stdout
@@ -133,7 +133,7 @@ def test_sigkill_leaves_a_file_recover_gets_everything_older_than_the_flush_peri
     last_stamp = rows[-1][1]
     assert last_stamp >= kill_ns - (flush + margin) * 1e9, (kill_ns - last_stamp) / 1e9
 
-    info = subprocess.run([sys.executable, "-m", "services.tools.info", fixed, "--json"], cwd=ROOT,
+    info = subprocess.run([sys.executable, "-m", "antnav.tools.info", fixed, "--json"], cwd=ROOT,
                           capture_output=True, text=True, timeout=30)
     d = json.loads(info.stdout)
     assert d["indexed"] and d["message_count"] == len(rows)

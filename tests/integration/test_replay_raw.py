@@ -17,8 +17,8 @@ import time
 import numpy as np
 from mcap.reader import make_reader
 
-from messages import Odometry, Scan
-from services.runtime.mcapwriter import RecordingWriter, WriterOptions
+from antnav.messages import Odometry, Scan
+from antnav.services.runtime.mcapwriter import RecordingWriter, WriterOptions
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 T0 = 1_700_000_000_000_000_000
@@ -61,11 +61,11 @@ def test_replay_rate_1_rerecorded_keeps_order_payloads_and_spacing(tmp_path):
     robot = f"rp{os.getpid()}"
     port = free_port()
     net = ["--multicast", "off"]
-    rec = program("-m", "services.recorder.service", again, "--robot", robot, *net,
+    rec = program("-m", "antnav.services.recorder.service", again, "--robot", robot, *net,
                   "--listen", f"tcp/127.0.0.1:{port}")
     rep = None
     try:
-        rep = program("-m", "services.tools.replay", clip, "--rate", "1", "--robot", robot, "--wait-for", "recorder",
+        rep = program("-m", "antnav.tools.replay", clip, "--rate", "1", "--robot", robot, "--wait-for", "recorder",
                       *net, "--connect", f"tcp/127.0.0.1:{port}")
         r_out, r_err = rep.communicate(timeout=40)
         assert rep.returncode == 0, r_err[-2000:]

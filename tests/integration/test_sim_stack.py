@@ -8,17 +8,17 @@ import sys
 import numpy as np
 import pytest
 
-from services.sim.scenario import list_scenarios
-from services.stack.inprocess import run_inprocess
-from services.stack.summary import read_run
-from services.tools.stage_replay import TIMING_FIELDS, first_difference, run_stage
+from antnav.services.sim.scenario import list_scenarios
+from antnav.stack.inprocess import run_inprocess
+from antnav.stack.summary import read_run
+from antnav.tools.stage_replay import TIMING_FIELDS, first_difference, run_stage
 
 ROBOT = "sim"
 
 
 def antnav_sim(tmp_path, *args, timeout=400):
     """Run `antnav sim ... --json` as a user would; returns (exit code, summary)."""
-    cmd = [sys.executable, "-m", "services.cli", "sim", "--json", "--quiet", *args]
+    cmd = [sys.executable, "-m", "antnav.cli", "sim", "--json", "--quiet", *args]
     out = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=timeout)
     lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
     assert lines, f"no JSON summary; stdout={out.stdout!r} stderr={out.stderr[-3000:]!r}"
@@ -99,11 +99,11 @@ def test_stage_replay_catches_a_changed_parameter(lockstep_runs, stage, override
 
 def test_stage_replay_command_exit_codes(lockstep_runs):
     _code, s = lockstep_runs["u_shape"]
-    ok = subprocess.run([sys.executable, "-m", "services.cli", "replay", s["recording"], "--stage", "planner"],
+    ok = subprocess.run([sys.executable, "-m", "antnav.cli", "replay", s["recording"], "--stage", "planner"],
                         capture_output=True, text=True, timeout=300)
     assert ok.returncode == 0, ok.stdout + ok.stderr
     assert "0 mismatch" in ok.stdout
-    bad = subprocess.run([sys.executable, "-m", "services.cli", "replay", s["recording"], "--stage", "subgoal",
+    bad = subprocess.run([sys.executable, "-m", "antnav.cli", "replay", s["recording"], "--stage", "subgoal",
                           "--param", "beta=9", "--json"], capture_output=True, text=True, timeout=300)
     assert bad.returncode == 1
     assert json.loads(bad.stdout)["mismatches"] > 0
@@ -111,7 +111,7 @@ def test_stage_replay_command_exit_codes(lockstep_runs):
 
 def test_readme_main_command_runs_the_default_scenario_in_real_time(tmp_path):
     """`antnav sim` with no arguments: the default scenario, in real time, recording and plot here."""
-    cmd = [sys.executable, "-m", "services.cli", "sim", "--json"]
+    cmd = [sys.executable, "-m", "antnav.cli", "sim", "--json"]
     out = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=400)
     s = json.loads([ln for ln in out.stdout.splitlines() if ln.startswith("{")][-1])
     assert out.returncode == 0, out.stderr[-3000:]
@@ -127,7 +127,7 @@ def test_readme_main_command_runs_the_default_scenario_in_real_time(tmp_path):
 def test_plot_command_draws_any_recording(lockstep_runs, tmp_path):
     _code, s = lockstep_runs["moving"]
     out = tmp_path / "moving.png"
-    res = subprocess.run([sys.executable, "-m", "services.cli", "plot", s["recording"], "-o", str(out)],
+    res = subprocess.run([sys.executable, "-m", "antnav.cli", "plot", s["recording"], "-o", str(out)],
                          capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
     assert out.read_bytes()[:4] == b"\x89PNG" and out.stat().st_size > 20_000

@@ -5,7 +5,7 @@ import json
 import sys
 from pathlib import Path
 
-from services.tools.stage_replay import STAGES, run_stage
+from antnav.tools.stage_replay import STAGES, run_stage
 
 
 def expected_for(clip: str) -> dict:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from services.tools.stage_replay import STAGES, run_stage
+from antnav.tools.stage_replay import STAGES, run_stage
 
 CLIPS = sorted((Path(__file__).resolve().parents[2] / "recordings").glob("*.mcap"))
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import math
 
-from services.bench.codec import LABELS, format_text, run_bench
+from antnav.bench.codec import LABELS, format_text, run_bench
 
 
 def test_codec_bench_reports_every_figure():

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import json
 
-from services.bench import cycle
+from antnav.bench import cycle
 
 
 def test_json_report_fields(capsys):

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from services.importers.carmen import CarmenOptions, CarmenReadError, LaserRecord, OdomRecord, parse_carmen
+from antnav.importers.carmen import CarmenOptions, CarmenReadError, LaserRecord, OdomRecord, parse_carmen
 
 LOG = Path("/work/shared/data/carmen/orebro-corrected.log.gz")
 needs_log = pytest.mark.skipif(not LOG.exists(), reason="shared CARMEN log not available")

@@ -6,12 +6,12 @@ import gzip
 import numpy as np
 import pytest
 
-from messages import Odometry, Scan, decode_any
-from services.importers.cli import import_carmen, usable_stamps
+from antnav.messages import Odometry, Scan, decode_any
+from antnav.importers.cli import import_carmen, usable_stamps
 from services.perception.params import PerceptionParams
-from services.perception.pipeline import build_grid
-from services.common.grid import OCCUPIED
-from services.runtime.mcapfile import iter_messages
+from antnav.services.perception.pipeline import build_grid
+from antnav.services.common.grid import OCCUPIED
+from antnav.services.runtime.mcapfile import iter_messages
 
 
 @pytest.fixture(scope="module")

@@ -6,11 +6,11 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from services.launch.launcher import service_argv
-from services.launch.profile import parse_profile
-from services.launch.registry import SERVICES
-from services.runtime.config import ConfigError
-from services.runtime.params import build_params
+from antnav.launch.launcher import service_argv
+from antnav.launch.profile import parse_profile
+from antnav.launch.registry import SERVICES
+from antnav.services.runtime.config import ConfigError
+from antnav.services.runtime.params import build_params
 
 DEPLOY = Path(__file__).resolve().parents[2] / "deploy"
 PROFILES = sorted(DEPLOY.glob("*.yaml"))
@@ -19,26 +19,26 @@ PROFILES = sorted(DEPLOY.glob("*.yaml"))
 def check_params(name: str, params: dict) -> None:
     """Build the service's frozen parameters exactly as its setup() does (raises ConfigError)."""
     if name == "perception":
-        from services.perception.service import stage_from_params
+        from antnav.services.perception.service import stage_from_params
         stage_from_params(params)
     elif name == "subgoal":
-        from services.subgoal.service import stage_from_params
+        from antnav.services.subgoal.service import stage_from_params
         stage_from_params(params)
     elif name == "planner":
-        from services.planner.service import stage_from_params
+        from antnav.services.planner.service import stage_from_params
         stage_from_params(params)
     elif name == "odometry":
-        from services.odometry.service import stage_from_params
+        from antnav.services.odometry.service import stage_from_params
         stage_from_params(params)
     elif name == "motor":
-        from services.motor.service import MotorParams
+        from antnav.services.motor.service import MotorParams
         build_params(MotorParams, params, name)
     elif name == "lidar":
-        from services.lidar.service import LidarServiceParams
+        from antnav.services.lidar.service import LidarServiceParams
         build_params(LidarServiceParams, params, name)
     elif name == "sim":
-        from services.sim.scenario import load_scenario
-        from services.sim.service import SimParams
+        from antnav.services.sim.scenario import load_scenario
+        from antnav.services.sim.service import SimParams
         load_scenario(build_params(SimParams, params, name).scenario)
     elif name == "recorder":
         assert params.get("path")

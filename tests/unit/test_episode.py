@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from services.common.grid import EXPANDED, FREE, OCCUPIED, UNKNOWN, path_length
-from services.planner.astar import AStar
-from services.planner.base import PlanResult, PlanStatus
-from services.planner.episode import (
+from antnav.services.common.grid import EXPANDED, FREE, OCCUPIED, UNKNOWN, path_length
+from antnav.services.planner.astar import AStar
+from antnav.services.planner.base import PlanResult, PlanStatus
+from antnav.gridworld.episode import (
     COLLISION,
     NO_PLAN,
     PAPER40_GOAL,
@@ -23,9 +23,9 @@ from services.planner.episode import (
     load_occupancy,
     run_episode,
 )
-from services.planner.fullmap import expand_obstacles, full_map_optimum
-from services.planner.registry import make_planner
-from services.subgoal.cost import SubgoalParams
+from antnav.gridworld.fullmap import expand_obstacles, full_map_optimum
+from antnav.services.planner.registry import make_planner
+from antnav.services.subgoal.cost import SubgoalParams
 
 SG = SubgoalParams()
 

@@ -14,10 +14,10 @@ import msgpack
 import numpy as np
 import pytest
 
-import messages as m
-from messages import MessageError
-from messages.codec import Field, _check
-from messages.examples import example_messages
+from antnav import messages as m
+from antnav.messages import MessageError
+from antnav.messages.codec import Field, _check
+from antnav.messages.examples import example_messages
 
 EXAMPLES = {type(msg): msg for msg in example_messages()}
 CASES = [(cls, f) for cls in m.ALL_TYPES for f in dataclasses.fields(cls)]

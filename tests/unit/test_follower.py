@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from services.planner.follower import FollowerError, FollowerParams, follow, grid_step
+from antnav.services.planner.follower import FollowerError, FollowerParams, follow, grid_step
 
 P = FollowerParams()  # v_max 0.4, omega_max 1.5, a_max 0.5, alpha_max 3.0
 DT = 0.1

@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from services.common.grid import path_length
-from services.planner.episode import PAPER40_GOAL, PAPER40_MAP, PAPER40_START, load_occupancy
-from services.planner.fullmap import FullMapError, expand_obstacles, full_map_optimum
+from antnav.services.common.grid import path_length
+from antnav.gridworld.episode import PAPER40_GOAL, PAPER40_MAP, PAPER40_START, load_occupancy
+from antnav.gridworld.fullmap import FullMapError, expand_obstacles, full_map_optimum
 
 SQRT2 = math.sqrt(2.0)
 

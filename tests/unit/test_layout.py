@@ -16,9 +16,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import messages as m
-from messages import MessageError
-from messages.examples import example_messages
+from antnav import messages as m
+from antnav.messages import MessageError
+from antnav.messages.examples import example_messages
 
 EXAMPLES = [msg for msg in example_messages(stamp=1_700_000_000_000_000_000) if type(msg)._read_layout]
 IDS = [msg.TYPE for msg in EXAMPLES]

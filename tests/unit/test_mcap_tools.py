@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from messages import Odometry, Scan
-from services.runtime.mcapwriter import RecordingWriter, WriterOptions
-from services.tools import replay as replay_mod
-from services.runtime.mcapfile import ScanReport, read_summary, scan_records
-from services.tools.recover import RecoverError, recover
-from services.tools.replay import ReplayError, ReplayOptions, replay, rewrite_robot, schedule, topic_selected
+from antnav.messages import Odometry, Scan
+from antnav.services.runtime.mcapwriter import RecordingWriter, WriterOptions
+from antnav.tools import replay as replay_mod
+from antnav.services.runtime.mcapfile import ScanReport, read_summary, scan_records
+from antnav.tools.recover import RecoverError, recover
+from antnav.tools.replay import ReplayError, ReplayOptions, replay, rewrite_robot, schedule, topic_selected
 
 T0 = 1_700_000_000_000_000_000
 MS = 1_000_000
@@ -199,11 +199,11 @@ def test_key_helpers():
 
 def test_replay_hands_stage_mode_to_its_module(monkeypatch):
     calls = []
-    fake = types.ModuleType("services.tools.stage_replay")
+    fake = types.ModuleType("antnav.tools.stage_replay")
     fake.main = lambda argv: calls.append(list(argv)) or 7
-    monkeypatch.setitem(sys.modules, "services.tools.stage_replay", fake)
-    import services.tools
+    monkeypatch.setitem(sys.modules, "antnav.tools.stage_replay", fake)
+    import antnav.tools
 
-    monkeypatch.setattr(services.tools, "stage_replay", fake, raising=False)
+    monkeypatch.setattr(antnav.tools, "stage_replay", fake, raising=False)
     assert replay_mod.main(["clip.mcap", "--stage", "perception"]) == 7
     assert calls == [["clip.mcap", "--stage", "perception"]]

@@ -10,10 +10,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import messages as m
-from messages import MessageError
-from messages.codec import MAX_PAYLOAD_BYTES
-from messages.examples import example_messages
+from antnav import messages as m
+from antnav.messages import MessageError
+from antnav.messages.codec import MAX_PAYLOAD_BYTES
+from antnav.messages.examples import example_messages
 
 
 def samples() -> list[m.Message]:

@@ -14,8 +14,8 @@ import math
 import numpy as np
 import pytest
 
-from services.sim.scenario import MovingObstacle, load_scenario
-from services.stack.inprocess import run_inprocess
+from antnav.services.sim.scenario import MovingObstacle, load_scenario
+from antnav.stack.inprocess import run_inprocess
 
 
 def clearance(mover: MovingObstacle, t: float, x: float, y: float, robot_radius: float) -> float:

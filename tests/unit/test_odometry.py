@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from services.odometry.diffdrive import DiffDriveOdometry, DiffDriveParams, StampError
+from antnav.services.odometry.diffdrive import DiffDriveOdometry, DiffDriveParams, StampError
 
 # 1000 ticks per revolution and r = 1/(2 pi) m make one tick exactly 1 mm of rim travel.
 P = DiffDriveParams(wheel_radius=1.0 / (2.0 * math.pi), wheel_base=0.5, ticks_per_rev=1000.0)

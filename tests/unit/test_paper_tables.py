@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from services.planner import paper
+from antnav.gridworld import paper
 
 
 @pytest.fixture(scope="module")

@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from services.common.grid import EXPANDED, FREE, OCCUPIED, UNKNOWN
-from services.perception import PerceptionError, PerceptionParams, build_grid
-from services.perception.expansion import disc_offsets, expand_obstacles, radius_cells
+from antnav.services.common.grid import EXPANDED, FREE, OCCUPIED, UNKNOWN
+from antnav.services.perception import PerceptionError, PerceptionParams, build_grid
+from antnav.services.perception.expansion import disc_offsets, expand_obstacles, radius_cells
 
 
 def free_grid(n, obstacles=()):

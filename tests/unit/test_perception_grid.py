@@ -7,9 +7,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from services.common.grid import EXPANDED, FREE, OCCUPIED, UNKNOWN
-from services.perception import PerceptionError, PerceptionParams, build_grid
-from services.perception.local_grid import grid_frame, grid_size
+from antnav.services.common.grid import EXPANDED, FREE, OCCUPIED, UNKNOWN
+from antnav.services.perception import PerceptionError, PerceptionParams, build_grid
+from antnav.services.perception.local_grid import grid_frame, grid_size
 
 # No expansion, so that the raw cell states can be checked.
 RAW = PerceptionParams(resolution=1.0, robot_radius=0.0, safety_distance=0.0, gap_fill_cells=0.0)

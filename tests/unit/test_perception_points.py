@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from services.perception import PerceptionError
-from services.perception.points import beam_angles, to_world
-from services.perception.readings import INVALID, NO_RETURN, VALID, classify
+from antnav.services.perception import PerceptionError
+from antnav.services.perception.points import beam_angles, to_world
+from antnav.services.perception.readings import INVALID, NO_RETURN, VALID, classify
 
 
 @pytest.mark.parametrize(

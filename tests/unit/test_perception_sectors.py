@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from services.perception import PerceptionError, PerceptionParams, build_grid
-from services.perception.sectors import sector_ids, sector_stats
+from antnav.services.perception import PerceptionError, PerceptionParams, build_grid
+from antnav.services.perception.sectors import sector_ids, sector_stats
 
 PI = math.pi
 

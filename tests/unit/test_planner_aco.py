@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from services.common.grid import EXPANDED, FREE, OCCUPIED, count_corners, path_length
-from services.planner.aco import ACOParams, ConventionalACO, ImprovedACO
-from services.planner.astar import astar, score_optimal_path
-from services.planner.base import PlanStatus, traversable
+from antnav.services.common.grid import EXPANDED, FREE, OCCUPIED, count_corners, path_length
+from antnav.services.planner.aco import ACOParams, ConventionalACO, ImprovedACO
+from antnav.services.planner.astar import astar, score_optimal_path
+from antnav.services.planner.base import PlanStatus, traversable
 
 N_GRIDS = 200
 SIZE = 17
@@ -140,7 +140,7 @@ def test_same_seed_same_path_across_processes(cases):
     code = textwrap.dedent(
         f"""
         import numpy as np
-        from services.planner.aco import ImprovedACO
+        from antnav.services.planner.aco import ImprovedACO
         cells = np.array({cells.tolist()}, dtype=np.int8)
         r = ImprovedACO().plan(cells, {start}, {goal}, np.random.default_rng(99))
         print(r.cells.tolist())

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from services.common.grid import EXPANDED, FREE, OCCUPIED, UNKNOWN
-from services.planner.aco import (
+from antnav.services.common.grid import EXPANDED, FREE, OCCUPIED, UNKNOWN
+from antnav.services.planner.aco import (
     ACOParams,
     ConventionalACO,
     ImprovedACO,
@@ -19,7 +19,7 @@ from services.planner.aco import (
     path_score,
     transition_weights,
 )
-from services.planner.base import PlannerParamsError, PlanStatus
+from antnav.services.planner.base import PlannerParamsError, PlanStatus
 
 S2 = math.sqrt(2.0)
 PLANNERS = [ImprovedACO, ConventionalACO]

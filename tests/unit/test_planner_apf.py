@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from services.common.grid import EXPANDED, FREE, OCCUPIED, UNKNOWN, path_length
-from services.planner.apf import APF, APFParams, obstacle_distance, potential_field
-from services.planner.astar import astar
-from services.planner.base import PlannerParamsError, PlanStatus
+from antnav.services.common.grid import EXPANDED, FREE, OCCUPIED, UNKNOWN, path_length
+from antnav.services.planner.apf import APF, APFParams, obstacle_distance, potential_field
+from antnav.services.planner.astar import astar
+from antnav.services.planner.base import PlannerParamsError, PlanStatus
 
 RNG = np.random.default_rng(0)
 

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from services.common.grid import EXPANDED, OCCUPIED, UNKNOWN, count_corners, path_length
-from services.planner.astar import AStar, AStarParams, astar, score_optimal_path, search
-from services.planner.base import PlanInputError, PlannerParamsError, PlanStatus
+from antnav.services.common.grid import EXPANDED, OCCUPIED, UNKNOWN, count_corners, path_length
+from antnav.services.planner.astar import AStar, AStarParams, astar, score_optimal_path, search
+from antnav.services.planner.base import PlanInputError, PlannerParamsError, PlanStatus
 
 MOVES = [(0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1)]
 

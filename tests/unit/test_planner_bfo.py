@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from services.common.grid import EXPANDED, FREE, OCCUPIED, count_corners, path_length
-from services.planner.astar import astar
-from services.planner.base import PlanInputError, PlannerParamsError, PlanStatus
-from services.planner.bfo import BFO, BFOParams, _cost
+from antnav.services.common.grid import EXPANDED, FREE, OCCUPIED, count_corners, path_length
+from antnav.services.planner.astar import astar
+from antnav.services.planner.base import PlanInputError, PlannerParamsError, PlanStatus
+from antnav.services.planner.bfo import BFO, BFOParams, _cost
 
 
 def assert_valid_path(cells, path, start, goal):

@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.common.grid import EXPANDED, FREE, OCCUPIED, UNKNOWN, count_corners, path_length
-from services.planner.base import (
+from antnav.services.common.grid import EXPANDED, FREE, OCCUPIED, UNKNOWN, count_corners, path_length
+from antnav.services.planner.base import (
     PlanInputError,
     Planner,
     PlannerParamsError,
@@ -14,7 +14,7 @@ from services.planner.base import (
     traversable,
     validate_endpoints,
 )
-from services.planner.registry import (
+from antnav.services.planner.registry import (
     DEFAULT_PLANNER,
     PLANNER_NAMES,
     UnknownPlannerError,

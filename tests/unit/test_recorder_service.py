@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from messages import Health, Scan
-from messages.keys import status_key
-from services.recorder.service import Recorder, RecorderParams
-from services.runtime import ConfigError, MemoryBus, ServiceConfig, memory_service
-from services.tools.info import describe
+from antnav.messages import Health, Scan
+from antnav.messages.keys import status_key
+from antnav.services.recorder.service import Recorder, RecorderParams
+from antnav.services.runtime import ConfigError, MemoryBus, ServiceConfig, memory_service
+from antnav.tools.info import describe
 
 
 def scan(i: int) -> bytes:

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from messages import Odometry, Scan
-from services.runtime.mcapwriter import (UNKNOWN_SCHEMA, RecordingWriter, WriterOptions, peek_header, schema_for,
+from antnav.messages import Odometry, Scan
+from antnav.services.runtime.mcapwriter import (UNKNOWN_SCHEMA, RecordingWriter, WriterOptions, peek_header, schema_for,
                                       split_path)
-from services.tools.info import describe, main as info_main
+from antnav.tools.info import describe, main as info_main
 
 T0 = 1_700_000_000_000_000_000  # ns
 MS = 1_000_000

@@ -3,10 +3,10 @@ import math
 
 import pytest
 
-from services.devices.motor_emulator import MotorControllerModel, MotorEmulatorParams
-from services.motor import rosarduino as ra
-from services.motor.rosarduino_backend import rad_s_to_ticks_per_frame
-from services.motor.safety import Deadman, InvalidCommand, VelocityLimits, clamp_cmd, diff_drive_wheels
+from antnav.services.sim.emulators.motor_emulator import MotorControllerModel, MotorEmulatorParams
+from antnav.services.common.protocols import rosarduino as ra
+from antnav.services.motor.rosarduino_backend import rad_s_to_ticks_per_frame
+from antnav.services.motor.safety import Deadman, InvalidCommand, VelocityLimits, clamp_cmd, diff_drive_wheels
 
 S = 1_000_000_000
 

@@ -4,8 +4,8 @@ import struct
 import numpy as np
 import pytest
 
-from services.lidar import rplidar as rp
-from services.lidar.backends import (
+from antnav.services.common.protocols import rplidar as rp
+from antnav.services.lidar.backends import (
     LidarChecksumError,
     LidarProtocolError,
     RawScan,
@@ -254,8 +254,8 @@ def test_bin_uniform_keeps_nearest_and_marks_empty_beams():
 
 
 def test_the_lidar_service_passes_the_device_options_on():
-    from services.lidar.service import LidarServiceParams, make_serial_backend
-    from services.runtime.params import build_params
+    from antnav.services.lidar.service import LidarServiceParams, make_serial_backend
+    from antnav.services.runtime.params import build_params
 
     rp_backend = make_serial_backend(build_params(LidarServiceParams, {
         "backend": "rplidar", "port": "/dev/null", "scan_mode": "express", "express_mode": 3}, "lidar"))
@@ -264,7 +264,7 @@ def test_the_lidar_service_passes_the_device_options_on():
         "backend": "ydlidar", "port": "/dev/null", "intensity": True}, "lidar"))
     assert yd_backend.yd_params.intensity is True
     with pytest.raises(ValueError):
-        from services.lidar.rplidar_backend import RplidarParams, SerialParams
+        from antnav.services.lidar.rplidar_backend import RplidarParams, SerialParams
 
         RplidarParams(SerialParams("/dev/null"), express_mode=256)
 

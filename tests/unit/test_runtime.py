@@ -9,9 +9,9 @@ import time
 import msgpack
 import pytest
 
-from messages import CmdVel, Health, Odometry
-from messages.keys import alive_key, param_key, status_key
-from services.runtime import (ConfigError, MemoryBus, RateLimitedLog, Service, ServiceConfig, add_common_args,
+from antnav.messages import CmdVel, Health, Odometry
+from antnav.messages.keys import alive_key, param_key, status_key
+from antnav.services.runtime import (ConfigError, MemoryBus, RateLimitedLog, Service, ServiceConfig, add_common_args,
                               config_from_args, keyexpr_matches, memory_service)
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from services.sim.movingai import (
+from antnav.services.sim.movingai import (
     MapFormatError,
     cell_to_world,
     read_map,

@@ -8,14 +8,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from services.sim.raycast import (
+from antnav.services.sim.raycast import (
     cast_rays,
     geometry_from_grid,
     geometry_from_shapes,
     merge_blocked_cells,
     signed_distance,
 )
-from services.sim.scenario import Box, Circle, Polygon, Wall
+from antnav.services.sim.scenario import Box, Circle, Polygon, Wall
 
 
 def cast(shapes, angles, origin=(0.0, 0.0), range_max=100.0):

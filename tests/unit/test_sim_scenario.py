@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 import yaml
 
-from services.sim.movingai import cell_to_world, read_scen
-from services.sim.raycast import signed_distance
-from services.sim.scenario import (
+from antnav.services.sim.movingai import cell_to_world, read_scen
+from antnav.services.sim.raycast import signed_distance
+from antnav.services.sim.scenario import (
     SCENARIO_DIR,
     Box,
     LidarParams,
@@ -24,7 +24,7 @@ from services.sim.scenario import (
     scenario_from_dict,
     scenario_from_movingai,
 )
-from services.sim.world import World
+from antnav.services.sim.world import World
 
 SHIPPED = {"default", "corridor", "u_shape", "l_shape", "moving", "movingai_arena", "paper_sim"}
 DATA = Path("/work/shared/data/movingai")

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from services.sim.scenario import MovingObstacle, scenario_from_dict
-from services.sim.world import World, integrate_arc, wrap_angle
+from antnav.services.sim.scenario import MovingObstacle, scenario_from_dict
+from antnav.services.sim.world import World, integrate_arc, wrap_angle
 
 R = 0.0625  # default wheel radius
 B = 0.35  # default wheel base

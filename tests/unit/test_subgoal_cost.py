@@ -4,10 +4,10 @@ import math
 import numpy as np
 import pytest
 
-from services.common.grid import EXPANDED, FREE, OCCUPIED, UNKNOWN, LocalGrid
-from services.perception import PerceptionParams, build_grid
-from services.subgoal import NoSubgoal, SubgoalError, SubgoalParams, reachable, select_subgoal
-from services.subgoal.cost import normalise, wrap
+from antnav.services.common.grid import EXPANDED, FREE, OCCUPIED, UNKNOWN, LocalGrid
+from antnav.services.perception import PerceptionParams, build_grid
+from antnav.services.subgoal import NoSubgoal, SubgoalError, SubgoalParams, reachable, select_subgoal
+from antnav.services.subgoal.cost import normalise, wrap
 
 PI = math.pi
 F, O, E, U = FREE, OCCUPIED, EXPANDED, UNKNOWN

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from services.common.grid import EXPANDED, FREE, OCCUPIED, UNKNOWN
-from services.subgoal import SubgoalError, frontier, reachable
+from antnav.services.common.grid import EXPANDED, FREE, OCCUPIED, UNKNOWN
+from antnav.services.subgoal import SubgoalError, frontier, reachable
 
 
 def test_reachable_without_corner_cutting():

@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from services.lidar import ydlidar as yd
-from services.lidar.backends import LidarChecksumError, LidarProtocolError
+from antnav.services.common.protocols import ydlidar as yd
+from antnav.services.lidar.backends import LidarChecksumError, LidarProtocolError
 
 VENDOR_EXAMPLE = bytes.fromhex("aa55010153ae53aeab540000")
 

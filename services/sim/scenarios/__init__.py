@@ -1,1 +1,1 @@
-"""Shipped scenario files (YAML) and the Moving AI maps they reference; data only, loaded by ``services.sim.scenario``."""
+"""Shipped scenario files (YAML) and the Moving AI maps they reference; data only, loaded by ``antnav.services.sim.scenario``."""

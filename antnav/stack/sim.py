@@ -1,0 +1,238 @@
+"""`antnav sim`: the whole stack in simulation, every stage its own process over Zenoh on 127.0.0.1.
+
+Starts the simulator and every service (lidar, odometry, perception, subgoal, planner, motor,
+recorder) with the launcher, waits until the goal is reached, a collision, or the time limit,
+stops everything, and prints a summary (with --json, one JSON object). The exit code is 0 only
+if the goal was reached without collision. With no arguments it runs the default scenario and
+writes the recording and the plot to the current folder.
+
+With --emulate-devices (real time only) the simulator also hosts an RPLIDAR and a motor
+controller on pseudo-terminals, and the lidar and motor services drive them with their serial
+backends, as on the robot (services/sim/devices.py).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import threading
+import time
+
+from antnav.messages import Event, Health, MessageError
+from antnav.launch.launcher import Launcher
+from antnav.launch.profile import dump_profile, parse_profile
+from antnav.services.runtime.config import ServiceConfig
+from antnav.services.runtime.transport import ZenohTransport
+from antnav.services.sim.scenario import ScenarioError, load_scenario
+
+from .profile import sim_profile
+from .summary import run_summary
+
+
+def free_port() -> int:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def connect(port: int, robot: str, timeout_s: float = 15.0) -> ZenohTransport:
+    """A client session to the launcher's router, retried while the router comes up."""
+    deadline = time.monotonic() + timeout_s
+    cfg = ServiceConfig(service="sim-cli", robot=robot, mode="client", connect=(f"tcp/127.0.0.1:{port}",),
+                        multicast=False)
+    while True:
+        try:
+            return ZenohTransport(cfg)
+        except Exception:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.1)
+
+
+class RunWatch:
+    """Listens to the run's events and ground truth from the CLI's own session."""
+
+    def __init__(self, transport: ZenohTransport, robot: str, progress):
+        self.finished = threading.Event()
+        self.result: dict = {}
+        self.progress = progress
+        self.last_print = 0.0
+        transport.subscribe(f"antnav/{robot}/event", self._on_event)
+
+    def _on_event(self, _key: str, payload: bytes) -> None:
+        try:
+            ev = Event.decode(payload)
+        except MessageError:
+            return
+        if ev.kind == "run_finished" and not self.finished.is_set():
+            self.result = dict(ev.data)
+            self.finished.set()
+        elif ev.kind in ("collision", "deadline_stop") and self.progress:
+            self.progress(f"{ev.source}: {ev.kind}: {ev.text}")
+
+
+def slowest_service(transport: ZenohTransport, robot: str) -> dict | None:
+    worst = None
+    for _key, payload in transport.query(f"antnav/{robot}/status/*", timeout_s=1.0):
+        try:
+            h = Health.decode(payload)
+        except MessageError:
+            continue
+        if h.service in ("recorder", "sim"):
+            continue
+        p99 = float(h.extra.get("proc_p99_ms", h.max_proc_ms))
+        if worst is None or p99 > worst["proc_p99_ms"]:
+            worst = {"service": h.service, "proc_p50_ms": float(h.extra.get("proc_p50_ms", 0.0)),
+                     "proc_p99_ms": p99, "max_proc_ms": h.max_proc_ms}
+    return worst
+
+
+class Stack:
+    """The simulated stack launched in the background: profile, launcher thread, router port."""
+
+    def __init__(self, scenario, planner: str, lockstep: bool, seed: int, record: str, robot: str = "sim",
+                 port: int = 0, log_dir: str | None = None, scenario_ref: str | None = None,
+                 edit_profile=None, emulate_devices: bool = False):
+        self.scenario, self.robot, self.record = scenario, robot, os.path.abspath(record)
+        self.port = port or free_port()
+        self.work = tempfile.mkdtemp(prefix="antnav-sim-")
+        self.log_dir = log_dir or os.path.join(self.work, "logs")
+        os.makedirs(self.log_dir, exist_ok=True)
+        self.profile_path = os.path.join(self.work, "profile.yaml")
+        # Emulated devices: the ports' symlinks live here (created by the simulator process).
+        self.device_dir = os.path.join(self.work, "dev") if emulate_devices else None
+        profile = sim_profile(scenario, planner, lockstep, seed, self.record, self.port, robot,
+                              scenario_ref or (str(scenario.source) if scenario.source else scenario.name),
+                              emulate_devices, self.device_dir)
+        if edit_profile is not None:
+            edit_profile(profile)
+        dump_profile(profile, self.profile_path)
+        self.launcher = Launcher(parse_profile(self.profile_path), "all", self.log_dir, out=open(os.devnull, "w"),
+                                 table_period_s=0)
+        self.thread = threading.Thread(target=self.launcher.run, name="launcher", daemon=True)
+
+    def __enter__(self) -> "Stack":
+        self.t0 = time.monotonic()
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.wall = time.monotonic() - self.t0
+        self.launcher.stop()
+        self.thread.join(timeout=15)
+
+    def child(self, name: str):
+        return next(c for c in self.launcher.children if c.entry.name == name)
+
+
+def run(args) -> dict:
+    scenario = load_scenario(args.scenario)
+    robot = args.robot
+    say = (lambda text: print(f"[sim] {text}", file=sys.stderr, flush=True)) if not args.quiet else None
+    result: dict = {}
+    slowest = None
+    emulate = bool(getattr(args, "emulate_devices", False))
+    with Stack(scenario, args.planner, args.lockstep, args.seed, args.record, robot, args.port, args.log_dir,
+               emulate_devices=emulate) as stack:
+        if say:
+            say(f"scenario {scenario.name}, planner {args.planner}, {'lockstep' if args.lockstep else 'real time'}, "
+                f"seed {args.seed}{', emulated devices in ' + stack.device_dir if emulate else ''}; "
+                f"logs in {stack.log_dir}")
+        with connect(stack.port, robot) as transport:
+            watch = RunWatch(transport, robot, say)
+            wall_limit = args.wall_limit or max(120.0, 4.0 * scenario.time_limit_s)
+            if not watch.finished.wait(wall_limit) and say:
+                say(f"no end of run within {wall_limit:.0f} s of wall time: stopping")
+            result = watch.result
+            slowest = slowest_service(transport, robot)
+    record = stack.record
+    summary = {"scenario": scenario.name, "planner": args.planner, "lockstep": bool(args.lockstep), "seed": args.seed,
+               "emulate_devices": emulate}
+    try:
+        summary.update(run_summary(record, robot))
+    except Exception as exc:  # a recording that cannot be read is reported, not hidden
+        summary.update({"reached": bool(result.get("reached")), "collisions": int(result.get("collisions", 0)),
+                        "recording_error": repr(exc)})
+    summary["wall_time_s"] = stack.wall
+    summary["recording"] = record
+    summary["slowest_service"] = slowest
+    if args.plot:
+        try:
+            from antnav.tools.plot import plot_recording
+
+            plot_recording(record, os.path.abspath(args.plot), robot)
+            summary["plot"] = os.path.abspath(args.plot)
+        except Exception as exc:
+            summary["plot_error"] = repr(exc)
+    summary["logs"] = stack.log_dir
+    return summary
+
+
+def render(s: dict) -> str:
+    def f(v, unit="", nd=2):
+        return "-" if v is None else (f"{v:.{nd}f}{unit}" if isinstance(v, float) else f"{v}{unit}")
+
+    slow = s.get("slowest_service") or {}
+    lines = [
+        f"scenario      {s['scenario']} (planner {s['planner']}, {'lockstep' if s['lockstep'] else 'real time'}, "
+        f"seed {s['seed']}{', emulated devices' if s.get('emulate_devices') else ''})",
+        f"reached       {'yes' if s.get('reached') else 'no'} ({s.get('reason', '?')})",
+        f"collisions    {s.get('collisions')}",
+        f"path length   {f(s.get('path_length_m'), ' m')}",
+        f"sim time      {f(s.get('sim_time_s'), ' s', 1)}   wall time {f(s.get('wall_time_s'), ' s', 1)}"
+        + (f"   (the run itself {s['run_wall_s']:.1f} s: {s['speedup']:.1f}x real time)" if s.get("speedup") else ""),
+        f"cycles        {s.get('cycles')}",
+        f"scan->cmd     p50 {f(s.get('scan_to_cmd_ms_p50'), ' ms')}   p99 {f(s.get('scan_to_cmd_ms_p99'), ' ms')}",
+        f"slowest       {slow.get('service', '-')} (per message p50 {f(slow.get('proc_p50_ms'), ' ms')}, "
+        f"p99 {f(slow.get('proc_p99_ms'), ' ms')}, max {f(slow.get('max_proc_ms'), ' ms')})",
+        f"recording     {s['recording']}",
+    ]
+    if s.get("plot"):
+        lines.append(f"plot          {s['plot']}")
+    for key in ("recording_error", "plot_error"):
+        if s.get(key):
+            lines.append(f"{key:13s} {s[key]}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="antnav sim", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenario", default="default", help="a shipped scenario name or a YAML file")
+    parser.add_argument("--planner", default="improved_aco", help="improved_aco, aco, astar, apf, bfo")
+    parser.add_argument("--lockstep", action="store_true", help="deterministic: step the world per answered scan")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--record", default=None, help="MCAP output (default: antnav-<scenario>.mcap here)")
+    parser.add_argument("--plot", default=None, help="PNG output (default: antnav-<scenario>.png here)")
+    parser.add_argument("--no-plot", action="store_true")
+    parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    parser.add_argument("--robot", default="sim")
+    parser.add_argument("--port", type=int, default=0, help="router port on 127.0.0.1 (default: a free one)")
+    parser.add_argument("--log-dir", default=None)
+    parser.add_argument("--wall-limit", type=float, default=None, help="give up after this many wall seconds")
+    parser.add_argument("--quiet", action="store_true")
+    parser.add_argument("--emulate-devices", action="store_true",
+                        help="real time only: drive an emulated RPLIDAR and motor controller on ptys "
+                             "with the serial backends")
+    args = parser.parse_args(argv)
+    if args.emulate_devices and args.lockstep:
+        print("antnav sim: --emulate-devices runs in real time only (the emulated devices keep wall-clock "
+              "time and cannot wait for the pipeline); drop --lockstep", file=sys.stderr)
+        return 2
+    try:
+        scenario = load_scenario(args.scenario)
+    except ScenarioError as exc:
+        print(f"antnav sim: {exc}", file=sys.stderr)
+        return 2
+    args.record = args.record or f"antnav-{scenario.name}.mcap"
+    args.plot = None if args.no_plot else (args.plot or f"antnav-{scenario.name}.png")
+    summary = run(args)
+    print(json.dumps(summary, default=str) if args.json else render(summary))
+    return 0 if summary.get("reached") and summary.get("collisions", 1) == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
