@@ -4,7 +4,7 @@ The algorithm modules are pure (numpy and numba, no transport); ``service.py`` w
 Zenoh. Entry point: ``build_grid``; see docs/perception_and_subgoal.md for every rule.
 """
 from antnav.services.perception.errors import PerceptionError
-from services.perception.params import PerceptionParams
+from antnav.services.perception.params import PerceptionParams
 from antnav.services.perception.pipeline import PerceptionResult, build_grid, warmup
 from antnav.services.perception.sectors import SectorStats
 

@@ -21,7 +21,7 @@ from antnav.services.common.grid import LocalGrid
 from antnav.services.perception.errors import PerceptionError
 from antnav.services.perception.expansion import expand_obstacles, radius_cells
 from antnav.services.perception.local_grid import grid_frame, grid_size, rasterise
-from services.perception.params import PerceptionParams
+from antnav.services.perception.params import PerceptionParams
 from antnav.services.perception.points import check_angles, check_convention, check_pose
 from antnav.services.perception.readings import INVALID, NO_RETURN, VALID, as_ranges, check_scan_limits, classify
 from antnav.services.perception.sectors import SectorStats, sector_stats

@@ -16,7 +16,7 @@ import numpy as np
 
 from antnav.messages import Grid, Odometry, Scan
 from antnav.services.perception.errors import PerceptionError
-from services.perception.params import PerceptionParams
+from antnav.services.perception.params import PerceptionParams
 from antnav.services.perception.pipeline import build_grid, warmup
 from antnav.services.runtime import Service
 from antnav.services.runtime.params import build_params, split_params

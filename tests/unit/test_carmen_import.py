@@ -8,7 +8,7 @@ import pytest
 
 from antnav.messages import Odometry, Scan, decode_any
 from antnav.importers.cli import import_carmen, usable_stamps
-from services.perception.params import PerceptionParams
+from antnav.services.perception.params import PerceptionParams
 from antnav.services.perception.pipeline import build_grid
 from antnav.services.common.grid import OCCUPIED
 from antnav.services.runtime.mcapfile import iter_messages
