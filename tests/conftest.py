@@ -13,7 +13,7 @@ def shared_data_dir() -> Path:
     """../shared/data next to the repository (CI lays a copy there); ANTNAV_SHARED_DATA overrides."""
     env = os.environ.get("ANTNAV_SHARED_DATA")
     candidates = [Path(env)] if env else []
-    candidates += [REPO.parent / "shared" / "data", Path("/work/shared/data")]
+    candidates.append(REPO.parent / "shared" / "data")
     for c in candidates:
         if c.is_dir():
             return c

@@ -75,3 +75,26 @@ def pid_alive(pid: int) -> bool:
             return fh.read().split(")")[-1].split()[0] != "Z"
     except OSError:
         return False
+
+
+def health_of(port: int, robot: str, service: str):
+    """The service's Health report over a client session to 127.0.0.1:port (None if it does not answer)."""
+    from antnav.messages import Health, MessageError
+
+    cfg = ServiceConfig(service="test-query", robot=robot, mode="client", connect=(endpoint(port),), multicast=False)
+    with ZenohTransport(cfg) as net:
+        for _key, payload in net.query(f"antnav/{robot}/status/{service}", timeout_s=2.0):
+            try:
+                return Health.decode(payload)
+            except MessageError:
+                return None
+    return None
+
+
+def wait_received(port: int, robot: str, count: int, timeout: float = 120.0) -> bool:
+    """Poll the recorder's Health until it has received `count` messages (or the deadline passes)."""
+    def enough():
+        health = health_of(port, robot, "recorder")
+        return health is not None and int(health.extra.get("received", 0)) >= count
+
+    return bool(wait_for(enough, timeout, period=0.2))

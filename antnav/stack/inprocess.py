@@ -1,25 +1,26 @@
 """The whole stack in one process, in lockstep: the same stages and parameters as `antnav sim --lockstep`.
 
-No transport: each stage's algorithm is called in the order the messages would flow
-(sim -> motor ticks -> odometry -> perception -> subgoal -> planner -> motor -> sim), with
-`now` = the newest stamp, exactly as the services see it under `--clock stamps`. A lockstep run
+No transport: the declared stages (stages.py) are wired by their topics in a `Pipeline`, and each
+cycle feeds them what the simulator publishes (wheel ticks, goal, scan), with `now` = the newest
+stamp, exactly as the services see it under `--clock stamps`; the commands that come out drive the
+motor stage and the world. A lockstep run
 over Zenoh must give the same trajectory; the tests hold the two to that.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from antnav.messages import WheelTicks
+from antnav.messages import CmdVel, WheelTicks
 from antnav.services.motor.service import MotorParams, MotorStage
-from antnav.services.odometry.service import stage_from_params as odometry_stage
-from antnav.services.perception.service import stage_from_params as perception_stage
-from antnav.services.planner.service import stage_from_params as planner_stage
 from antnav.services.runtime.params import build_params
+from antnav.services.runtime.stage import Pipeline
 from antnav.services.sim.scenario import Scenario, load_scenario
 from antnav.services.sim.service import SimCore, SimParams
-from antnav.services.subgoal.service import stage_from_params as subgoal_stage
 
 from .profile import stack_params
+from .stages import STAGES
+
+RECORDED = ("grid", "subgoal", "path", "cmd_vel")  # the outputs a run keeps
 
 
 @dataclass
@@ -38,32 +39,26 @@ def run_inprocess(scenario: Scenario | str, planner: str = "improved_aco", seed:
     sim_params.pop("scenario")
     core = SimCore(scn, build_params(SimParams, sim_params, "sim"))
     motor = MotorStage(build_params(MotorParams, params["motor"], "motor"))
-    odo = odometry_stage(params["odometry"])
-    per = perception_stage(params["perception"])
-    sub = subgoal_stage(params["subgoal"])
-    plan = planner_stage(params["planner"], seed)
-    run = InProcessRun(summary={}, outputs={"grid": [], "subgoal": [], "path": [], "cmd_vel": []})
+    pipeline = Pipeline.build(STAGES.values(), params, seed)
+    run = InProcessRun(summary={}, outputs={topic: [] for topic in RECORDED})
     cycles = 0
     while True:
         stamp = core.sim_stamp()
         ticks = core.ticks_msg(stamp)
         run.states.append(core.state_msg(stamp))
-        # the motor service republishes the simulator's counts on wheel_ticks (same stamp and counts)
-        odom = odo.add_ticks(WheelTicks(stamp=ticks.stamp, left=ticks.left, right=ticks.right))
-        sub.add_goal(core.goal_msg(stamp))
-        scan = core.scan_msg(stamp)
-        grids = (per.add_odom(odom, stamp) if odom is not None else []) + per.add_scan(scan, stamp)
+        # what the sim publishes this cycle, in the order the services see it: the motor service
+        # republishes the simulator's counts on wheel_ticks (same stamp and counts), then goal, scan
+        inputs = [WheelTicks(stamp=ticks.stamp, left=ticks.left, right=ticks.right), core.goal_msg(stamp),
+                  core.scan_msg(stamp)]
         wheels = None
-        for grid in grids:
-            run.outputs["grid"].append(grid)
-            sg = sub.add_grid(grid, stamp)
-            run.outputs["subgoal"].append(sg)
-            for path, cmd in plan.add_grid(grid, stamp) + plan.add_subgoal(sg, stamp):
-                run.outputs["path"].append(path)
-                run.outputs["cmd_vel"].append(cmd)
-                if motor.expired(stamp):
-                    core.wheels = (0.0, 0.0)
-                wheels = motor.command(cmd, stamp)
+        for msg in inputs:
+            for out in pipeline.feed(msg, stamp):
+                if out.TOPIC in run.outputs:
+                    run.outputs[out.TOPIC].append(out)
+                if isinstance(out, CmdVel):
+                    if motor.expired(stamp):
+                        core.wheels = (0.0, 0.0)
+                    wheels = motor.command(out, stamp)
         if wheels is not None:
             core.wheels = wheels
         core.advance(core.scan_period)

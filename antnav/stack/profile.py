@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from antnav.launch.registry import service_class
 from antnav.services.sim.scenario import Scenario
 
 PIPELINE = ("lidar", "motor", "odometry", "perception", "subgoal", "planner")
@@ -72,7 +73,7 @@ def sim_profile(scenario: Scenario, planner: str, lockstep: bool, seed: int, rec
     clock = ["--clock", "stamps"] if lockstep else []
     services: dict[str, dict] = {}
     for name, block in params.items():
-        services[name] = {"host": "robot" if name in ("lidar", "motor", "odometry", "sim") else "laptop",
+        services[name] = {"host": service_class(name).host,
                           "params": block, "args": clock + (["--seed", str(seed)] if name == "planner" else [])}
     services["recorder"] = {"host": "laptop", "params": {"path": record_path}, "restart": False}
     return {"robot": robot_name,

@@ -25,6 +25,7 @@ from antnav.launch.launcher import Launcher
 from antnav.launch.profile import dump_profile, parse_profile
 from antnav.services.runtime.config import ServiceConfig
 from antnav.services.runtime.transport import ZenohTransport
+from antnav.services.planner.registry import DEFAULT_PLANNER, planner_names
 from antnav.services.sim.scenario import ScenarioError, load_scenario
 
 from .profile import sim_profile
@@ -202,7 +203,8 @@ def render(s: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="antnav sim", description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", default="default", help="a shipped scenario name or a YAML file")
-    parser.add_argument("--planner", default="improved_aco", help="improved_aco, aco, astar, apf, bfo")
+    parser.add_argument("--planner", default=DEFAULT_PLANNER, choices=planner_names(), metavar="NAME",
+                        help=f"a registered planner: {', '.join(planner_names())}")
     parser.add_argument("--lockstep", action="store_true", help="deterministic: step the world per answered scan")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--record", default=None, help="MCAP output (default: antnav-<scenario>.mcap here)")

@@ -11,7 +11,7 @@ from antnav.services.runtime.mcapfile import iter_messages
 def read_run(path: str, robot: str) -> dict:
     """Messages of interest from a recording, decoded, with their log times (ns)."""
     prefix = f"antnav/{robot}/"
-    wanted = {"scan", "cmd_vel", "sim/state", "event", "path", "subgoal", "grid"}
+    wanted = {"scan", "cmd_vel", "sim/state", "sim/wheel_cmd", "event", "path", "subgoal", "grid"}
     out: dict[str, list] = {t: [] for t in wanted}
     for channel, message in iter_messages(path):
         topic = channel.topic[len(prefix):] if channel.topic.startswith(prefix) else None

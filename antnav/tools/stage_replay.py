@@ -13,7 +13,7 @@ import argparse
 import dataclasses
 import json
 import sys
-from typing import Any, Iterable
+from typing import Iterable
 
 import numpy as np
 import yaml
@@ -22,8 +22,11 @@ from antnav.messages import decode_any
 from antnav.messages.codec import MessageError
 from antnav.services.runtime.config import ConfigError, parse_param
 from antnav.services.runtime.mcapfile import iter_messages, read_metadata, read_summary
+from antnav.stack.stages import STAGES as ALL_STAGES
 
-STAGES = ("perception", "subgoal", "planner")
+# The stages whose outputs a recording holds with the stamps of their inputs (odometry's output
+# is a pure function of the ticks and is replayed by running the stack, not compared here).
+STAGES = tuple(name for name, spec in ALL_STAGES.items() if spec.replay is not None)
 # Fields that measure the machine, not the algorithm.
 TIMING_FIELDS = {"plan_time_us"}
 
@@ -95,72 +98,16 @@ def stage_config(meta: dict, stage: str, profile_path: str | None, overrides: li
     return params, seed
 
 
-def by_stamp(items: list) -> dict[int, Any]:
-    return {msg.stamp: msg for _t, msg in items}
-
-
-def replay_perception(rec: dict, params: dict, _seed: int):
-    from antnav.services.perception.service import grid_message, stage_from_params
-
-    stage = stage_from_params(params)
-    scans, odoms = by_stamp(rec.get("scan", [])), by_stamp(rec.get("odom", []))
-    for _t, grid in rec.get("grid", []):
-        scan, odom = scans.get(grid.source_stamp), odoms.get(grid.odom_stamp)
-        if scan is None or odom is None:
-            yield grid, None, "its scan or odometry is not in the recording"
-            continue
-        yield grid, grid_message(scan, odom, stage.params, grid.stamp), None
-
-
-def replay_subgoal(rec: dict, params: dict, _seed: int):
-    from antnav.services.subgoal.service import subgoal_message, stage_from_params
-
-    stage = stage_from_params(params)
-    grids = by_stamp(rec.get("grid", []))
-    goals = rec.get("goal", [])
-    for t, sg in rec.get("subgoal", []):
-        grid = grids.get(sg.source_stamp)
-        if grid is None:
-            yield sg, None, "its grid is not in the recording"
-            continue
-        # the goal in force: the newest recorded before this sub-goal was
-        goal = None
-        for tg, g in goals:
-            if tg > t:
-                break
-            goal = g
-        yield sg, subgoal_message(grid, goal, stage.params, sg.stamp), None
-
-
-def replay_planner(rec: dict, params: dict, seed: int):
-    from antnav.services.planner.service import stage_from_params
-
-    stage = stage_from_params(params, seed)
-    grids, subgoals = by_stamp(rec.get("grid", [])), by_stamp(rec.get("subgoal", []))
-    cmds = {c.source_stamp: c for _t, c in rec.get("cmd_vel", [])}
-    for _t, path in rec.get("path", []):
-        sg = subgoals.get(path.source_stamp)
-        grid = grids.get(sg.source_stamp) if sg is not None else None
-        if sg is None or grid is None:
-            yield path, None, "its sub-goal or grid is not in the recording"
-            continue
-        new_path, new_cmd = stage.compute(grid, sg, path.stamp)
-        yield path, new_path, None
-        if sg.stamp in cmds:
-            yield cmds[sg.stamp], new_cmd, None
-
-
-REPLAYS = {"perception": replay_perception, "subgoal": replay_subgoal, "planner": replay_planner}
-
-
 def run_stage(path: str, stage: str, profile: str | None = None, overrides: list[str] | None = None) -> dict:
     if stage not in STAGES:
         raise ReplayError(f"--stage: {stage!r} is not one of {', '.join(STAGES)}")
     rec, meta = load_recording(path)
     params, seed = stage_config(meta, stage, profile, overrides or [])
+    spec = ALL_STAGES[stage]
+    built = spec.build(params, seed)
     report = {"stage": stage, "recording": path, "outputs": 0, "matches": 0, "mismatches": 0, "unmatched_inputs": 0,
               "first_mismatch": None, "params": params}
-    for recorded, replayed, missing in REPLAYS[stage](rec, params, seed):
+    for recorded, replayed, missing in spec.replay(built, rec):
         report["outputs"] += 1
         if missing:
             report["unmatched_inputs"] += 1

@@ -24,6 +24,10 @@ UNKNOWN = 3
 
 CELL_NAMES = {FREE: "free", OCCUPIED: "occupied", EXPANDED: "expanded", UNKNOWN: "unknown"}
 
+
+class GridError(ValueError):
+    """A grid, mask or cell that the grid functions cannot use (wrong shape or dtype, outside)."""
+
 # 8-connected moves as (drow, dcol), in counter-clockwise order starting east.
 MOVES = np.array(
     [(0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1)], dtype=np.int64
@@ -52,18 +56,19 @@ class LocalGrid:
             self.origin_y + np.asarray(row) * self.resolution,
         )
 
-    def world_to_cell(self, x, y):
-        """Nearest cell (row, col) of a world point; may lie outside the grid."""
-        col = np.rint((np.asarray(x) - self.origin_x) / self.resolution).astype(np.int64)
-        row = np.rint((np.asarray(y) - self.origin_y) / self.resolution).astype(np.int64)
-        return row, col
+    def cell_of(self, x: float, y: float) -> tuple[int, int] | None:
+        """The cell (row, col) whose centre is nearest the world point, or None outside the grid.
+        Rounded in floats first, so that a point far outside never overflows an integer."""
+        col = float(np.rint((float(x) - self.origin_x) / self.resolution))
+        row = float(np.rint((float(y) - self.origin_y) / self.resolution))
+        n_rows, n_cols = self.cells.shape
+        if 0 <= row < n_rows and 0 <= col < n_cols:
+            return int(row), int(col)
+        return None
 
     def inside(self, row, col) -> bool:
         n_rows, n_cols = self.cells.shape
         return 0 <= row < n_rows and 0 <= col < n_cols
-
-    def passable(self) -> np.ndarray:
-        return self.cells == FREE
 
 
 def path_length(cells: np.ndarray, resolution: float = 1.0) -> float:
@@ -82,3 +87,10 @@ def count_corners(cells: np.ndarray) -> int:
         return 0
     d = np.diff(cells, axis=0)
     return int(np.sum(np.any(d[1:] != d[:-1], axis=1)))
+
+
+def local_grid(msg) -> LocalGrid:
+    """The ``LocalGrid`` of a ``Grid`` message (or anything with its cells, resolution, origin and
+    robot cell)."""
+    return LocalGrid(cells=msg.cells, resolution=msg.resolution, origin_x=msg.origin_x, origin_y=msg.origin_y,
+                     robot_row=msg.robot_row, robot_col=msg.robot_col)

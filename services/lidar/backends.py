@@ -14,17 +14,8 @@ from typing import Protocol
 
 import numpy as np
 
-
-class LidarError(Exception):
-    """Base of every error a LiDAR backend or codec raises."""
-
-
-class LidarProtocolError(LidarError):
-    """The device answered with bytes that do not follow the protocol."""
-
-
-class LidarChecksumError(LidarProtocolError):
-    """A packet whose checksum does not match its content."""
+# The codecs' errors are part of the backend interface too: every backend raises them.
+from antnav.services.common.protocols.errors import LidarChecksumError, LidarError, LidarProtocolError  # noqa: F401
 
 
 class LidarTimeout(LidarError):

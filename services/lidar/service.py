@@ -103,6 +103,7 @@ def make_serial_backend(p: LidarServiceParams):
 
 class LidarService(Service):
     name = "lidar"
+    host = "robot"
     description = "2D LiDAR driver (sim, rplidar, ydlidar) -> scan"
 
     def setup(self) -> None:

@@ -113,6 +113,7 @@ class SimMotorBackend:
 
 class MotorService(Service):
     name = "motor"
+    host = "robot"
     description = "cmd_vel -> motor controller, with the deadline safety stop; encoders -> wheel_ticks"
 
     def setup(self) -> None:

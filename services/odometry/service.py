@@ -8,9 +8,9 @@ from __future__ import annotations
 
 from antnav.messages import Odometry, WheelTicks
 from antnav.services.odometry.diffdrive import DiffDriveOdometry, DiffDriveParams, OdometryError
-from antnav.services.runtime import Service
 from antnav.services.runtime.config import ConfigError
 from antnav.services.runtime.params import build_params
+from antnav.services.runtime.stage import Input, StageService, StageSpec
 
 
 class OdometryStage:
@@ -19,16 +19,19 @@ class OdometryStage:
         self.odo.reset_pose(*initial_pose)
         self.rejected = 0
 
-    def add_ticks(self, ticks: WheelTicks) -> Odometry | None:
+    def on_ticks(self, ticks: WheelTicks, _now: int) -> list[Odometry]:
         try:
             x, y, yaw, v, w = self.odo.update(ticks.left, ticks.right, ticks.stamp)
         except OdometryError:
             self.rejected += 1
-            return None
-        return Odometry(stamp=ticks.stamp, source_stamp=ticks.stamp, x=x, y=y, yaw=yaw, v=v, omega=w)
+            return []
+        return [Odometry(stamp=ticks.stamp, source_stamp=ticks.stamp, x=x, y=y, yaw=yaw, v=v, omega=w)]
+
+    def health(self) -> dict:
+        return {"rejected": self.rejected, "resets": self.odo.resets, "glitches": self.odo.glitches}
 
 
-def stage_from_params(values: dict, where: str = "odometry") -> OdometryStage:
+def stage_from_params(values: dict, _seed: int = 0, where: str = "odometry") -> OdometryStage:
     values = dict(values or {})
     pose = values.pop("initial_pose", (0.0, 0.0, 0.0))
     if not (isinstance(pose, (list, tuple)) and len(pose) == 3 and all(isinstance(v, (int, float)) for v in pose)):
@@ -36,22 +39,13 @@ def stage_from_params(values: dict, where: str = "odometry") -> OdometryStage:
     return OdometryStage(build_params(DiffDriveParams, values, where), tuple(float(v) for v in pose))
 
 
-class OdometryService(Service):
-    name = "odometry"
-    description = "wheel ticks -> odometry (differential drive)"
+ODOMETRY = StageSpec(
+    name="odometry", description="wheel ticks -> odometry (differential drive)", host="robot",
+    inputs=(Input("wheel_ticks", WheelTicks, "on_ticks"),), outputs=(Odometry,), build=stage_from_params)
 
-    def setup(self) -> None:
-        self.stage = stage_from_params(self.config.params)
-        self.subscribe("wheel_ticks", WheelTicks, self.on_ticks)
 
-    def on_ticks(self, ticks: WheelTicks) -> None:
-        odom = self.stage.add_ticks(ticks)
-        if odom is not None:
-            self.publish("odom", odom)
-
-    def health_extra(self) -> dict:
-        return {"rejected": self.stage.rejected, "resets": self.stage.odo.resets,
-                "glitches": self.stage.odo.glitches}
+class OdometryService(StageService):
+    spec = ODOMETRY
 
 
 if __name__ == "__main__":

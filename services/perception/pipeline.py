@@ -22,7 +22,7 @@ from antnav.services.perception.errors import PerceptionError
 from antnav.services.perception.expansion import expand_obstacles, radius_cells
 from antnav.services.perception.local_grid import grid_frame, grid_size, rasterise
 from antnav.services.perception.params import PerceptionParams
-from antnav.services.perception.points import check_angles, check_convention, check_pose
+from antnav.services.perception.points import beam_angles, check_angles, check_convention, check_pose, to_world
 from antnav.services.perception.readings import INVALID, NO_RETURN, VALID, as_ranges, check_scan_limits, classify
 from antnav.services.perception.sectors import SectorStats, sector_stats
 
@@ -84,17 +84,13 @@ def build_grid(
     codes = classify(d, rmin, radius)
     valid = codes == VALID
     no_return = codes == NO_RETURN
-    theta = a0 + np.arange(d.size, dtype=np.float64) * da
-    bearing = yaw + sign * theta  # Eq. 1, world bearing of each beam
+    theta = beam_angles(d.size, a0, da)
 
-    # Free length of every beam: up to its return, up to R without one, none if invalid.
+    # Free length of every beam: up to its return, up to R without one, none if invalid; the end
+    # of each used beam in the world frame by Eq. 1.
     free_range = np.where(valid, d, np.where(no_return, radius, -1.0))
     used = codes != INVALID
-    length = free_range[used]
-    b = bearing[used]
-    ends = np.empty((length.size, 2), dtype=np.float64)
-    ends[:, 0] = x + length * np.cos(b)
-    ends[:, 1] = y + length * np.sin(b)
+    ends = to_world(free_range[used], theta[used], (x, y, yaw), params.angle_convention)
     is_return = valid[used]
     points = np.ascontiguousarray(ends[is_return])
 

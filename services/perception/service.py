@@ -9,7 +9,6 @@ with odometry older than this).
 from __future__ import annotations
 
 import collections
-import logging
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,9 +16,9 @@ import numpy as np
 from antnav.messages import Grid, Odometry, Scan
 from antnav.services.perception.errors import PerceptionError
 from antnav.services.perception.params import PerceptionParams
-from antnav.services.perception.pipeline import build_grid, warmup
-from antnav.services.runtime import Service
+from antnav.services.perception.pipeline import build_grid, warmup as compile_kernels
 from antnav.services.runtime.params import build_params, split_params
+from antnav.services.runtime.stage import Input, StageService, StageSpec, by_stamp
 
 PAIRINGS = ("latest", "wait")
 
@@ -55,16 +54,24 @@ class PerceptionStage:
         self.odoms: collections.deque[Odometry] = collections.deque(maxlen=256)
         self.pending: collections.deque[Scan] = collections.deque(maxlen=8)
         self.unpaired = 0
+        self.bad_scans = 0
 
-    def add_odom(self, odom: Odometry, stamp: int) -> list[Grid]:
+    def warmup(self) -> None:
+        """Compile the kernels before the first scan, so that it meets its budget."""
+        compile_kernels()
+
+    def on_odom(self, odom: Odometry, stamp: int) -> list[Grid]:
         self.odoms.append(odom)
         return self._flush(stamp)
 
-    def add_scan(self, scan: Scan, stamp: int) -> list[Grid]:
+    def on_scan(self, scan: Scan, stamp: int) -> list[Grid]:
         if len(self.pending) == self.pending.maxlen:
             self.unpaired += 1
         self.pending.append(scan)
         return self._flush(stamp)
+
+    def health(self) -> dict:
+        return {"pending_scans": len(self.pending), "unpaired_scans": self.unpaired, "bad_scans": self.bad_scans}
 
     def _pair(self, scan: Scan) -> Odometry | None:
         if not self.odoms:
@@ -86,11 +93,14 @@ class PerceptionStage:
             if odom is None:
                 break
             scan = self.pending.popleft()
-            out.append(grid_message(scan, odom, self.params, max(stamp, scan.stamp)))
+            try:
+                out.append(grid_message(scan, odom, self.params, max(stamp, scan.stamp)))
+            except PerceptionError:  # a scan that decodes but cannot be used (e.g. bad limits)
+                self.bad_scans += 1
         return out
 
 
-def stage_from_params(values: dict, where: str = "perception") -> PerceptionStage:
+def stage_from_params(values: dict, _seed: int = 0, where: str = "perception") -> PerceptionStage:
     own, _ = split_params(values, (), where)
     stage_keys = {"pairing", "max_odom_lag_s"}
     stage = build_params(PerceptionStageParams, {k: v for k, v in own.items() if k in stage_keys}, where)
@@ -98,34 +108,26 @@ def stage_from_params(values: dict, where: str = "perception") -> PerceptionStag
     return PerceptionStage(params, stage)
 
 
-class PerceptionService(Service):
-    name = "perception"
-    description = "scan + odom -> local grid (Eq. 1, sectors, expansion)"
+def replay(stage: PerceptionStage, rec: dict):
+    """Each recorded grid rebuilt from the scan and the odometry it names."""
+    scans, odoms = by_stamp(rec.get("scan", [])), by_stamp(rec.get("odom", []))
+    for _t, grid in rec.get("grid", []):
+        scan, odom = scans.get(grid.source_stamp), odoms.get(grid.odom_stamp)
+        if scan is None or odom is None:
+            yield grid, None, "its scan or odometry is not in the recording"
+            continue
+        yield grid, grid_message(scan, odom, stage.params, grid.stamp), None
 
-    def setup(self) -> None:
-        self.stage = stage_from_params(self.config.params)
-        self.bad_scans = 0
-        warmup()
-        self.subscribe("odom", Odometry, self.on_odom)
-        self.subscribe("scan", Scan, self.on_scan, latest_only=self.stage.stage.pairing == "latest")
 
-    def on_odom(self, odom: Odometry) -> None:
-        for grid in self.stage.add_odom(odom, self.now_ns()):
-            self.publish("grid", grid)
+PERCEPTION = StageSpec(
+    name="perception", description="scan + odom -> local grid (Eq. 1, sectors, expansion)",
+    inputs=(Input("odom", Odometry, "on_odom"),
+            Input("scan", Scan, "on_scan", latest_only=lambda stage: stage.stage.pairing == "latest")),
+    outputs=(Grid,), build=stage_from_params, replay=replay)
 
-    def on_scan(self, scan: Scan) -> None:
-        try:
-            grids = self.stage.add_scan(scan, self.now_ns())
-        except PerceptionError as exc:  # a scan that decodes but cannot be used (e.g. bad limits)
-            self.bad_scans += 1
-            self.log(logging.WARNING, "bad_scan", f"perception: dropped scan {scan.seq}: {exc}")
-            return
-        for grid in grids:
-            self.publish("grid", grid)
 
-    def health_extra(self) -> dict:
-        return {"pending_scans": len(self.stage.pending), "unpaired_scans": self.stage.unpaired,
-                "bad_scans": self.bad_scans}
+class PerceptionService(StageService):
+    spec = PERCEPTION
 
 
 if __name__ == "__main__":

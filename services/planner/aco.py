@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from antnav.services.common.reach import reachable
 from antnav.services.planner.base import (
     PlannerParamsError,
     PlanResult,
@@ -301,7 +302,7 @@ def _distance_field(nbr, goal):
 
 @njit(cache=True)
 def _prepare(passable, sr, sc, gr, gc, heuristic, gamma):
-    """Neighbour table, eta^gamma table, and whether the goal is reachable at all.
+    """Neighbour table and eta^gamma table.
 
     ``heuristic``: 0 "paper_step", 1 "goal_distance" (octile), 2 "geodesic".
     """
@@ -343,24 +344,7 @@ def _prepare(passable, sr, sc, gr, gc, heuristic, gamma):
             else:
                 eta = 0.0  # geodesic: j cannot reach the goal, never step there
             eta_pow[i, d] = eta ** gamma
-    # Breadth-first reachability, so that "no path" is told apart from "not found".
-    seen = np.zeros(n_cells, dtype=np.bool_)
-    queue = np.empty(n_cells, dtype=np.int64)
-    start = sr * n_cols + sc
-    seen[start] = True
-    queue[0] = start
-    head = 0
-    tail = 1
-    while head < tail:
-        i = queue[head]
-        head += 1
-        for d in range(8):
-            j = nbr[i, d]
-            if j >= 0 and not seen[j]:
-                seen[j] = True
-                queue[tail] = j
-                tail += 1
-    return nbr, eta_pow, seen[goal]
+    return nbr, eta_pow
 
 
 @njit(cache=True)
@@ -493,6 +477,7 @@ class _Colony:
     """Shared ``plan()`` of both ACO planners; subclasses fix the variant."""
 
     name = ""
+    Params = ACOParams
     _ranked = False
     _elitist = False
 
@@ -517,11 +502,11 @@ class _Colony:
             return PlanResult.success(np.array([[sr, sc]]), iterations=0, info={"score": 0.0})
         mask = traversable(cells, start)
         n_rows, n_cols = mask.shape
-        nbr, eta_pow, reachable = _prepare(mask, sr, sc, gr, gc, _HEURISTIC_CODES[p.heuristic], float(p.gamma))
-        if not reachable:
+        if not reachable(mask, (sr, sc))[gr, gc]:  # "no path" told apart from "not found"
             return PlanResult.failure(
                 PlanStatus.NO_PATH, f"goal {(gr, gc)} is not reachable from start {(sr, sc)}"
             )
+        nbr, eta_pow = _prepare(mask, sr, sc, gr, gc, _HEURISTIC_CODES[p.heuristic], float(p.gamma))
         # The tabu list bounds a walk by the number of cells anyway.
         n_cells = n_rows * n_cols
         max_moves = n_cells - 1 if p.max_steps == 0 else min(p.max_steps, n_cells - 1)

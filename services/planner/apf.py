@@ -26,7 +26,7 @@ the partial descent is returned in ``info["partial"]`` for plots. The status
 follows the contract of ``antnav.services.planner.base``: ``BUDGET_EXCEEDED`` when the
 goal was reachable (the method failed to find it), ``NO_PATH`` only when it is
 not reachable at all (checked with the flood fill of
-``antnav.services.subgoal.frontier.reachable``, no corner cutting).
+``antnav.services.common.reach.reachable``, no corner cutting).
 
 APF is deterministic: ``rng`` is accepted for the Planner interface and unused.
 Pure numpy; no transport imports.
@@ -43,10 +43,10 @@ from antnav.services.planner.base import (
     PlannerParamsError,
     PlanResult,
     PlanStatus,
+    failure_status,
     traversable,
     validate_endpoints,
 )
-from antnav.services.subgoal.frontier import reachable
 
 ATTRACTIVE_FORMS = ("quadratic", "conic")
 
@@ -124,25 +124,16 @@ def potential_field(cells: np.ndarray, goal: tuple[int, int], params: APFParams)
     return u_att + u_rep
 
 
-def failure_status(mask: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> PlanStatus:
-    """The status of a walk that stopped short of the goal (the PlanStatus contract of base.py).
-
-    ``NO_PATH`` only when the goal is not reachable at all; a goal that is reachable
-    but that the method failed to find (a local minimum, a dead end of its own
-    making) is ``BUDGET_EXCEEDED``. The reason string says which it was.
-    """
-    return PlanStatus.BUDGET_EXCEEDED if reachable(mask, start)[goal] else PlanStatus.NO_PATH
-
-
 class APF:
     """Greedy descent of a discrete artificial potential field, in the Planner interface."""
 
     name = "apf"
+    Params = APFParams
 
     def __init__(self, params: APFParams | None = None):
         self.params = params if params is not None else APFParams()
 
-    def plan(self, cells, start, goal, rng=None) -> PlanResult:
+    def plan(self, cells, start, goal, rng: np.random.Generator) -> PlanResult:
         failure = validate_endpoints(cells, start, goal)
         if failure is not None:
             return failure

@@ -293,11 +293,12 @@ class AStar:
     """A* on the local grid, in the Planner interface (deterministic; ``rng`` is unused)."""
 
     name = "astar"
+    Params = AStarParams
 
     def __init__(self, params: AStarParams | None = None) -> None:
         self.params = params if params is not None else AStarParams()
 
-    def plan(self, cells, start, goal, rng=None) -> PlanResult:
+    def plan(self, cells, start, goal, rng: np.random.Generator) -> PlanResult:
         failure = validate_endpoints(cells, start, goal)
         if failure is not None:
             return failure

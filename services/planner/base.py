@@ -2,7 +2,7 @@
 
 A planner is built from a frozen parameter dataclass and then answers one call,
 ``plan(cells, start, goal, rng) -> PlanResult``, so that planners are chosen by
-name in a profile (``antnav.services.planner.registry``) and tested in one loop.
+name in a profile (``antnav.services.planner.registry``, entry points) and tested in one loop.
 
 Cells use the codes of ``antnav.services.common.grid``. Only FREE is traversable; the
 start cell may be FREE or EXPANDED (a robot that drifted into the safety margin
@@ -18,11 +18,12 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
 from antnav.services.common.grid import CELL_NAMES, EXPANDED, FREE, count_corners, path_length
+from antnav.services.common.reach import reachable
 
 
 class PlanStatus(enum.Enum):
@@ -113,13 +114,18 @@ class PlanResult:
 
 @runtime_checkable
 class Planner(Protocol):
-    """Every planner: constructed from its frozen params, then ``plan()``.
+    """Every planner: built from its frozen parameters, ``Planner(Planner.Params(**block))``,
+    then ``plan()``; registered by name under the entry-point group ``antnav.planners``
+    (``antnav.services.planner.registry``).
 
-    ``rng`` is the only source of randomness (deterministic planners ignore it),
-    so the same inputs and the same seed give the same path in any process.
+    ``rng`` is required and is the only source of randomness (deterministic planners ignore it),
+    so the same inputs and the same seed give the same path in any process. A planner with
+    compiled kernels may also offer ``warmup()``, which the planner service calls before the
+    first grid arrives.
     """
 
     name: str
+    Params: ClassVar[type]
 
     def plan(
         self,
@@ -198,3 +204,13 @@ def traversable(cells: np.ndarray, start: tuple[int, int]) -> np.ndarray:
     mask = arr == FREE
     mask[int(start[0]), int(start[1])] = True
     return mask
+
+
+def failure_status(mask: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> PlanStatus:
+    """The status of a walk that stopped short of the goal (the PlanStatus contract above).
+
+    ``NO_PATH`` only when the goal is not reachable at all; a goal that is reachable
+    but that the method failed to find (a local minimum, a dead end of its own
+    making) is ``BUDGET_EXCEEDED``. The reason string says which it was.
+    """
+    return PlanStatus.BUDGET_EXCEEDED if reachable(mask, start)[goal] else PlanStatus.NO_PATH

@@ -28,7 +28,7 @@ result is mapped to the 8-connected grid:
   8-neighbour (no corner cutting) whose centre is nearest to it; the goal is
   entered as soon as it is such a neighbour;
 * a cell with no such neighbour is a dead end, since the walk never revisits a
-  cell. As in ``apf.py`` (``failure_status``), that is ``NO_PATH`` when the goal
+  cell. As in ``apf.py`` (``base.failure_status``), that is ``NO_PATH`` when the goal
   is not reachable at all and ``BUDGET_EXCEEDED`` when it was (the walk trapped
   itself); ``max_steps`` path steps without reaching the goal is
   ``BUDGET_EXCEEDED`` too. The reason string says which.
@@ -46,12 +46,12 @@ import numpy as np
 from numba import njit
 
 from antnav.services.common.grid import EXPANDED, OCCUPIED
-from antnav.services.planner.apf import failure_status
 from antnav.services.planner.base import (
     PlanInputError,
     PlannerParamsError,
     PlanResult,
     PlanStatus,
+    failure_status,
     traversable,
     validate_endpoints,
 )
@@ -282,6 +282,7 @@ class BFO:
     """Bacterial foraging next-position planner (paper ref. [11]), in the Planner interface."""
 
     name = "bfo"
+    Params = BFOParams
 
     def __init__(self, params: BFOParams | None = None):
         self.params = params if params is not None else BFOParams()

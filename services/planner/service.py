@@ -9,17 +9,17 @@ replay of the same inputs gives the same path (DESIGN.md, time and determinism).
 from __future__ import annotations
 
 import collections
-import importlib
 import time
 
 import numpy as np
 
 from antnav.messages import CmdVel, Grid, Path, SubGoal
+from antnav.services.common.grid import local_grid
 from antnav.services.planner.follower import FollowerParams, follow
 from antnav.services.planner.registry import DEFAULT_PLANNER, make_planner
-from antnav.services.runtime import Service
 from antnav.services.runtime.config import ConfigError
 from antnav.services.runtime.params import build_params, split_params
+from antnav.services.runtime.stage import Input, StageService, StageSpec, by_stamp
 
 STOP_REASONS = {"reached": "reached", "no_goal": "stop", "no_subgoal": "stop"}
 
@@ -39,21 +39,30 @@ class PlannerStage:
         self.prev_scan_stamp: int | None = None
         self.failures: dict[str, int] = {}
 
-    def add_grid(self, grid: Grid, stamp: int) -> list[tuple[Path, CmdVel]]:
+    def warmup(self) -> None:
+        """Compile the planner's kernels (numba) before the first grid arrives, where it has any."""
+        warmup = getattr(self.planner, "warmup", None)
+        if callable(warmup):
+            warmup()
+
+    def on_grid(self, grid: Grid, stamp: int) -> list[Path | CmdVel]:
         self.grids[grid.stamp] = grid
         while len(self.grids) > 16:
             self.grids.popitem(last=False)
         return self._flush(stamp)
 
-    def add_subgoal(self, sg: SubGoal, stamp: int) -> list[tuple[Path, CmdVel]]:
+    def on_subgoal(self, sg: SubGoal, stamp: int) -> list[Path | CmdVel]:
         self.waiting.append(sg)
         return self._flush(stamp)
 
-    def _flush(self, stamp: int) -> list[tuple[Path, CmdVel]]:
+    def health(self) -> dict:
+        return {"planner": self.name, **{f"fail_{k}": v for k, v in self.failures.items()}}
+
+    def _flush(self, stamp: int) -> list[Path | CmdVel]:
         out = []
         while self.waiting and self.waiting[0].source_stamp in self.grids:
             sg = self.waiting.popleft()
-            out.append(self.compute(self.grids[sg.source_stamp], sg, max(stamp, sg.stamp)))
+            out.extend(self.compute(self.grids[sg.source_stamp], sg, max(stamp, sg.stamp)))
         return out
 
     def _dt(self, scan_stamp: int) -> float:
@@ -79,8 +88,7 @@ class PlannerStage:
                                    plan_rng(self.seed, sg.scan_stamp))
         plan_us = (time.perf_counter_ns() - t0) // 1000
         cells = np.asarray(result.cells, np.int32).reshape(-1, 2)
-        xy = np.column_stack([grid.origin_x + cells[:, 1] * grid.resolution,
-                              grid.origin_y + cells[:, 0] * grid.resolution]).astype(np.float32)
+        xy = np.column_stack(local_grid(grid).cell_center(cells[:, 0], cells[:, 1])).astype(np.float32)
         path = Path(**base, status=result.status.value, cells=cells, waypoints=xy.reshape(-1, 2),
                     length=float(result.length) * grid.resolution, corners=int(result.corners),
                     plan_time_us=int(plan_us), reason=result.reason)
@@ -106,32 +114,31 @@ def stage_from_params(values: dict, seed: int = 0, where: str = "planner") -> Pl
     return PlannerStage(name, planner, follower, seed)
 
 
-class PlannerService(Service):
-    name = "planner"
-    description = "grid + sub-goal -> path (improved ACO by default) and cmd_vel (shared follower)"
+def replay(stage: PlannerStage, rec: dict):
+    """Each recorded path (and the command that followed it) recomputed from the sub-goal it names
+    and that sub-goal's grid."""
+    grids, subgoals = by_stamp(rec.get("grid", [])), by_stamp(rec.get("subgoal", []))
+    cmds = {c.source_stamp: c for _t, c in rec.get("cmd_vel", [])}
+    for _t, path in rec.get("path", []):
+        sg = subgoals.get(path.source_stamp)
+        grid = grids.get(sg.source_stamp) if sg is not None else None
+        if sg is None or grid is None:
+            yield path, None, "its sub-goal or grid is not in the recording"
+            continue
+        new_path, new_cmd = stage.compute(grid, sg, path.stamp)
+        yield path, new_path, None
+        if sg.stamp in cmds:
+            yield cmds[sg.stamp], new_cmd, None
 
-    def setup(self) -> None:
-        self.stage = stage_from_params(self.config.params, self.config.seed)
-        # compile the planner's kernels (numba) before the first grid arrives
-        warm = getattr(importlib.import_module(type(self.stage.planner).__module__), "warmup", None)
-        if callable(warm):
-            warm()
-        self.subscribe("grid", Grid, self.on_grid)
-        self.subscribe("subgoal", SubGoal, self.on_subgoal)
 
-    def _emit(self, outputs) -> None:
-        for path, cmd in outputs:
-            self.publish("path", path)
-            self.publish("cmd_vel", cmd)
+PLANNER = StageSpec(
+    name="planner", description="grid + sub-goal -> path (improved ACO by default) and cmd_vel (shared follower)",
+    inputs=(Input("grid", Grid, "on_grid"), Input("subgoal", SubGoal, "on_subgoal")),
+    outputs=(Path, CmdVel), build=stage_from_params, replay=replay)
 
-    def on_grid(self, grid: Grid) -> None:
-        self._emit(self.stage.add_grid(grid, self.now_ns()))
 
-    def on_subgoal(self, sg: SubGoal) -> None:
-        self._emit(self.stage.add_subgoal(sg, self.now_ns()))
-
-    def health_extra(self) -> dict:
-        return {"planner": self.stage.name, **{f"fail_{k}": v for k, v in self.stage.failures.items()}}
+class PlannerService(StageService):
+    spec = PLANNER
 
 
 if __name__ == "__main__":

@@ -155,20 +155,6 @@ def config_from_args(service: str, args: argparse.Namespace) -> ServiceConfig:
     )
 
 
-def common_argv(cfg: ServiceConfig) -> list[str]:
-    """The flags that reproduce `cfg`'s network part, for starting another service like it."""
-    argv = ["--robot", cfg.robot, "--mode", cfg.mode, "--clock", cfg.clock]
-    for ep in cfg.connect:
-        argv += ["--connect", ep]
-    for ep in cfg.listen:
-        argv += ["--listen", ep]
-    if cfg.zenoh_config:
-        argv += ["--config", cfg.zenoh_config]
-    if cfg.multicast is not None:
-        argv += ["--multicast", "on" if cfg.multicast else "off"]
-    return argv
-
-
 def parse_service_args(service: str, argv: Sequence[str] | None, description: str = "",
                        extra=None) -> tuple[ServiceConfig, argparse.Namespace]:
     parser = argparse.ArgumentParser(prog=f"antnav-{service}", description=description)

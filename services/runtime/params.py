@@ -35,8 +35,3 @@ def split_params(values: Mapping[str, Any], blocks: tuple[str, ...], where: str)
         else:
             own[key] = value
     return own, subs
-
-
-def as_plain(obj) -> dict:
-    """A params dataclass as a plain mapping (for metadata and the param queryable)."""
-    return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}

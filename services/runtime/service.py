@@ -74,6 +74,7 @@ class Service:
 
     name: str = "service"
     description: str = ""
+    host: str = "laptop"  # where a two-host profile runs it by default: beside the devices ("robot") or not
 
     def __init__(self, config: ServiceConfig, transport: Transport, clock: Callable[[], int] | None = None):
         self.config = config

@@ -294,8 +294,3 @@ class ZenohTransport:
         self._entities.clear()
         self._publishers.clear()
         self.session.close()
-
-
-def open_transport(cfg: ServiceConfig) -> ZenohTransport:
-    return ZenohTransport(cfg)
-

@@ -150,6 +150,7 @@ class SimCore:
 
 class SimService(Service):
     name = "sim"
+    host = "robot"
     description = "the simulated world: ray-cast LiDAR, differential-drive body, moving obstacles"
 
     def setup(self) -> None:

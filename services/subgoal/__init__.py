@@ -6,7 +6,7 @@ docs/perception_and_subgoal.md.
 """
 from antnav.services.subgoal.cost import SubgoalParams, SubgoalResult, select_subgoal, warmup
 from antnav.services.subgoal.errors import NoSubgoal, SubgoalError
-from antnav.services.subgoal.frontier import frontier, reachable
+from antnav.services.subgoal.frontier import frontier
 
 __all__ = [
     "NoSubgoal",
@@ -14,7 +14,6 @@ __all__ = [
     "SubgoalParams",
     "SubgoalResult",
     "frontier",
-    "reachable",
     "select_subgoal",
     "warmup",
 ]

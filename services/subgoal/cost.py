@@ -40,7 +40,8 @@ import numpy as np
 
 from antnav.services.common.grid import EXPANDED, FREE, LocalGrid
 from antnav.services.subgoal.errors import NoSubgoal, SubgoalError
-from antnav.services.subgoal.frontier import frontier, reachable
+from antnav.services.common.reach import reachable
+from antnav.services.subgoal.frontier import frontier
 
 THETA2_MODES = ("cell_to_goal", "goal_bearing", "literal")
 
@@ -181,13 +182,9 @@ def select_subgoal(
     n_ds, n_t1, n_t2 = normalise(ds), normalise(theta1), normalise(theta2)
     cost = params.beta * n_t1 + params.alpha * n_ds + params.omega * n_t2  # Eq. 4
 
-    # The goal's cell, rounded as LocalGrid.world_to_cell does, but in floats first so that a
-    # goal far outside the square never overflows an integer conversion.
-    gcol_f = float(np.rint((goal_t[0] - grid.origin_x) / grid.resolution))
-    grow_f = float(np.rint((goal_t[1] - grid.origin_y) / grid.resolution))
-    goal_ok = 0 <= grow_f < cells.shape[0] and 0 <= gcol_f < cells.shape[1]
-    grow, gcol = (int(grow_f), int(gcol_f)) if goal_ok else (-1, -1)
-    goal_ok = goal_ok and bool(reach[grow, gcol]) and bool(free[grow, gcol])
+    goal_cell = grid.cell_of(*goal_t)
+    grow, gcol = goal_cell if goal_cell is not None else (-1, -1)
+    goal_ok = goal_cell is not None and bool(reach[grow, gcol]) and bool(free[grow, gcol])
     if goal_ok:
         hit = np.flatnonzero((rows == grow) & (cols == gcol))
         index = int(hit[0]) if hit.size else -1

@@ -3,9 +3,9 @@
 The paper keeps "only the most marginal grid units in the collision-free space" as sub-goal
 candidates. Here that is the frontier of the free space the robot can actually reach:
 
-* reachable: FREE cells connected to the robot's cell by 8-connected moves without corner
-  cutting (a diagonal move needs both orthogonal neighbours passable), the same motion rule as
-  every planner (docs/conventions.md, "Paths"). The robot's cell is the start even if it is
+* reachable (``antnav.services.common.reach``): FREE cells connected to the robot's cell by
+  8-connected moves without corner cutting (a diagonal move needs both orthogonal neighbours
+  passable), the same motion rule as every planner (docs/conventions.md, "Paths"). The robot's cell is the start even if it is
   EXPANDED (a robot that drifted into the safety margin can still leave it), and counts as
   passable for the corner test of the first move, exactly as ``antnav.services.planner.base.traversable``.
 * frontier: a reachable FREE cell, other than the robot's own cell, that lies on the border of
@@ -19,63 +19,6 @@ from numba import njit
 
 from antnav.services.common.grid import FREE, UNKNOWN
 from antnav.services.subgoal.errors import SubgoalError
-
-# 8-connected moves, (drow, dcol); diagonals are checked for corner cutting.
-_MOVES = np.array(
-    [(0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1)], dtype=np.int64
-)
-
-
-@njit(cache=True)
-def _flood(passable, r0, c0, moves):
-    n_rows, n_cols = passable.shape
-    seen = np.zeros((n_rows, n_cols), dtype=np.bool_)
-    queue = np.empty(n_rows * n_cols, dtype=np.int64)
-    seen[r0, c0] = True
-    queue[0] = r0 * n_cols + c0
-    head = 0
-    tail = 1
-    while head < tail:
-        r = queue[head] // n_cols
-        c = queue[head] % n_cols
-        head += 1
-        for k in range(moves.shape[0]):
-            dr = moves[k, 0]
-            dc = moves[k, 1]
-            rr = r + dr
-            cc = c + dc
-            if rr < 0 or rr >= n_rows or cc < 0 or cc >= n_cols:
-                continue
-            if seen[rr, cc] or not passable[rr, cc]:
-                continue
-            if dr != 0 and dc != 0 and not (passable[r + dr, c] and passable[r, c + dc]):
-                continue  # no corner cutting
-            seen[rr, cc] = True
-            queue[tail] = rr * n_cols + cc
-            tail += 1
-    return seen
-
-
-def reachable(passable: np.ndarray, start: tuple[int, int]) -> np.ndarray:
-    """(H, W) bool: the cells reachable from ``start`` through ``passable`` cells.
-
-    8-connected, no corner cutting. ``start`` is always reachable and counts as passable itself
-    (so a start in the expansion margin can be left). Raises ``SubgoalError`` for a mask that is
-    not 2-D boolean or a start outside it.
-    """
-    mask = np.asarray(passable)
-    if mask.ndim != 2 or mask.dtype != np.bool_ or mask.size == 0:
-        raise SubgoalError(f"passable must be a non-empty 2-D bool array, got {mask.dtype} {mask.shape}")
-    try:
-        r0, c0 = (int(v) for v in start)
-    except (TypeError, ValueError):
-        raise SubgoalError(f"start must be a (row, col) pair, got {start!r}") from None
-    if not (0 <= r0 < mask.shape[0] and 0 <= c0 < mask.shape[1]):
-        raise SubgoalError(f"start {(r0, c0)} is outside the {mask.shape[0]}x{mask.shape[1]} grid")
-    grid = np.array(mask, dtype=np.bool_, copy=True)
-    grid[r0, c0] = True
-    return _flood(grid, r0, c0, _MOVES)
-
 
 @njit(cache=True)
 def _frontier(cells, reach, r0, c0):

@@ -12,16 +12,11 @@ import math
 import numpy as np
 
 from antnav.messages import Goal, Grid, SubGoal
-from antnav.services.common.grid import LocalGrid
-from antnav.services.runtime import Service
+from antnav.services.common.grid import local_grid
 from antnav.services.runtime.params import build_params
-from antnav.services.subgoal.cost import SubgoalParams, select_subgoal, warmup
+from antnav.services.runtime.stage import Input, StageService, StageSpec, by_stamp
+from antnav.services.subgoal.cost import SubgoalParams, select_subgoal, warmup as compile_kernels
 from antnav.services.subgoal.errors import NoSubgoal
-
-
-def local_grid(grid: Grid) -> LocalGrid:
-    return LocalGrid(cells=grid.cells, resolution=grid.resolution, origin_x=grid.origin_x, origin_y=grid.origin_y,
-                     robot_row=grid.robot_row, robot_col=grid.robot_col)
 
 
 def subgoal_message(grid: Grid, goal: Goal | None, params: SubgoalParams, stamp: int) -> SubGoal:
@@ -49,29 +44,48 @@ class SubgoalStage:
         self.params = params
         self.goal: Goal | None = None
 
-    def add_goal(self, goal: Goal) -> None:
-        self.goal = goal
+    def warmup(self) -> None:
+        """Compile the kernels, so that the first real grid meets its budget."""
+        compile_kernels()
 
-    def add_grid(self, grid: Grid, stamp: int) -> SubGoal:
-        return subgoal_message(grid, self.goal, self.params, max(stamp, grid.stamp))
+    def on_goal(self, goal: Goal, _now: int) -> list:
+        self.goal = goal  # a new goal replaces the one in force, at any time
+        return []
+
+    def on_grid(self, grid: Grid, now: int) -> list[SubGoal]:
+        return [subgoal_message(grid, self.goal, self.params, max(now, grid.stamp))]
 
 
-def stage_from_params(values: dict, where: str = "subgoal") -> SubgoalStage:
+def stage_from_params(values: dict, _seed: int = 0, where: str = "subgoal") -> SubgoalStage:
     return SubgoalStage(build_params(SubgoalParams, values, where))
 
 
-class SubgoalService(Service):
-    name = "subgoal"
-    description = "grid + goal -> sub-goal (normalised multi-constraint cost)"
+def replay(stage: SubgoalStage, rec: dict):
+    """Each recorded sub-goal recomputed from the grid it names and the goal in force when it was
+    recorded (the newest goal recorded before it)."""
+    grids = by_stamp(rec.get("grid", []))
+    goals = rec.get("goal", [])
+    for t, sg in rec.get("subgoal", []):
+        grid = grids.get(sg.source_stamp)
+        if grid is None:
+            yield sg, None, "its grid is not in the recording"
+            continue
+        goal = None
+        for tg, g in goals:
+            if tg > t:
+                break
+            goal = g
+        yield sg, subgoal_message(grid, goal, stage.params, sg.stamp), None
 
-    def setup(self) -> None:
-        self.stage = stage_from_params(self.config.params)
-        warmup()  # compile the kernels so that the first real grid meets its budget
-        self.subscribe("goal", Goal, self.stage.add_goal, check_age=False)
-        self.subscribe("grid", Grid, self.on_grid, latest_only=True)
 
-    def on_grid(self, grid: Grid) -> None:
-        self.publish("subgoal", self.stage.add_grid(grid, self.now_ns()))
+SUBGOAL = StageSpec(
+    name="subgoal", description="grid + goal -> sub-goal (normalised multi-constraint cost)",
+    inputs=(Input("goal", Goal, "on_goal", check_age=False), Input("grid", Grid, "on_grid", latest_only=True)),
+    outputs=(SubGoal,), build=stage_from_params, replay=replay)
+
+
+class SubgoalService(StageService):
+    spec = SUBGOAL
 
 
 if __name__ == "__main__":

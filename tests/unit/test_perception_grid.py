@@ -64,7 +64,7 @@ def test_grid_is_snapped_to_the_lattice():
     g = res.grid
     assert g.shape == (17, 17) and (g.robot_row, g.robot_col) == (8, 8)
     assert (g.origin_x, g.origin_y) == pytest.approx((origin_x, origin_y))
-    assert g.world_to_cell(0.33, -0.2) == (8, 8)
+    assert g.cell_of(0.33, -0.2) == (8, 8)
 
 
 @pytest.mark.parametrize("gap_fill", [0.0, 2.0])

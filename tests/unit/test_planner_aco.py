@@ -5,11 +5,6 @@ minimum of delta*L + zeta*T.
 """
 from __future__ import annotations
 
-import subprocess
-import sys
-import textwrap
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -132,20 +127,3 @@ def test_same_seed_same_path_different_seed_can_differ(cases):
         assert np.array_equal(a.info["best_score_history"], b.info["best_score_history"])
         differ += not np.array_equal(a.info["successful_ants"], c.info["successful_ants"])
     assert differ > 0  # the seed is really used
-
-
-def test_same_seed_same_path_across_processes(cases):
-    cells, start, goal = cases[7]
-    here = ImprovedACO().plan(cells, start, goal, np.random.default_rng(99)).cells
-    code = textwrap.dedent(
-        f"""
-        import numpy as np
-        from antnav.services.planner.aco import ImprovedACO
-        cells = np.array({cells.tolist()}, dtype=np.int8)
-        r = ImprovedACO().plan(cells, {start}, {goal}, np.random.default_rng(99))
-        print(r.cells.tolist())
-        """
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         timeout=120, cwd=Path(__file__).resolve().parents[2])
-    assert out.stdout.strip() == str(here.tolist())

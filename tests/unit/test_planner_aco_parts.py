@@ -28,13 +28,12 @@ PLANNERS = [ImprovedACO, ConventionalACO]
 def test_goal_distance_eta_on_a_3x3_grid():
     # From the centre (1, 1) toward the goal (2, 2): eta = 1 / (d_ij + octile(j, goal)).
     passable = np.ones((3, 3), dtype=np.bool_)
-    nbr, eta_pow, reachable = _prepare(passable, 1, 1, 2, 2, 1, 1.0)
-    assert reachable
+    nbr, eta_pow = _prepare(passable, 1, 1, 2, 2, 1, 1.0)
     expected = [1 / 2, 1 / S2, 1 / 2, 1 / (2 + S2), 1 / (2 + S2), 1 / (3 * S2), 1 / (2 + S2), 1 / (2 + S2)]
     np.testing.assert_allclose(eta_pow[4], expected)
     np.testing.assert_array_equal(nbr[4], [5, 8, 7, 6, 3, 0, 1, 2])
     # The literal Eq. 6: 1 / d_ij only.
-    _, eta_step, _ = _prepare(passable, 1, 1, 2, 2, 0, 1.0)
+    _, eta_step = _prepare(passable, 1, 1, 2, 2, 0, 1.0)
     np.testing.assert_allclose(eta_step[4], [1, 1 / S2] * 4)
 
 
@@ -44,21 +43,20 @@ def test_geodesic_eta_goes_round_obstacles():
     # goal's neighbours would cut the blocked centre), (2,2)=4.
     passable = np.ones((3, 3), dtype=np.bool_)
     passable[1, 1] = False
-    nbr, eta_pow, reachable = _prepare(passable, 2, 2, 0, 0, 2, 1.0)
-    assert reachable
+    nbr, eta_pow = _prepare(passable, 2, 2, 0, 0, 2, 1.0)
     # From (2, 2): south to (1, 2) and west to (2, 1), eta = 1 / (1 + 3); no diagonal.
     assert eta_pow[8, 6] == pytest.approx(0.25) and eta_pow[8, 4] == pytest.approx(0.25)
     assert nbr[8, 5] == -1 and eta_pow[8, 5] == 0.0
     assert eta_pow[5, 6] == pytest.approx(1 / 3)  # (1, 2) south to (0, 2): 1 / (1 + 2)
     # The octile form ignores the blocked centre: h(1, 2) = 1 + sqrt 2 instead of 3.
-    _, octile, _ = _prepare(passable, 2, 2, 0, 0, 1, 1.0)
+    _, octile = _prepare(passable, 2, 2, 0, 0, 1, 1.0)
     assert octile[8, 6] == pytest.approx(1 / (2 + S2))
 
 
 def test_transition_probability_uniform_pheromone():
     # tau = 1, gamma = 2, first move (v = 1): p_d = eta_d^2 / sum.
     passable = np.ones((3, 3), dtype=np.bool_)
-    _, eta_pow, _ = _prepare(passable, 1, 1, 2, 2, 1, 2.0)
+    _, eta_pow = _prepare(passable, 1, 1, 2, 2, 1, 2.0)
     out = np.zeros(8)
     total = transition_weights(np.ones(8), eta_pow[4], corner_table("turn_penalty")[8],
                                np.ones(8, dtype=np.bool_), 1.0, out)

@@ -16,34 +16,31 @@ from antnav.services.planner.base import (
 )
 from antnav.services.planner.registry import (
     DEFAULT_PLANNER,
-    PLANNER_NAMES,
     UnknownPlannerError,
     make_planner,
-    planner_classes,
+    planner_class,
+    planner_names,
 )
 
-
-def _planner(name):
-    try:
-        return make_planner(name)
-    except ModuleNotFoundError as exc:  # a planner module not written yet
-        pytest.skip(f"{name}: {exc}")
+# The planners antnav ships; the registry may hold more (plug-ins of other installed packages).
+BUILT_IN = ("improved_aco", "aco", "astar", "apf", "bfo")
 
 
-@pytest.fixture(params=PLANNER_NAMES)
+@pytest.fixture(params=BUILT_IN)
 def planner(request):
-    return _planner(request.param)
+    return make_planner(request.param)  # a built-in planner that does not load fails here
 
 
 def test_names():
-    assert set(PLANNER_NAMES) == {"improved_aco", "aco", "astar", "apf", "bfo"}
-    assert DEFAULT_PLANNER == "improved_aco"
+    assert set(BUILT_IN) <= set(planner_names())
+    assert DEFAULT_PLANNER == "improved_aco" and planner_names()[0] == DEFAULT_PLANNER
 
 
 def test_planner_protocol_and_name(planner):
     assert isinstance(planner, Planner)
-    assert planner.name in PLANNER_NAMES
+    assert planner.name in planner_names()
     assert make_planner(planner.name).name == planner.name
+    assert isinstance(planner.params, type(planner).Params)
 
 
 def test_open_grid_path(planner):
@@ -155,5 +152,5 @@ def test_registry_parameters():
         make_planner("aco", antz=3)
     with pytest.raises(PlannerParamsError):
         make_planner("improved_aco", rho=2.0)
-    planner_cls, params_cls = planner_classes("aco")
-    assert planner_cls.__name__ == "ConventionalACO" and params_cls.__name__ == "ACOParams"
+    planner_cls = planner_class("aco")
+    assert planner_cls.__name__ == "ConventionalACO" and planner_cls.Params.__name__ == "ACOParams"

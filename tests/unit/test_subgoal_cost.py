@@ -6,7 +6,8 @@ import pytest
 
 from antnav.services.common.grid import EXPANDED, FREE, OCCUPIED, UNKNOWN, LocalGrid
 from antnav.services.perception import PerceptionParams, build_grid
-from antnav.services.subgoal import NoSubgoal, SubgoalError, SubgoalParams, reachable, select_subgoal
+from antnav.services.common.reach import reachable
+from antnav.services.subgoal import NoSubgoal, SubgoalError, SubgoalParams, select_subgoal
 from antnav.services.subgoal.cost import normalise, wrap
 
 PI = math.pi

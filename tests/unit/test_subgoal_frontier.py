@@ -3,7 +3,9 @@ import numpy as np
 import pytest
 
 from antnav.services.common.grid import EXPANDED, FREE, OCCUPIED, UNKNOWN
-from antnav.services.subgoal import SubgoalError, frontier, reachable
+from antnav.services.common.grid import GridError
+from antnav.services.common.reach import reachable
+from antnav.services.subgoal import frontier
 
 
 def test_reachable_without_corner_cutting():
@@ -39,11 +41,11 @@ def test_disconnected_region_is_not_reachable():
 
 
 def test_reachable_input_errors():
-    with pytest.raises(SubgoalError):
+    with pytest.raises(GridError):
         reachable(np.ones((3, 3), dtype=np.int8), (1, 1))
-    with pytest.raises(SubgoalError):
+    with pytest.raises(GridError):
         reachable(np.ones((3, 3), dtype=bool), (3, 1))
-    with pytest.raises(SubgoalError):
+    with pytest.raises(GridError):
         reachable(np.ones(3, dtype=bool), (1,))
 
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from antnav.services.common.protocols import ydlidar as yd
-from antnav.services.lidar.backends import LidarChecksumError, LidarProtocolError
+from antnav.services.common.protocols.errors import LidarChecksumError, LidarProtocolError
 
 VENDOR_EXAMPLE = bytes.fromhex("aa55010153ae53aeab540000")
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from antnav.services.lidar.backends import LidarChecksumError, LidarProtocolError
+from antnav.services.common.protocols.errors import LidarChecksumError, LidarProtocolError
 
 SYNC_BYTE = 0xA5
 SYNC_BYTE2 = 0x5A

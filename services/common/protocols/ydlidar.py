@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from antnav.services.lidar.backends import LidarChecksumError, LidarProtocolError
+from antnav.services.common.protocols.errors import LidarChecksumError, LidarProtocolError
 
 HEADER = 0x55AA  # bytes AA 55 as a little-endian word
 HEADER_BYTES = b"\xaa\x55"

@@ -1,0 +1,14 @@
+"""The stack's declared stages, in data-flow order (services/runtime/stage.py).
+
+Everything that runs stages without their processes takes them from here: the in-process
+lockstep stack, `antnav replay --stage` and the simulated stack's profile.
+"""
+from __future__ import annotations
+
+from antnav.services.odometry.service import ODOMETRY
+from antnav.services.perception.service import PERCEPTION
+from antnav.services.planner.service import PLANNER
+from antnav.services.runtime.stage import StageSpec
+from antnav.services.subgoal.service import SUBGOAL
+
+STAGES: dict[str, StageSpec] = {spec.name: spec for spec in (ODOMETRY, PERCEPTION, SUBGOAL, PLANNER)}
