@@ -1,6 +1,6 @@
 """The whole stack in one process, in lockstep: the same stages and parameters as `antnav sim --lockstep`.
 
-No transport: the declared stages (stages.py) are wired by their topics in a `Pipeline`, and each
+No transport: the declared stages (antnav/stages.py) are wired by their topics in a `Pipeline`, and each
 cycle feeds them what the simulator publishes (wheel ticks, goal, scan), with `now` = the newest
 stamp, exactly as the services see it under `--clock stamps`; the commands that come out drive the
 motor stage and the world. A lockstep run
@@ -18,7 +18,7 @@ from antnav.services.sim.scenario import Scenario, load_scenario
 from antnav.services.sim.service import SimCore, SimParams
 
 from .profile import stack_params
-from .stages import STAGES
+from antnav.stages import STAGES
 
 RECORDED = ("grid", "subgoal", "path", "cmd_vel")  # the outputs a run keeps
 

@@ -8,7 +8,7 @@ writes the recording and the plot to the current folder.
 
 With --emulate-devices (real time only) the simulator also hosts an RPLIDAR and a motor
 controller on pseudo-terminals, and the lidar and motor services drive them with their serial
-backends, as on the robot (services/sim/devices.py).
+backends, as on the robot (services/sim/emulators/hosted.py).
 """
 from __future__ import annotations
 

@@ -22,7 +22,7 @@ from antnav.messages import decode_any
 from antnav.messages.codec import MessageError
 from antnav.services.runtime.config import ConfigError, parse_param
 from antnav.services.runtime.mcapfile import iter_messages, read_metadata, read_summary
-from antnav.stack.stages import STAGES as ALL_STAGES
+from antnav.stages import STAGES as ALL_STAGES
 
 # The stages whose outputs a recording holds with the stamps of their inputs (odometry's output
 # is a pure function of the ticks and is replayed by running the stack, not compared here).

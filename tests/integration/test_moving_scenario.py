@@ -1,7 +1,7 @@
 """The `moving` scenario (the paper's experiment 2) makes the stack give way to moving obstacles.
 
 Its two movers are timed to cross the robot's route as the robot gets there. The test drives
-the whole stack in one process (services/stack/inprocess.py, the same stages as `antnav sim
+the whole stack in one process (antnav/stack/inprocess.py, the same stages as `antnav sim
 --lockstep`) twice: once with the movers taken out, to get the route the stack drives when
 nothing moves, and once as shipped. On the first route each mover would hit the robot; in the
 real run the robot comes close to each (it met them) and still reaches the goal untouched.
