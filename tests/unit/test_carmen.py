@@ -2,15 +2,21 @@
 import gzip
 import io
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from antnav.importers.carmen import CarmenOptions, CarmenReadError, LaserRecord, OdomRecord, parse_carmen
+from antnav.importers.carmen import (
+    CarmenFormatError,
+    CarmenOptions,
+    CarmenReadError,
+    LaserRecord,
+    OdomRecord,
+    parse_carmen,
+)
+from tests.conftest import shared_data_dir
 
-LOG = Path("/work/shared/data/carmen/orebro-corrected.log.gz")
-needs_log = pytest.mark.skipif(not LOG.exists(), reason="shared CARMEN log not available")
+LOG = shared_data_dir() / "carmen" / "orebro-corrected.log.gz"
 
 
 def _count_independently():
@@ -27,7 +33,6 @@ def _count_independently():
     return counts, np.array(values)
 
 
-@needs_log
 def test_orebro_counts_ranges_and_no_return():
     counts, values = _count_independently()
     reader = parse_carmen(LOG)
@@ -38,6 +43,7 @@ def test_orebro_counts_ranges_and_no_return():
     assert len(odoms) == counts["ODOM"] == reader.counts["ODOM"]
     assert reader.counts["malformed"] == 0
     assert reader.counts["skipped"] == sum(v for k, v in counts.items() if k not in ("FLASER", "ODOM"))
+    assert reader.skipped_types == {"NEFF": counts["NEFF"]}
     ranges = np.concatenate([r.ranges for r in lasers])
     assert ranges.dtype == np.float32 and len(ranges) == len(values)
     finite = np.isfinite(ranges)
@@ -54,9 +60,8 @@ def test_orebro_counts_ranges_and_no_return():
     assert first.angles[-1] == pytest.approx(math.pi / 2, abs=1e-6)
 
 
-@needs_log
 def test_orebro_stamps_are_nanoseconds():
-    stamps = [r.stamp_ns for r in parse_carmen(LOG) if isinstance(r, OdomRecord)]
+    stamps = [r.ipc_ns for r in parse_carmen(LOG) if isinstance(r, OdomRecord)]
     assert all(isinstance(s, int) for s in stamps)
     with gzip.open(LOG, "rt") as f:
         second_odom = [ln for ln in f if ln.startswith("ODOM")][1].split()
@@ -88,11 +93,12 @@ def test_small_log_plain_and_gzip(tmp_path, compress):
     laser, odom = recs
     # PARAM says 4 m: 4.0 is no return, 2.5 is kept.
     np.testing.assert_array_equal(laser.ranges, np.array([1.0, np.inf, 2.5], np.float32))
-    assert laser.stamp_ns == 1_700_000_000_123_456_789
+    assert laser.ipc_ns == 1_700_000_000_123_456_789 and laser.logger_ns == 1_700_000_000_200_000_000
     assert laser.odom_pose == (0.1, 0.2, 0.3)
     assert laser.angle_increment == pytest.approx(math.pi / 2)  # 180 degrees over n - 1 = 2 gaps
     assert (odom.x, odom.y, odom.theta, odom.tv, odom.rv) == (1.0, 2.0, 0.5, 0.3, 0.1)
-    assert odom.stamp_ns == 12_500_000_000
+    assert odom.ipc_ns == 12_500_000_000 and odom.logger_ns == 12_600_000_000
+    assert reader.malformed_lines == [4, 6]
 
 
 def test_explicit_max_range_overrides_param():
@@ -108,3 +114,36 @@ def test_unreadable_file_raises_typed_error(tmp_path):
     bad.write_bytes(gzip.compress(SMALL.encode() * 50)[:-30])  # truncated stream
     with pytest.raises(CarmenReadError):
         list(parse_carmen(bad))
+
+
+ROBOTLASER = (
+    # type start fov res max acc rem n r1 r2 r3 m laser pose, robot pose, tv rv fsafe ssafe axis, times
+    "ROBOTLASER1 0 -1.5707963 3.1415926 1.5707963 3.5 0.01 0 3 1.0 3.5 2.0 0 "
+    "1 2 0.5 1.1 2.1 0.6 0.2 0.1 0.5 0.3 0.2 1.2e+09 host 1200000000.25\n"
+    "RLASER 3 1.0 2.0 3.0 0 0 0 0 0 0 1.5 host 1.6\n"
+    "RAWLASER1 3 1 2 3\n"
+    "ROBOTLASER1 0 -1.57 3.14 1.57 3.5 0.01 0 3 1.0 2.0\n"  # cut short: malformed
+)
+
+
+def test_robotlaser_and_rear_laser_records(tmp_path):
+    reader = parse_carmen(_write(tmp_path, ROBOTLASER, False))
+    front, rear = list(reader)
+    assert front.laser == "front" and rear.laser == "rear"
+    # ROBOTLASER1 states its own start angle, resolution and maximum range
+    assert front.angle_min == pytest.approx(-math.pi / 2, abs=1e-6)
+    assert front.angle_increment == pytest.approx(math.pi / 2, abs=1e-6)
+    np.testing.assert_array_equal(front.ranges, np.array([1.0, np.inf, 2.0], np.float32))
+    assert front.pose == (1.0, 2.0, 0.5) and front.odom_pose == (1.1, 2.1, 0.6)
+    assert front.ipc_ns == 1_200_000_000_000_000_000 and front.logger_ns == 1_200_000_000_250_000_000
+    # the rear laser looks backwards: its first beam points at pi - fov / 2
+    assert rear.angle_min == pytest.approx(math.pi / 2)
+    assert reader.counts["ROBOTLASER1"] == 1 and reader.counts["RLASER"] == 1
+    assert reader.skipped_types == {"RAWLASER1": 1} and reader.malformed_lines == [4]
+
+
+def test_a_file_that_is_not_carmen_is_refused(tmp_path):
+    not_carmen = tmp_path / "notes.txt"
+    not_carmen.write_text("hello world\nthis is not a laser log\n")
+    with pytest.raises(CarmenFormatError, match="not a CARMEN log"):
+        list(parse_carmen(not_carmen))
