@@ -1,359 +1,278 @@
-"""The wire codec behind every antnav message: declared fields, msgpack maps, raw arrays.
+"""antnav's wire codec on msgspec (DESIGN.md, "Messages"; docs/conventions.md, "Message types in code").
 
-A message type is a frozen dataclass whose fields each carry a `Field` spec in their
-metadata. The same spec drives `encode`, `decode` (with validation) and the JSON Schema,
-so the three cannot drift apart (STYLE.md 5).
-
-Wire form: a msgpack map ``{"_type": "Scan", "_v": 1, <field>: <value>, ...}``. Arrays
-travel as ``{"dtype": "<f4", "shape": [n], "data": <bytes>}``, little-endian, C order.
-"""
-from __future__ import annotations
-
-import dataclasses
+Message types are frozen `msgspec.Struct`s under `Message`, their fields declared with `Int`, `Float`, `Str`,
+`Bool`, `Map` and `Array` (type, doc and constraints at once): one declaration drives `encode`, `decode`
+(whose every refusal is one `MessageError`) and `json_schema` (STYLE.md 5)."""
+import functools
 import math
-import threading
-from dataclasses import dataclass
-from typing import Any, ClassVar
+import re
+import typing
+from typing import Annotated, Any, ClassVar
 
-import msgpack
+import msgspec
 import numpy as np
 
-# Largest payload any decoder accepts. A 720-beam scan is ~6 KB; a 201x201 grid ~40 KB.
-MAX_PAYLOAD_BYTES = 4 * 1024 * 1024
+MAX_PAYLOAD_BYTES = 4 * 1024 * 1024  # the largest payload accepted (a 720-beam scan is ~3 KB, a 201x201 grid ~40 KB)
+MAX_DIM = 2**32 - 1  # the longest array axis: what one msgpack bin holds (it bounds empty arrays too)
 
 
 class MessageError(ValueError):
     """The one error every decoder raises for bad input. `kind` says which check failed."""
 
-    KINDS = (
-        "not_msgpack",
-        "truncated",
-        "not_a_map",
-        "wrong_type",
-        "unknown_version",
-        "missing_field",
-        "wrong_field_type",
-        "not_finite",
-        "array_mismatch",
-        "too_large",
-        "out_of_range",
-    )
+    KINDS = ("not_msgpack", "truncated", "not_a_map", "wrong_type", "unknown_version", "missing_field",
+             "wrong_field_type", "not_finite", "array_mismatch", "too_large", "out_of_range")
 
     def __init__(self, kind: str, detail: str):
         assert kind in self.KINDS, kind
         super().__init__(f"{kind}: {detail}")
-        self.kind = kind
-        self.detail = detail
+        self.kind, self.detail = kind, detail
 
 
-@dataclass(frozen=True)
-class Field:
-    """How one dataclass field travels and is checked.
-
-    kind: "int", "float", "str", "bool", "array", "map" (str -> scalar), "str_list".
-    finite: for floats, NaN and +-inf are refused. For float arrays, `finite=False`
-    admits them (a scan's no-return is inf, an invalid reading NaN).
-    """
-
-    kind: str
-    doc: str
-    finite: bool = True
-    dtype: str | None = None  # arrays: numpy dtype string, little-endian, e.g. "<f4"
-    ndim: int | None = None  # arrays: number of dimensions
-    inner: int | None = None  # arrays: required size of the last axis (e.g. 2 for points)
-    minimum: float | None = None
-    maximum: float | None = None
+def _fail(kind: str, cls: type, name: str, detail: str) -> MessageError:
+    return MessageError(kind, f"{cls.TYPE}.{name}: {detail}")
 
 
-def field(kind: str, doc: str, default: Any = dataclasses.MISSING, **spec) -> Any:
-    meta = {"spec": Field(kind=kind, doc=doc, **spec)}
-    if default is dataclasses.MISSING:
-        return dataclasses.field(metadata=meta)
-    if isinstance(default, np.ndarray) and default.size == 0:
-        # an empty array holds nothing to change: one read-only instance serves every message
-        empty = default.copy()
-        empty.flags.writeable = False
-        return dataclasses.field(default_factory=lambda: empty, metadata=meta)
-    if isinstance(default, (dict, list, np.ndarray)):
-        return dataclasses.field(default_factory=lambda d=default: _copy(d), metadata=meta)
-    return dataclasses.field(default=default, metadata=meta)
+class _Float:
+    # Not msgspec's `ge`, which calls NaN out of range where the contract says not_finite.
+    def __init__(self, minimum: float | None):
+        self.minimum = minimum
+
+    def check(self, cls, name, value):
+        if not math.isfinite(value):
+            raise _fail("not_finite", cls, name, f"{value} is not finite")
+        if self.minimum is not None and value < self.minimum:
+            raise _fail("out_of_range", cls, name, f"{value} < {self.minimum}")
+        return value
 
 
-def _copy(value):
-    if isinstance(value, np.ndarray):
-        return value.copy()
-    return type(value)(value)
+class _Map:
+    def check(self, cls, name, value):
+        for key, item in value.items():  # msgspec has checked the keys (str) and items (scalars)
+            if isinstance(item, float) and not math.isfinite(item):
+                raise _fail("not_finite", cls, f"{name}[{key!r}]", f"{item} is not finite")
+        return value
 
 
-def array(dtype: str, ndim: int, doc: str, inner: int | None = None, finite: bool = True, **kw) -> Any:
-    return field("array", doc, dtype=dtype, ndim=ndim, inner=inner, finite=finite, **kw)
-
-
-def message(cls):
-    """Class decorator of every message type: a frozen dataclass, with its `__init__`, `to_wire`
-    and `from_wire` generated from its field specs (messages/fastcodec.py), and where the type
-    has a fixed layout (messages/layout.py), the `encode` and `decode` of that layout."""
-    from .fastcodec import compile_init, compile_wire_functions
-    from .layout import compile_layout, has_layout
-
-    cls = dataclass(frozen=True)(cls)
-    cls.__init__, cls._INIT_SOURCE = compile_init(cls)
-    to_wire, from_wire, cls._WIRE_SOURCE = compile_wire_functions(cls)
-    cls.to_wire = to_wire
-    cls.from_wire = staticmethod(from_wire)
-    if has_layout(cls):
-        encode, decode, read, cls._LAYOUT_SOURCE = compile_layout(cls, Message.encode_map, cls.decode_map)
-        cls.encode = encode
-        cls.decode = staticmethod(decode)
-        cls._read_layout = staticmethod(read)
-    return cls
-
-
-class Message:
-    """Mixin of the message dataclasses: `TYPE`, `VERSION`, and the codec. Declare each type with
-    `@message`, which generates its `to_wire` and `from_wire`."""
-
-    TYPE: ClassVar[str]
-    VERSION: ClassVar[int] = 1
-    TOPIC: ClassVar[str]  # default topic under antnav/<robot>/
-    # the reader of the type's fixed layout (messages/layout.py): payload -> message, or None
-    _read_layout: ClassVar[Any] = None
-    _LAYOUT_SOURCE: ClassVar[str] = ""
-
-    # -- encode -------------------------------------------------------------
-    def to_wire(self) -> dict:
-        """The msgpack-ready map of this message."""
-        raise TypeError(f"{type(self).__name__} is not declared with @message")
-
-    def encode(self) -> bytes:
-        """The payload: the type's fixed layout where it has one, else the map as msgpack writes it."""
-        return self.encode_map()
-
-    def encode_map(self) -> bytes:
-        """The map of `to_wire()` as msgpack writes it (the general form; any reader reads both)."""
-        return _packer().pack(self.to_wire())
-
-    # -- decode -------------------------------------------------------------
-    @classmethod
-    def decode(cls, payload: bytes | bytearray | memoryview, max_bytes: int = MAX_PAYLOAD_BYTES):
-        """The message of a payload, every field checked; MessageError if anything is wrong. (A type
-        with a fixed layout has a generated decode that reads that layout at once, and hands any
-        other payload to `decode_map`.)"""
-        if type(payload) is not bytes:
-            payload = bytes(payload)
-        if len(payload) > max_bytes:
-            raise MessageError("too_large", f"{len(payload)} bytes > limit {max_bytes}")
-        return cls.decode_map(payload)
-
-    @classmethod
-    def decode_map(cls, payload: bytes):
-        """The general path of `decode` (size already checked): the msgpack map, then `from_wire`."""
-        try:
-            wire = _unpackb(payload)
-        except Exception as exc:
-            raise _unpack_error(exc) from None
-        return cls.from_wire(wire)
-
-    @classmethod
-    def from_wire(cls, wire: Any):
-        """The message of a decoded wire map, every field checked; MessageError if any is bad."""
-        raise TypeError(f"{cls.__name__} is not declared with @message")
-
-    # -- schema -------------------------------------------------------------
-    @classmethod
-    def json_schema(cls) -> dict:
-        props: dict[str, Any] = {
-            "_type": {"const": cls.TYPE},
-            "_v": {"const": cls.VERSION},
-        }
-        required = ["_type", "_v"]
-        for f in dataclasses.fields(cls):  # type: ignore[arg-type]
-            spec: Field = f.metadata["spec"]
-            props[f.name] = _schema_of(spec)
-            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-                required.append(f.name)
-        return {
-            "$schema": "https://json-schema.org/draft/2020-12/schema",
-            "title": f"antnav.{cls.TYPE}",
-            "description": (cls.__doc__ or "").strip(),
-            "type": "object",
-            "properties": props,
-            "required": required,
-            "x-antnav-version": cls.VERSION,
-            "x-encoding": "msgpack; arrays are maps of dtype, shape and little-endian raw bytes",
-        }
-
-
-# ------------------------------------------------------------------------------ encode and decode helpers
-_PACKERS = threading.local()
-
-
-def _packer() -> msgpack.Packer:
-    """One reusable packer per thread (msgpack.packb builds and frees a new one per call)."""
-    packer = getattr(_PACKERS, "packer", None)
-    if packer is None:
-        packer = _PACKERS.packer = msgpack.Packer(use_bin_type=True)
-    return packer
-
-
+# Read-only empty arrays by (dtype, *shape): optional array fields' defaults, also what decodes for their shape.
 _EMPTY: dict[tuple, np.ndarray] = {}
 
 
-def _empty(dtype: np.dtype, shape: list) -> np.ndarray:
-    """A read-only empty array of this dtype and shape, shared (it has no element to change)."""
-    key = (dtype.str, *shape)
-    arr = _EMPTY.get(key)
-    if arr is None:
-        arr = np.zeros(shape, dtype)
-        arr.flags.writeable = False
-        if len(_EMPTY) < 64:  # bounded: a peer sending ever new empty shapes must not grow it
-            _EMPTY[key] = arr
-    return arr
+class _Array:
+    def __init__(self, dtype: str, ndim: int, inner: int | None, finite: bool):
+        self.text, self.dtype, self.ndim, self.inner = dtype, np.dtype(dtype), ndim, inner
+        self.finite = finite and self.dtype.kind == "f"
+        self.axes = "(" + ", ".join(["n"] * (ndim - 1) + [str(inner or "n")]) + ")"  # for messages: (n, 2)
+
+    def check(self, cls, name, value):
+        # decoded arrays come checked but for finiteness; a constructor's list or other dtype is converted
+        arr = value if type(value) is np.ndarray and value.dtype == self.dtype else np.asarray(value, self.dtype)
+        if arr.ndim != self.ndim or (self.inner is not None and arr.shape[-1] != self.inner):
+            raise _fail("array_mismatch", cls, name, f"shape {arr.shape} is not {self.axes}")
+        if self.finite and not np.isfinite(arr).all():
+            raise _fail("not_finite", cls, name, "array holds NaN or inf")
+        return arr
+
+    def from_wire(self, wire: Any) -> np.ndarray:
+        """The array of a wire value, checked in the contract's order (msgspec adds the path to errors)."""
+        if (type(wire) is not dict or wire.keys() != {"dtype", "shape", "data"} or wire["dtype"] != self.text
+                or type(wire["data"]) is not bytes):
+            raise MessageError("wrong_field_type", f"expected a map {{dtype: {self.text!r}, shape, data: bytes}}")
+        shape, data = wire["shape"], wire["data"]  # sizes bounded before numpy sees them, bools refused
+        if type(shape) is not list or len(shape) != self.ndim or not all(
+                type(s) is int and 0 <= s <= MAX_DIM for s in shape) or self.inner not in (None, shape[-1]):
+            raise MessageError("array_mismatch", f"shape {shape!r} is not {self.axes}, sizes up to {MAX_DIM}")
+        if math.prod(shape) * self.dtype.itemsize != len(data):
+            raise MessageError("array_mismatch", f"{len(data)} bytes for shape {shape} of {self.text}")
+        # over the bin's own bytes (msgspec copies it), not the payload: aligned as numpy and numba expect; read-only
+        arr = np.frombuffer(data, self.dtype).reshape(shape) if self.ndim > 1 else np.frombuffer(data, self.dtype)
+        return _EMPTY.get((self.dtype, *shape), arr) if not data else arr
+
+    def schema(self) -> dict:
+        size = {"type": "integer", "minimum": 0, "maximum": MAX_DIM}
+        shape = {"type": "array", "items": size, "minItems": self.ndim, "maxItems": self.ndim}
+        if self.inner is not None:
+            shape["prefixItems"] = [size] * (self.ndim - 1) + [{"const": self.inner}]
+        data = {"type": "string", "contentEncoding": "binary", "description": "raw little-endian bytes, C order"}
+        return {"type": "object", "properties": {"dtype": {"const": self.text}, "shape": shape, "data": data},
+                "required": ["dtype", "shape", "data"]}
 
 
-# msgpack >= 1.0 defaults, relied on: raw=False (strings come back as str) and strict_map_key=True
-# (map keys only str or bytes). Called without keywords, which msgpack would parse on every call.
-_unpackb = msgpack.unpackb
+class _ArrayType(type):
+    """The metaclass of an array field's type: one class per field, holding its `spec`, with every ndarray an
+    instance. So msgspec hands the wire value to the decoder's hook with it, and accepts the ndarray back."""
+
+    def __instancecheck__(cls, obj) -> bool:
+        return isinstance(obj, np.ndarray)
+
+
+def Int(doc: str, ge: int | None = None) -> Any:
+    """An int field; msgspec checks its type (a bool is none) and bound while decoding."""
+    return Annotated[int, msgspec.Meta(ge=ge, description=doc)]
+
+
+def Float(doc: str, ge: float | None = None) -> Any:
+    """A float field (an int on the wire becomes a float); finite, and at least `ge` if given."""
+    bound = None if ge is None else {"minimum": ge}
+    return Annotated[float, msgspec.Meta(description=doc, extra_json_schema=bound), _Float(ge)]
+
+
+def Str(doc: str) -> Any:
+    return Annotated[str, msgspec.Meta(description=doc)]
+
+
+def Bool(doc: str) -> Any:
+    return Annotated[bool, msgspec.Meta(description=doc)]
+
+
+def Map(doc: str) -> Any:
+    """A map of str to scalars (int, float, str, bool or nil), its floats finite."""
+    return Annotated[dict[str, int | float | str | bool | None], msgspec.Meta(description=doc), _Map()]
+
+
+def Array(dtype: str, ndim: int, doc: str, inner: int | None = None, finite: bool = True) -> Any:
+    """A numpy array field of `dtype` (a little-endian dtype string) with `ndim` axes, the last of size
+    `inner` if given; `finite=False` admits NaN and inf (a scan's invalid readings and no-returns)."""
+    spec = _Array(dtype, ndim, inner, finite)
+    kind = _ArrayType(f"Array[{dtype}, {ndim}]", (), {"spec": spec})
+    return Annotated[kind, msgspec.Meta(description=doc + ("" if finite else " (may hold NaN/inf)")), spec]
+
+
+def empty(dtype: str, *shape: int) -> Any:
+    """The default of an optional array field: one read-only empty array, shared by every message."""
+    arr = _EMPTY.setdefault((np.dtype(dtype), *shape), np.frombuffer(b"", dtype).reshape(shape))
+    return msgspec.field(default_factory=lambda: arr)  # a factory: msgspec's schema cannot show an array
+
+
+def _enc_hook(value: Any) -> Any:
+    if isinstance(value, np.ndarray):  # tobytes() writes C order, whatever the strides
+        return {"dtype": value.dtype.str, "shape": list(value.shape), "data": value.tobytes()}
+    if isinstance(value, np.generic):  # e.g. a np.float32 given for a float field
+        return value.item()
+    raise NotImplementedError(f"{type(value).__name__} cannot travel in a message")
+
+
+_ENCODER = msgspec.msgpack.Encoder(enc_hook=_enc_hook)
+
+
+class Message(msgspec.Struct, frozen=True, kw_only=True, tag_field="_type", tag=True):
+    """Base of every message type. Its tag, `TYPE`, is the class name (so renaming a class changes the
+    wire); `TOPIC` is its default topic under antnav/<robot>/."""
+
+    TYPE: ClassVar[str]
+    TOPIC: ClassVar[str]
+    VERSION: ClassVar[int] = 1
+    # (name, check) of each field whose annotation holds a check msgspec cannot make (`_Float`, `_Map`, `_Array`):
+    # `check(cls, name, value)` returns the value to keep or raises MessageError. In declaration order.
+    _CHECKS: ClassVar[tuple] = ()
+    # A type's next version sets VERSION and redeclares this field with that default.
+    version: int = msgspec.field(default=1, name="_v")
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        cls.TYPE = cls.__name__  # what tag=True writes (the struct config is not set up yet here)
+        hints = typing.get_type_hints(cls, include_extras=True)
+        cls._CHECKS = tuple((name, meta.check) for name, hint in hints.items()
+                            for meta in getattr(hint, "__metadata__", ()) if isinstance(meta, (_Float, _Map, _Array)))
+
+    def __post_init__(self):
+        # also after decoding: msgspec wraps a MessageError in its ValidationError, `_error` unwraps it
+        cls = type(self)
+        for name, check in cls._CHECKS:
+            value = getattr(self, name)
+            checked = check(cls, name, value)
+            if checked is not value:
+                msgspec.structs.force_setattr(self, name, checked)
+
+    def encode(self) -> bytes:
+        return _ENCODER.encode(self)
+
+    @classmethod
+    def decode(cls, payload: bytes | bytearray | memoryview, max_bytes: int = MAX_PAYLOAD_BYTES):
+        """The message of a payload, every field checked; MessageError if anything is wrong."""
+        payload, tag, version = _header(payload, max_bytes)
+        if tag != cls.TYPE or type(version) is not int or version != cls.VERSION:
+            kind = "wrong_type" if tag != cls.TYPE else "unknown_version"
+            raise _refused(payload, MessageError(kind, f"{tag!r} v{version!r}, not {cls.TYPE!r} v{cls.VERSION}"))
+        try:
+            return cls._decoder().decode(payload)
+        except (msgspec.DecodeError, RecursionError) as exc:  # ValidationError is a DecodeError
+            raise _refused(payload, _error(exc, cls.TYPE)) from None
+
+    @classmethod
+    @functools.cache
+    def _decoder(cls) -> msgspec.msgpack.Decoder:
+        return msgspec.msgpack.Decoder(cls, dec_hook=lambda kind, value: kind.spec.from_wire(value))
+
+    @classmethod
+    def json_schema(cls) -> dict:
+        """The type's JSON Schema (MCAP's channel schema): msgspec's, with the header as constants."""
+        schema = msgspec.json.schema(cls, schema_hook=lambda kind: kind.spec.schema())
+        out = schema["$defs"][schema["$ref"].rsplit("/", 1)[-1]]
+        out["properties"].update(_type={"const": cls.TYPE}, _v={"const": cls.VERSION})
+        return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": f"antnav.{cls.TYPE}",
+                "description": (cls.__doc__ or "").strip(), "type": "object", "properties": out["properties"],
+                "required": out["required"] + ["_v"], "x-antnav-version": cls.VERSION,
+                "x-encoding": "msgpack; arrays are maps of dtype, shape and little-endian raw bytes"}
+
+
+class _Header(msgspec.Struct):
+    """A payload's tag and version, Any-typed: its decode walks the payload and refuses only bad syntax."""
+
+    tag: Any = msgspec.field(default=None, name="_type")
+    version: Any = msgspec.field(default=None, name="_v")
+
+
+_HEADER = msgspec.msgpack.Decoder(_Header)
+_BOUND = re.compile(r"Expected `[^`]*` [<>]")  # msgspec's text for a Meta bound: "Expected `int` >= 0"
+
+
+def _error(exc: Exception, type_name: str = "") -> MessageError:
+    """The MessageError of what msgspec raised (a ValidationError on the fields of `type_name`)."""
+    text = "nested too deeply" if isinstance(exc, RecursionError) else str(exc)  # msgspec recurses per level
+    if not isinstance(exc, msgspec.ValidationError):  # "truncated": also a header promising more than follows
+        return MessageError("truncated" if "truncated" in text else "not_msgpack", text)
+    kind, _, detail = text.partition(": ")
+    if kind in MessageError.KINDS:  # a MessageError of __post_init__ or `_Array.from_wire`
+        return MessageError(kind, f"{type_name}: {detail}")
+    if text.startswith("Object missing required field"):
+        return MessageError("missing_field", f"{type_name}: {text}")
+    return MessageError("out_of_range" if _BOUND.match(text) else "wrong_field_type", f"{type_name}: {text}")
 
 
 def unpack(payload: bytes) -> Any:
     """msgpack bytes -> Python object, with the failures mapped to MessageError."""
     try:
-        return _unpackb(payload)
-    except Exception as exc:
-        raise _unpack_error(exc) from None
+        return msgspec.msgpack.decode(payload)
+    except (msgspec.DecodeError, RecursionError) as exc:
+        raise _error(exc) from None
 
 
-def _unpack_error(exc: Exception) -> MessageError:
-    """The MessageError for what msgpack raised."""
-    if isinstance(exc, msgpack.exceptions.ExtraData):
-        return MessageError("not_msgpack", f"trailing bytes after the message: {exc}")
-    if isinstance(exc, (ValueError, msgpack.exceptions.UnpackException)):
-        # OutOfData is a ValueError subclass in msgpack >= 1.0
-        # msgpack sizes its length limits from the buffer, so a header that promises more items
-        # than the bytes can hold ("exceeds max_..._len") is a truncated payload too.
-        text = str(exc).lower()
-        if isinstance(exc, msgpack.exceptions.OutOfData) or "incomplete" in text or "exceeds max" in text:
-            return MessageError("truncated", "payload ends inside a msgpack object")
-        return MessageError("not_msgpack", str(exc) or type(exc).__name__)
-    # msgpack raises TypeError etc. for odd extension types
-    return MessageError("not_msgpack", f"{type(exc).__name__}: {exc}")
+def _refused(payload: bytes, error: MessageError) -> MessageError:
+    """`error`, unless the payload is bad msgpack somewhere a check skipped (e.g. an unknown key): syntax first."""
+    unpack(payload)
+    return error
 
 
-def peek_type(payload: bytes) -> str:
+def _header(payload: Any, max_bytes: int) -> tuple[bytes, Any, Any]:
+    """(payload as bytes, its `_type`, its `_v`), None where absent; the size is checked first."""
+    payload = payload if type(payload) is bytes else bytes(payload)
+    if len(payload) > max_bytes:
+        raise MessageError("too_large", f"{len(payload)} bytes > limit {max_bytes}")
+    try:
+        head = _HEADER.decode(payload)
+    except msgspec.ValidationError as exc:
+        if str(exc).startswith("Expected `object`"):
+            raise _refused(payload, MessageError("not_a_map", str(exc))) from None
+        # a key that is no str: msgspec read every byte up to it, so no syntax fault comes earlier
+        raise MessageError("not_msgpack", f"map keys must be strings: {exc}") from None
+    except (msgspec.DecodeError, RecursionError) as exc:
+        raise _error(exc) from None
+    return payload, head.tag, head.version
+
+
+def peek_type(payload: bytes, max_bytes: int = MAX_PAYLOAD_BYTES) -> str:
     """The `_type` tag of a payload (for tools that see messages of any type)."""
-    wire = unpack(payload)
-    if not isinstance(wire, dict) or not isinstance(wire.get("_type"), str):
-        raise MessageError("not_a_map", "no _type tag")
-    return wire["_type"]
-
-
-def _fail(kind: str, type_name: str, name: str, detail: str):
-    raise MessageError(kind, f"{type_name}.{name}: {detail}")
-
-
-def _check(type_name: str, name: str, spec: Field, value: Any):
-    kind = spec.kind
-    if kind == "int":
-        if isinstance(value, bool) or not isinstance(value, int):
-            _fail("wrong_field_type", type_name, name, f"expected int, got {type(value).__name__}")
-    elif kind == "float":
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            _fail("wrong_field_type", type_name, name, f"expected float, got {type(value).__name__}")
-        value = float(value)
-        if spec.finite and not math.isfinite(value):
-            _fail("not_finite", type_name, name, f"{value} is not finite")
-    elif kind == "str":
-        if not isinstance(value, str):
-            _fail("wrong_field_type", type_name, name, f"expected str, got {type(value).__name__}")
-    elif kind == "bool":
-        if not isinstance(value, bool):
-            _fail("wrong_field_type", type_name, name, f"expected bool, got {type(value).__name__}")
-    elif kind == "map":
-        if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
-            _fail("wrong_field_type", type_name, name, "expected a map with string keys")
-        for k, v in value.items():
-            if isinstance(v, float) and not math.isfinite(v):
-                _fail("not_finite", type_name, f"{name}[{k!r}]", f"{v} is not finite")
-            if not isinstance(v, (int, float, str, bool)) and v is not None:
-                _fail("wrong_field_type", type_name, f"{name}[{k!r}]", "values must be scalars")
-    elif kind == "str_list":
-        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-            _fail("wrong_field_type", type_name, name, "expected a list of strings")
-    elif kind == "array":
-        value = _check_array(type_name, name, spec, value)
-    if spec.minimum is not None and kind in ("int", "float") and value < spec.minimum:
-        _fail("out_of_range", type_name, name, f"{value} < {spec.minimum}")
-    if spec.maximum is not None and kind in ("int", "float") and value > spec.maximum:
-        _fail("out_of_range", type_name, name, f"{value} > {spec.maximum}")
-    return value
-
-
-_DTYPES: dict[str, np.dtype] = {}
-
-
-def _dtype(text: str) -> np.dtype:
-    dt = _DTYPES.get(text)
-    if dt is None:
-        dt = _DTYPES[text] = np.dtype(text)
-    return dt
-
-
-def _check_array(type_name: str, name: str, spec: Field, value: Any) -> np.ndarray:
-    if not isinstance(value, dict) or set(value) != {"dtype", "shape", "data"}:
-        _fail("wrong_field_type", type_name, name, "expected an array map {dtype, shape, data}")
-    if value["dtype"] != spec.dtype:
-        _fail("wrong_field_type", type_name, name, f"dtype {value['dtype']!r}, expected {spec.dtype!r}")
-    shape = value["shape"]
-    if (
-        not isinstance(shape, list)
-        or len(shape) != spec.ndim
-        or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in shape)
-    ):
-        _fail("array_mismatch", type_name, name, f"shape {shape!r} is not {spec.ndim} non-negative ints")
-    if spec.inner is not None and shape[-1] != spec.inner:
-        _fail("array_mismatch", type_name, name, f"last axis {shape[-1]}, expected {spec.inner}")
-    data = value["data"]
-    if not isinstance(data, (bytes, bytearray)):
-        _fail("wrong_field_type", type_name, name, "array data must be bytes")
-    dtype = _dtype(spec.dtype)
-    count = math.prod(shape)
-    if count * dtype.itemsize != len(data):
-        _fail("array_mismatch", type_name, name, f"{len(data)} bytes for shape {shape} of {spec.dtype}")
-    arr = np.frombuffer(bytes(data), dtype=dtype).reshape(shape)
-    if spec.finite and arr.dtype.kind == "f" and not np.isfinite(arr).all():
-        _fail("not_finite", type_name, name, "array holds NaN or inf")
-    return arr
-
-
-_JSON_TYPES = {"int": "integer", "float": "number", "str": "string", "bool": "boolean"}
-
-
-def _schema_of(spec: Field) -> dict:
-    if spec.kind in _JSON_TYPES:
-        out: dict[str, Any] = {"type": _JSON_TYPES[spec.kind], "description": spec.doc}
-        if spec.minimum is not None:
-            out["minimum"] = spec.minimum
-        if spec.maximum is not None:
-            out["maximum"] = spec.maximum
-        return out
-    if spec.kind == "map":
-        return {
-            "type": "object",
-            "description": spec.doc,
-            "additionalProperties": {"type": ["number", "string", "boolean", "null"]},
-        }
-    if spec.kind == "str_list":
-        return {"type": "array", "items": {"type": "string"}, "description": spec.doc}
-    shape_items: dict[str, Any] = {"type": "integer", "minimum": 0}
-    shape: dict[str, Any] = {"type": "array", "items": shape_items, "minItems": spec.ndim, "maxItems": spec.ndim}
-    return {
-        "type": "object",
-        "description": spec.doc + (" (may hold NaN/inf)" if not spec.finite else ""),
-        "properties": {
-            "dtype": {"const": spec.dtype},
-            "shape": shape,
-            "data": {"type": "string", "contentEncoding": "binary", "description": "raw little-endian bytes, C order"},
-        },
-        "required": ["dtype", "shape", "data"],
-    }
+    payload, tag, _ = _header(payload, max_bytes)
+    if type(tag) is not str:
+        raise _refused(payload, MessageError("not_a_map", "no _type tag"))
+    return tag

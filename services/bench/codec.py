@@ -8,10 +8,9 @@ For a 720-beam `Scan`, in this process, two ways:
   messages (5 ms at 200 Hz), and on a shared machine the caches are mostly cold again by then;
   this is the cost a hop pays.
 
-What is timed: building the message; `encode()` (the fixed layout, messages/layout.py) and, for
-comparison, `encode_map()` (the same map as msgpack writes it); build + encode + `Service.publish`
-onto a transport that keeps the payload; `decode()` of each of the two forms (the layout's reader,
-and the general path: the msgpack map and `from_wire`); and a service's whole receive path on a running
+What is timed: building the message (its checks included); `encode()` and `decode()` (msgspec's
+msgpack encoder and decoder, every field checked, messages/codec.py); build + encode +
+`Service.publish` onto a transport that keeps the payload; and a service's whole receive path on a running
 service (the subscription callback to the start of the handler, decode included; handled at once
 when the service is idle, as it nearly always is here). For scale,
 the raw equivalents of `antnav bench transport`: the raw sender's `struct.pack` + payload, and
@@ -97,8 +96,7 @@ def run_bench(samples: int, flush_mb: float) -> dict:
     ranges = np.full(BEAMS, 3.0, np.float32)
     sender = Service(ServiceConfig(service="bench_codec_sender", robot="bench"), _KeepTransport())
     msg = _scan(ranges)
-    payload = msg.encode()  # the fixed layout (messages/layout.py)
-    general = msg.encode_map()  # the same map as msgpack writes it: decoded by the general path
+    payload = msg.encode()
     pad = bytes(len(payload) - 8)
 
     def send():
@@ -123,11 +121,8 @@ def run_bench(samples: int, flush_mb: float) -> dict:
         rows = {
             "build": (warm_us(lambda: _scan(ranges)), flushed_us(lambda: _scan(ranges), samples, flush)),
             "encode": (warm_us(msg.encode), flushed_us(msg.encode, samples, flush)),
-            "encode_map": (warm_us(msg.encode_map), flushed_us(msg.encode_map, samples, flush)),
             "build_encode_publish": (warm_us(send), flushed_us(send, samples, flush)),
             "decode": (warm_us(lambda: Scan.decode(payload)), flushed_us(lambda: Scan.decode(payload), samples, flush)),
-            "decode_map": (warm_us(lambda: Scan.decode(general)),
-                           flushed_us(lambda: Scan.decode(general), samples, flush)),
             "receive_to_handler": (warm_us(receive),
                                    flushed_us(receive, samples, flush, end_ns=lambda: receiver.handled_ns)),
             "raw_send": (warm_us(lambda: struct.pack("<q", time.time_ns()) + pad),
@@ -144,11 +139,9 @@ def run_bench(samples: int, flush_mb: float) -> dict:
 
 LABELS = {
     "build": "build the Scan",
-    "encode": "encode() (fixed layout)",
-    "encode_map": "encode_map() (msgpack's own form)",
+    "encode": "encode()",
     "build_encode_publish": "build + encode + Service.publish",
-    "decode": "decode() of the fixed layout",
-    "decode_map": "decode() of msgpack's own form (general path)",
+    "decode": "decode() (every field checked)",
     "receive_to_handler": "subscription callback -> handler (decode included)",
     "raw_send": "raw: struct.pack + payload",
     "raw_receive": "raw: read the stamp",

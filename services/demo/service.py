@@ -6,7 +6,7 @@ they show the shell at work (liveliness, status, rates) and serve the integratio
 """
 from __future__ import annotations
 
-import dataclasses
+import msgspec
 
 from messages import ALL_TYPES
 from messages.examples import example_messages
@@ -25,8 +25,8 @@ class Talker(Service):
     def tick(self) -> None:
         stamp = self.now_ns()
         for msg in example_messages(stamp=stamp, seed=self.count):
-            if "seq" in {f.name for f in dataclasses.fields(msg)}:
-                msg = dataclasses.replace(msg, seq=self.count)
+            if "seq" in {f.name for f in msgspec.structs.fields(msg)}:
+                msg = msgspec.structs.replace(msg, seq=self.count)
             self.publish(msg.TOPIC, msg)
         self.count += 1
 

@@ -18,12 +18,12 @@ in the health report and the backend reconnects.
 """
 from __future__ import annotations
 
-import dataclasses
 import logging
 import threading
 import time
 from dataclasses import dataclass
 
+import msgspec
 import numpy as np
 
 from messages import MessageError, Scan
@@ -175,7 +175,7 @@ class LidarService(Service):
             self.log(logging.WARNING, "replay", f"lidar: a recorded scan does not decode: {exc}")
             return
         if self.params.restamp:
-            scan = dataclasses.replace(scan, stamp=self.now_ns(), seq=self.seq)
+            scan = msgspec.structs.replace(scan, stamp=self.now_ns(), seq=self.seq)
         self.seq += 1
         self.replayed += 1
         self.publish("scan", scan)

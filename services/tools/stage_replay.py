@@ -10,11 +10,11 @@ the first difference) and exits 0 only if every output matched.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 from typing import Any, Iterable
 
+import msgspec
 import numpy as np
 import yaml
 
@@ -36,7 +36,7 @@ def first_difference(a, b, ignore: Iterable[str] = ()) -> str | None:
     """None if the two messages agree on every field (arrays exactly, NaN equal to NaN)."""
     if type(a) is not type(b):
         return f"type {type(a).__name__} != {type(b).__name__}"
-    for f in dataclasses.fields(a):
+    for f in msgspec.structs.fields(a):
         if f.name in ignore:
             continue
         va, vb = getattr(a, f.name), getattr(b, f.name)

@@ -1,10 +1,10 @@
 """Message contract: round trips, schemas, and one test per kind of bad input."""
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import msgpack
+import msgspec
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -22,7 +22,7 @@ def samples() -> list[m.Message]:
 
 def assert_same(a, b):
     assert type(a) is type(b)
-    for f in dataclasses.fields(a):
+    for f in msgspec.structs.fields(a):
         va, vb = getattr(a, f.name), getattr(b, f.name)
         if isinstance(va, np.ndarray):
             assert va.dtype == vb.dtype and va.shape == vb.shape
@@ -47,11 +47,10 @@ def test_every_type_has_a_sample_and_a_topic():
 def test_schema_matches_fields(cls):
     schema = cls.json_schema()
     json.dumps(schema)  # serialisable, as MCAP needs it
-    names = {f.name for f in dataclasses.fields(cls)}
+    names = {f.encode_name for f in msgspec.structs.fields(cls)}
     assert set(schema["properties"]) == names | {"_type", "_v"}
     assert schema["properties"]["_type"]["const"] == cls.TYPE
-    required_fields = {f.name for f in dataclasses.fields(cls)
-                       if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING}
+    required_fields = {f.encode_name for f in msgspec.structs.fields(cls) if f.required}
     assert set(schema["required"]) == required_fields | {"_type", "_v"}
 
 
