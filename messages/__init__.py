@@ -14,8 +14,7 @@ def decode_any(payload: bytes, max_bytes: int = MAX_PAYLOAD_BYTES):
     return cls.decode(payload, max_bytes)
 
 
-__all__ = [
-    "ALL_TYPES", "BY_NAME", "BY_TOPIC", "CmdVel", "Event", "Goal", "Grid", "Health", "MAX_PAYLOAD_BYTES", "Message",
-    "MessageError", "Odometry", "Path", "Scan", "SimState", "SubGoal", "WheelCmd", "WheelTicks", "alive_key",
-    "decode_any", "param_key", "peek_type", "robot_wildcard", "split_key", "status_key", "topic_key",
-]
+__all__ = ["ALL_TYPES", "BY_NAME", "BY_TOPIC", "CmdVel", "Event", "Goal", "Grid", "Health", "MAX_PAYLOAD_BYTES",
+           "Message", "MessageError", "Odometry", "Path", "Scan", "SimState", "SubGoal", "WheelCmd", "WheelTicks",
+           "alive_key", "decode_any", "param_key", "peek_type", "robot_wildcard", "split_key", "status_key",
+           "topic_key"]

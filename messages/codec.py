@@ -28,33 +28,30 @@ class MessageError(ValueError):
         self.kind, self.detail = kind, detail
 
 
-def _fail(kind: str, cls: type, name: str, detail: str) -> MessageError:
-    return MessageError(kind, f"{cls.TYPE}.{name}: {detail}")
-
-
 class _Float:
     # Not msgspec's `ge`, which calls NaN out of range where the contract says not_finite.
     def __init__(self, minimum: float | None):
         self.minimum = minimum
 
-    def check(self, cls, name, value):
+    def check(self, where, value):
         if not math.isfinite(value):
-            raise _fail("not_finite", cls, name, f"{value} is not finite")
+            raise MessageError("not_finite", f"{where}: {value} is not finite")
         if self.minimum is not None and value < self.minimum:
-            raise _fail("out_of_range", cls, name, f"{value} < {self.minimum}")
+            raise MessageError("out_of_range", f"{where}: {value} < {self.minimum}")
         return value
 
 
 class _Map:
-    def check(self, cls, name, value):
+    def check(self, where, value):
         for key, item in value.items():  # msgspec has checked the keys (str) and items (scalars)
             if isinstance(item, float) and not math.isfinite(item):
-                raise _fail("not_finite", cls, f"{name}[{key!r}]", f"{item} is not finite")
+                raise MessageError("not_finite", f"{where}[{key!r}]: {item} is not finite")
         return value
 
 
 # Read-only empty arrays by (dtype, *shape): optional array fields' defaults, also what decodes for their shape.
 _EMPTY: dict[tuple, np.ndarray] = {}
+_DTYPE_TEXT: dict[np.dtype, str] = {}  # the declared dtypes' strings (numpy builds `dtype.str` anew per call)
 
 
 class _Array:
@@ -62,14 +59,15 @@ class _Array:
         self.text, self.dtype, self.ndim, self.inner = dtype, np.dtype(dtype), ndim, inner
         self.finite = finite and self.dtype.kind == "f"
         self.axes = "(" + ", ".join(["n"] * (ndim - 1) + [str(inner or "n")]) + ")"  # for messages: (n, 2)
+        _DTYPE_TEXT[self.dtype] = dtype
 
-    def check(self, cls, name, value):
+    def check(self, where, value):
         # decoded arrays come checked but for finiteness; a constructor's list or other dtype is converted
         arr = value if type(value) is np.ndarray and value.dtype == self.dtype else np.asarray(value, self.dtype)
         if arr.ndim != self.ndim or (self.inner is not None and arr.shape[-1] != self.inner):
-            raise _fail("array_mismatch", cls, name, f"shape {arr.shape} is not {self.axes}")
+            raise MessageError("array_mismatch", f"{where}: shape {arr.shape} is not {self.axes}")
         if self.finite and not np.isfinite(arr).all():
-            raise _fail("not_finite", cls, name, "array holds NaN or inf")
+            raise MessageError("not_finite", f"{where}: array holds NaN or inf")
         return arr
 
     def from_wire(self, wire: Any) -> np.ndarray:
@@ -132,9 +130,8 @@ def Map(doc: str) -> Any:
 def Array(dtype: str, ndim: int, doc: str, inner: int | None = None, finite: bool = True) -> Any:
     """A numpy array field of `dtype` (a little-endian dtype string) with `ndim` axes, the last of size
     `inner` if given; `finite=False` admits NaN and inf (a scan's invalid readings and no-returns)."""
-    spec = _Array(dtype, ndim, inner, finite)
-    kind = _ArrayType(f"Array[{dtype}, {ndim}]", (), {"spec": spec})
-    return Annotated[kind, msgspec.Meta(description=doc + ("" if finite else " (may hold NaN/inf)")), spec]
+    kind = _ArrayType(f"Array[{dtype}, {ndim}]", (), {"spec": _Array(dtype, ndim, inner, finite)})
+    return Annotated[kind, msgspec.Meta(description=doc + ("" if finite else " (may hold NaN/inf)")), kind.spec]
 
 
 def empty(dtype: str, *shape: int) -> Any:
@@ -145,7 +142,8 @@ def empty(dtype: str, *shape: int) -> Any:
 
 def _enc_hook(value: Any) -> Any:
     if isinstance(value, np.ndarray):  # tobytes() writes C order, whatever the strides
-        return {"dtype": value.dtype.str, "shape": list(value.shape), "data": value.tobytes()}
+        dtype = _DTYPE_TEXT.get(value.dtype) or value.dtype.str
+        return {"dtype": dtype, "shape": list(value.shape), "data": value.tobytes()}
     if isinstance(value, np.generic):  # e.g. a np.float32 given for a float field
         return value.item()
     raise NotImplementedError(f"{type(value).__name__} cannot travel in a message")
@@ -155,14 +153,13 @@ _ENCODER = msgspec.msgpack.Encoder(enc_hook=_enc_hook)
 
 
 class Message(msgspec.Struct, frozen=True, kw_only=True, tag_field="_type", tag=True):
-    """Base of every message type. Its tag, `TYPE`, is the class name (so renaming a class changes the
-    wire); `TOPIC` is its default topic under antnav/<robot>/."""
+    """Base of every message type: its tag `TYPE` is the class name (renaming changes the wire), `TOPIC` its topic."""
 
     TYPE: ClassVar[str]
     TOPIC: ClassVar[str]
     VERSION: ClassVar[int] = 1
-    # (name, check) of each field whose annotation holds a check msgspec cannot make (`_Float`, `_Map`, `_Array`):
-    # `check(cls, name, value)` returns the value to keep or raises MessageError. In declaration order.
+    # (name, "Type.name", check) per field whose annotation holds a `_Float`, `_Map` or `_Array`, in declaration
+    # order: the checks msgspec cannot make. `check(where, value)` returns the value to keep or raises MessageError.
     _CHECKS: ClassVar[tuple] = ()
     # A type's next version sets VERSION and redeclares this field with that default.
     version: int = msgspec.field(default=1, name="_v")
@@ -171,15 +168,14 @@ class Message(msgspec.Struct, frozen=True, kw_only=True, tag_field="_type", tag=
         super().__init_subclass__(**kwargs)
         cls.TYPE = cls.__name__  # what tag=True writes (the struct config is not set up yet here)
         hints = typing.get_type_hints(cls, include_extras=True)
-        cls._CHECKS = tuple((name, meta.check) for name, hint in hints.items()
+        cls._CHECKS = tuple((name, f"{cls.TYPE}.{name}", meta.check) for name, hint in hints.items()
                             for meta in getattr(hint, "__metadata__", ()) if isinstance(meta, (_Float, _Map, _Array)))
 
     def __post_init__(self):
         # also after decoding: msgspec wraps a MessageError in its ValidationError, `_error` unwraps it
-        cls = type(self)
-        for name, check in cls._CHECKS:
+        for name, where, check in self._CHECKS:
             value = getattr(self, name)
-            checked = check(cls, name, value)
+            checked = check(where, value)
             if checked is not value:
                 msgspec.structs.force_setattr(self, name, checked)
 
@@ -195,7 +191,7 @@ class Message(msgspec.Struct, frozen=True, kw_only=True, tag_field="_type", tag=
             raise _refused(payload, MessageError(kind, f"{tag!r} v{version!r}, not {cls.TYPE!r} v{cls.VERSION}"))
         try:
             return cls._decoder().decode(payload)
-        except (msgspec.DecodeError, RecursionError) as exc:  # ValidationError is a DecodeError
+        except _SYNTAX as exc:
             raise _refused(payload, _error(exc, cls.TYPE)) from None
 
     @classmethod
@@ -223,13 +219,17 @@ class _Header(msgspec.Struct):
 
 
 _HEADER = msgspec.msgpack.Decoder(_Header)
+# What msgspec raises for bad msgpack: DecodeError (ValidationError too), RecursionError for deep nesting, and
+# in older msgspec (0.19) UnicodeDecodeError for bad UTF-8 and TypeError for an unhashable map key.
+_SYNTAX = (msgspec.DecodeError, RecursionError, UnicodeDecodeError, TypeError)
 _BOUND = re.compile(r"Expected `[^`]*` [<>]")  # msgspec's text for a Meta bound: "Expected `int` >= 0"
 
 
-def _error(exc: Exception, type_name: str = "") -> MessageError:
-    """The MessageError of what msgspec raised (a ValidationError on the fields of `type_name`)."""
+def _error(exc: Exception, type_name: str | None = None) -> MessageError:
+    """The MessageError of what msgspec raised: bad msgpack, or with `type_name`, a ValidationError on its fields."""
     text = "nested too deeply" if isinstance(exc, RecursionError) else str(exc)  # msgspec recurses per level
-    if not isinstance(exc, msgspec.ValidationError):  # "truncated": also a header promising more than follows
+    if type_name is None or not isinstance(exc, msgspec.ValidationError):  # bad msgpack (or a bad timestamp)
+        # "truncated" also where a header promises more items or bytes than follow
         return MessageError("truncated" if "truncated" in text else "not_msgpack", text)
     kind, _, detail = text.partition(": ")
     if kind in MessageError.KINDS:  # a MessageError of __post_init__ or `_Array.from_wire`
@@ -243,7 +243,7 @@ def unpack(payload: bytes) -> Any:
     """msgpack bytes -> Python object, with the failures mapped to MessageError."""
     try:
         return msgspec.msgpack.decode(payload)
-    except (msgspec.DecodeError, RecursionError) as exc:
+    except _SYNTAX as exc:
         raise _error(exc) from None
 
 
@@ -263,9 +263,9 @@ def _header(payload: Any, max_bytes: int) -> tuple[bytes, Any, Any]:
     except msgspec.ValidationError as exc:
         if str(exc).startswith("Expected `object`"):
             raise _refused(payload, MessageError("not_a_map", str(exc))) from None
-        # a key that is no str: msgspec read every byte up to it, so no syntax fault comes earlier
-        raise MessageError("not_msgpack", f"map keys must be strings: {exc}") from None
-    except (msgspec.DecodeError, RecursionError) as exc:
+        # a key that is no str, or a bad timestamp: msgspec read every byte up to it, so no fault comes earlier
+        raise MessageError("not_msgpack", str(exc)) from None
+    except _SYNTAX as exc:
         raise _error(exc) from None
     return payload, head.tag, head.version
 

@@ -74,6 +74,12 @@ def same(a, b) -> bool:
     return type(a) is type(b) and a == b
 
 
+def remake(msg, **changes):
+    """A copy of `msg` with `changes`, through the constructor (which converts and checks them; so does
+    msgspec.structs.replace from msgspec 0.21, not before)."""
+    return type(msg)(**{**{f.name: getattr(msg, f.name) for f in msgspec.structs.fields(msg)}, **changes})
+
+
 def assert_same(a, b):
     assert type(a) is type(b)
     for f in msgspec.structs.fields(a):
@@ -326,37 +332,37 @@ def test_array_values_are_converted_to_the_declared_dtype():
     back = m.Scan.decode(scan.encode())
     assert back.ranges.tolist() == [1.0, 2.0, 3.0] and back.intensities.tolist() == [1.0, 2.0, 3.0]
     strided = np.arange(20, dtype=np.float32)[::2]  # not contiguous: written in C order
-    out = m.Scan.decode(msgspec.structs.replace(scan, ranges=strided).encode())
+    out = m.Scan.decode(remake(scan, ranges=strided).encode())
     np.testing.assert_array_equal(out.ranges, strided)
     transposed = np.arange(6, dtype=np.float32).reshape(2, 3).T  # Fortran order: C order on the wire
-    sim = msgspec.structs.replace(EXAMPLES[m.SimState], movers=transposed)
+    sim = remake(EXAMPLES[m.SimState], movers=transposed)
     np.testing.assert_array_equal(m.SimState.decode(sim.encode()).movers, transposed)
     kept = np.ones(3, np.float32)
-    assert msgspec.structs.replace(scan, ranges=kept).ranges is kept
+    assert remake(scan, ranges=kept).ranges is kept
     # what the decoder would refuse is refused when the message is made
     for bad, kind in ((np.zeros((2, 3), np.float32), "array_mismatch"), (np.zeros((2, 3)), "array_mismatch")):
         with pytest.raises(MessageError) as err:
-            msgspec.structs.replace(scan, ranges=bad)
+            remake(scan, ranges=bad)
         assert err.value.kind == kind
     with pytest.raises(MessageError) as err:
-        msgspec.structs.replace(EXAMPLES[m.Grid], points=np.array([[1.0, np.nan]], np.float32))
+        remake(EXAMPLES[m.Grid], points=np.array([[1.0, np.nan]], np.float32))
     assert err.value.kind == "not_finite"
     with pytest.raises(MessageError) as err:
-        msgspec.structs.replace(EXAMPLES[m.Grid], points=np.zeros((4, 3), np.float32))
+        remake(EXAMPLES[m.Grid], points=np.zeros((4, 3), np.float32))
     assert err.value.kind == "array_mismatch"
 
 
 def test_scalar_values_travel_as_the_wire_types():
     scan = EXAMPLES[m.Scan]
-    back = m.Scan.decode(msgspec.structs.replace(scan, range_min=0).encode())  # an int in a float field
+    back = m.Scan.decode(remake(scan, range_min=0).encode())  # an int in a float field
     assert type(back.range_min) is float and back.range_min == 0.0
-    back = m.Scan.decode(msgspec.structs.replace(scan, range_max=np.float32(3.0), seq=np.int64(7)).encode())
+    back = m.Scan.decode(remake(scan, range_max=np.float32(3.0), seq=np.int64(7)).encode())
     assert type(back.range_max) is float and back.range_max == 3.0 and type(back.seq) is int and back.seq == 7
-    wrong = msgspec.structs.replace(scan, range_min=True)  # a bool is written as it is, and refused
+    wrong = remake(scan, range_min=True)  # a bool is written as it is, and refused
     assert verdict(m.Scan, wrong.encode()) == "wrong_field_type"
     for bad in (math.nan, -1.0):
         with pytest.raises(MessageError):
-            msgspec.structs.replace(scan, range_min=bad)
+            remake(scan, range_min=bad)
 
 
 def test_shared_empty_defaults():
@@ -377,7 +383,7 @@ def test_shared_empty_defaults():
     with pytest.raises(ValueError):
         scan.intensities.resize(4)
     assert m.Scan.decode(scan.encode()).intensities is scan.intensities  # decoded empty: the same one
-    grid = msgspec.structs.replace(EXAMPLES[m.Grid], points=np.zeros((0, 2), np.float32))
+    grid = remake(EXAMPLES[m.Grid], points=np.zeros((0, 2), np.float32))
     back = m.Grid.decode(grid.encode())
     assert back.points.shape == (0, 2) and back.points is m.Grid.decode(grid.encode()).points
 
