@@ -52,6 +52,7 @@ class _Map:
 # Read-only empty arrays by (dtype, *shape): optional array fields' defaults, also what decodes for their shape.
 _EMPTY: dict[tuple, np.ndarray] = {}
 _DTYPE_TEXT: dict[np.dtype, str] = {}  # the declared dtypes' strings (numpy builds `dtype.str` anew per call)
+_ARRAY_KEYS = {"dtype", "shape", "data"}
 
 
 class _Array:
@@ -72,7 +73,7 @@ class _Array:
 
     def from_wire(self, wire: Any) -> np.ndarray:
         """The array of a wire value, checked in the contract's order (msgspec adds the path to errors)."""
-        if (type(wire) is not dict or wire.keys() != {"dtype", "shape", "data"} or wire["dtype"] != self.text
+        if (type(wire) is not dict or wire.keys() != _ARRAY_KEYS or wire["dtype"] != self.text
                 or type(wire["data"]) is not bytes):
             raise MessageError("wrong_field_type", f"expected a map {{dtype: {self.text!r}, shape, data: bytes}}")
         shape, data = wire["shape"], wire["data"]  # sizes bounded before numpy sees them, bools refused
@@ -219,8 +220,8 @@ class _Header(msgspec.Struct):
 
 
 _HEADER = msgspec.msgpack.Decoder(_Header)
-# What msgspec raises for bad msgpack: DecodeError (ValidationError too), RecursionError for deep nesting, and
-# in older msgspec (0.19) UnicodeDecodeError for bad UTF-8 and TypeError for an unhashable map key.
+# What bad msgpack raises: DecodeError (ValidationError too) and RecursionError (deep nesting); msgspec 0.19
+# also raises UnicodeDecodeError (bad UTF-8) and TypeError (an unhashable map key).
 _SYNTAX = (msgspec.DecodeError, RecursionError, UnicodeDecodeError, TypeError)
 _BOUND = re.compile(r"Expected `[^`]*` [<>]")  # msgspec's text for a Meta bound: "Expected `int` >= 0"
 

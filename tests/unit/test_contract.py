@@ -26,6 +26,7 @@ from messages import MessageError
 from messages.examples import example_messages
 
 EXAMPLES = {type(msg): msg for msg in example_messages()}
+SCHEMAS = {cls: cls.json_schema() for cls in m.ALL_TYPES}
 # the float arrays that may hold NaN and inf (a scan's invalid readings and no-returns)
 NON_FINITE_ARRAYS = {("Scan", "ranges"), ("Scan", "intensities")}
 
@@ -57,7 +58,7 @@ def verdict(cls, wire_or_payload) -> str:
 
 def kind_of(cls, name: str) -> str:
     """The field's kind as its schema publishes it: integer, number, string, boolean, map or array."""
-    prop = cls.json_schema()["properties"][name]
+    prop = SCHEMAS[cls]["properties"][name]
     if "type" in prop and prop["type"] != "object":
         return prop["type"]
     return "array" if "dtype" in prop.get("properties", {}) else "map"
@@ -91,13 +92,13 @@ def assert_same(a, b):
 def test_every_field_decodes_as_its_declaration_says(cls, f):
     wire, name = wire_of(cls), f.encode_name
     kind = kind_of(cls, name)
-    prop = cls.json_schema()["properties"][name]
+    prop = SCHEMAS[cls]["properties"][name]
 
     absent = dict(wire)
     del absent[name]
     if f.required:
         assert verdict(cls, absent) == "missing_field"
-        assert name in cls.json_schema()["required"]
+        assert name in SCHEMAS[cls]["required"]
     else:
         got, default = getattr(cls.decode(pack(absent)), f.name), default_of(f)
         assert same(got, default)
@@ -143,7 +144,7 @@ ARRAYS = [(cls, f) for cls, f in CASES if kind_of(cls, f.encode_name) == "array"
 @pytest.mark.parametrize("cls,f", ARRAYS, ids=[f"{c.TYPE}.{f.name}" for c, f in ARRAYS])
 def test_every_array_field_checks_its_map(cls, f):
     wire, name = wire_of(cls), f.encode_name
-    spec = cls.json_schema()["properties"][name]
+    spec = SCHEMAS[cls]["properties"][name]
     dtype, shape = spec["properties"]["dtype"]["const"], spec["properties"]["shape"]
     ndim, inner = shape["minItems"], shape.get("prefixItems", [{}])[-1].get("const")
     good = {"dtype": dtype, "shape": [1] * (ndim - 1) + [inner or 1], "data": b"\0" * np.dtype(dtype).itemsize * (inner or 1)}
