@@ -129,6 +129,15 @@ def test_every_field_decodes_as_its_declaration_says(cls, f):
             assert getattr(cls.decode(pack(dict(wire, **{name: 2**64 - 1}))), f.name) == 2**64 - 1
 
 
+def test_the_schemas_publish_the_declared_bounds():
+    """The per-field test reads bounds from the schemas: they must be there."""
+    bounded = {(cls.TYPE, name): prop["minimum"] for cls in m.ALL_TYPES
+               for name, prop in SCHEMAS[cls]["properties"].items() if "minimum" in prop}
+    assert bounded[("Grid", "resolution")] == 1e-6 and bounded[("Scan", "range_min")] == 0.0
+    assert all(bounded[(cls.TYPE, "stamp")] == 0 for cls in m.ALL_TYPES)
+    assert len(bounded) == 47 and ("WheelTicks", "left") not in bounded  # as the old specs declared
+
+
 @pytest.mark.parametrize("cls", m.ALL_TYPES, ids=lambda c: c.TYPE)
 def test_decoded_values_have_the_declared_types(cls):
     msg = cls.decode(EXAMPLES[cls].encode())
@@ -145,9 +154,10 @@ ARRAYS = [(cls, f) for cls, f in CASES if kind_of(cls, f.encode_name) == "array"
 def test_every_array_field_checks_its_map(cls, f):
     wire, name = wire_of(cls), f.encode_name
     spec = SCHEMAS[cls]["properties"][name]
-    dtype, shape = spec["properties"]["dtype"]["const"], spec["properties"]["shape"]
-    ndim, inner = shape["minItems"], shape.get("prefixItems", [{}])[-1].get("const")
-    good = {"dtype": dtype, "shape": [1] * (ndim - 1) + [inner or 1], "data": b"\0" * np.dtype(dtype).itemsize * (inner or 1)}
+    dtype, shape_schema = spec["properties"]["dtype"]["const"], spec["properties"]["shape"]
+    ndim, inner = shape_schema["minItems"], shape_schema.get("prefixItems", [{}])[-1].get("const")
+    itemsize = np.dtype(dtype).itemsize
+    good = {"dtype": dtype, "shape": [1] * (ndim - 1) + [inner or 1], "data": b"\0" * itemsize * (inner or 1)}
 
     def with_array(**changes):
         return verdict(cls, dict(wire, **{name: dict(good, **changes)}))
@@ -160,16 +170,14 @@ def test_every_array_field_checks_its_map(cls, f):
     assert verdict(cls, dict(wire, **{name: {"dtype": dtype, "shape": good["shape"]}})) == "wrong_field_type"
     assert with_array(data="\0" * len(good["data"])) == "wrong_field_type"
     assert with_array(data=list(good["data"])) == "wrong_field_type"
-    for shape in ([1] * (ndim + 1), [1] * (ndim - 1), "1", None, [True] * ndim, [-1] * ndim, [1.0] * ndim,
-                  [2**63] * ndim, [0] * (ndim - 1) + [2**63], [2**64 - 1] * ndim):
-        assert with_array(shape=shape, data=b"") == "array_mismatch", shape
+    # impossible sizes with no data among them: refused before numpy sees them, never ValueError or MemoryError
+    for dims in ([1] * (ndim + 1), [1] * (ndim - 1), "1", None, [True] * ndim, [-1] * ndim, [1.0] * ndim,
+                 [2**63] * ndim, [0] * (ndim - 1) + [2**63], [2**33] + [0] * (ndim - 1), [2**64 - 1] * ndim):
+        assert with_array(shape=dims, data=b"") == "array_mismatch", dims
     assert with_array(data=good["data"] + b"\0") == "array_mismatch"
     assert with_array(data=good["data"][:-1]) == "array_mismatch"
     if inner is not None:
-        assert with_array(shape=[1, inner + 1], data=b"\0" * np.dtype(dtype).itemsize * (inner + 1)) == "array_mismatch"
-    # impossible sizes with no data: refused before numpy sees them, never ValueError or MemoryError
-    assert with_array(shape=[0] * (ndim - 1) + [2**63] if ndim > 1 else [2**63], data=b"") == "array_mismatch"
-    assert with_array(shape=[2**33] + [0] * (ndim - 1), data=b"") == "array_mismatch"
+        assert with_array(shape=[1, inner + 1], data=b"\0" * itemsize * (inner + 1)) == "array_mismatch"
     empty = cls.decode(pack(dict(wire, **{name: dict(good, shape=[0] * ndim if inner is None else [0, inner],
                                                            data=b"")})))
     assert getattr(empty, f.name).shape == ((0,) * ndim if inner is None else (0, inner))
@@ -451,7 +459,8 @@ def random_value(rng: random.Random, depth: int = 0):
     if r < 0.65:
         return [random_value(rng, depth + 1) for _ in range(rng.randint(0, 3))]
     if r < 0.8:
-        return {rng.choice(["k", "dtype", "shape", "data"]): random_value(rng, depth + 1) for _ in range(rng.randint(0, 3))}
+        keys = rng.choices(["k", "dtype", "shape", "data"], k=rng.randint(0, 3))
+        return {key: random_value(rng, depth + 1) for key in keys}
     dims = [rng.choice([0, 1, 2, 9, 2**31, 2**63, 2**64 - 1, -1, True]) for _ in range(rng.randint(0, 3))]
     return {"dtype": rng.choice(["<f4", "|i1", "<i4", ">f4", "object"]), "shape": dims,
             "data": b"\0" * rng.choice([0, 1, 4, 8, 72])}
