@@ -28,7 +28,7 @@ def example_messages(stamp: int = 10, seed: int = 1) -> list:
         t.Grid(stamp=s + 3, source_stamp=s, odom_stamp=s + 2, resolution=0.1, origin_x=-0.8, origin_y=-0.8,
                robot_row=8, robot_col=8, x=0.0, y=0.0, yaw=0.1,
                cells=rng.integers(0, 4, (17, 17)).astype(np.int8),
-               points=rng.normal(size=(30, 2)).astype(np.float32), scan_stamp=s),
+               points=rng.normal(size=(30, 2)).astype(np.float32)),
         t.Goal(stamp=s, x=5.0, y=6.0, tolerance=0.3, goal_id=2),
         t.SubGoal(stamp=s + 4, source_stamp=s + 3, scan_stamp=s, status="ok", row=3, col=16, x=1.2, y=0.4,
                   is_goal=False, goal_x=5.0, goal_y=6.0, candidates=rng.normal(size=(12, 9)).astype(np.float32)),

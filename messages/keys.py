@@ -47,9 +47,3 @@ def split_key(key: str) -> tuple[str, str]:
     if len(parts) < 3 or parts[0] != PREFIX:
         raise KeyError_(f"{key!r} is not an antnav key expression")
     return parts[1], parts[2]
-
-
-def is_data_topic(topic: str) -> bool:
-    """True for topics that carry messages (not liveliness, status or parameter keys)."""
-    head = topic.split("/", 1)[0]
-    return head not in ("alive", "status", "param")

@@ -68,7 +68,6 @@ class Grid(Message):
     yaw: Float("robot pose yaw used, rad")
     cells: Array("|i1", 2, "cell codes")
     points: Array("<f4", 2, "obstacle points in the world frame (Eq. 1)", inner=2) = empty("<f4", 0, 2)
-    scan_stamp: Int("stamp of the Scan (same as source_stamp)", ge=0) = 0
 
 
 class Goal(Message):

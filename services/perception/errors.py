@@ -10,3 +10,8 @@ from __future__ import annotations
 
 class PerceptionError(ValueError):
     """A scan, pose or parameter that perception cannot use."""
+
+
+class GridTooLarge(PerceptionError):
+    """The grid a scan would give is larger than ``max_grid_cells`` allows (a large explicit
+    ``max_range`` with a fine resolution): the scan is refused and counted, never published."""

@@ -61,6 +61,11 @@ def grid_size(radius: float, resolution: float, grid_cells: int | None = None) -
     return max(3, n)
 
 
+def grid_radius(n: int, resolution: float) -> float:
+    """The scan radius whose grid (``grid_size``) is ``n`` cells wide: the inverse of ``grid_size``."""
+    return n * resolution / math.sqrt(2.0)
+
+
 def grid_frame(x: float, y: float, resolution: float, n: int) -> tuple[float, float, int]:
     """``(origin_x, origin_y, centre)`` of the snapped n x n grid around the robot at (x, y).
 

@@ -41,8 +41,12 @@ class PerceptionParams:
     expansion_metric: "euclidean" (a disc, default) or "chebyshev" (a square; radius 1 is the
         paper's eight neighbours).
     max_range: the scan radius R in metres when it should be smaller than the sensor's
-        ``range_max`` (the paper used a 1.2 m radius); None uses ``range_max``. The effective
-        radius is ``min(range_max, max_range)``.
+        ``range_max`` (the paper used a 1.2 m radius). None: the radius is ``range_max``, but no
+        more than the radius whose grid is ``max_grid_cells`` wide, so that a long-range sensor
+        (a 50 m laser) still gives a grid of bounded size: the range follows the grid size.
+    max_grid_cells: the largest grid side perception builds, in cells (odd). With an explicit
+        ``max_range`` or ``grid_cells`` whose grid would be wider, each scan is refused with
+        ``GridTooLarge`` (counted as ``grid_too_large`` in the service's health).
     return_nudge_cells: each return is moved this fraction of a cell further along its beam
         before its cell is found, so that a surface lying on a cell wall (maps whose cells align
         with the grid, as in the paper's simulation) falls in the cell behind it despite small
@@ -60,6 +64,7 @@ class PerceptionParams:
     grid_cells: int | None = None
     expansion_metric: str = "euclidean"
     max_range: float | None = None
+    max_grid_cells: int = 101
     gap_fill_cells: float = 2.0
     return_nudge_cells: float = 0.05
 
@@ -90,6 +95,9 @@ class PerceptionParams:
             )
         if self.max_range is not None:
             _positive("max_range", self.max_range)
+        if (isinstance(self.max_grid_cells, (bool, np.bool_)) or not isinstance(self.max_grid_cells, (int, np.integer))
+                or self.max_grid_cells < 3 or self.max_grid_cells % 2 == 0):
+            raise PerceptionError(f"max_grid_cells must be an odd integer >= 3, got {self.max_grid_cells!r}")
         _non_negative("gap_fill_cells", self.gap_fill_cells)
         _non_negative("return_nudge_cells", self.return_nudge_cells)
         if self.return_nudge_cells >= 0.5:

@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from antnav.services.common.grid import LocalGrid
-from antnav.services.perception.errors import PerceptionError
+from antnav.services.perception.errors import GridTooLarge, PerceptionError
 from antnav.services.perception.expansion import expand_obstacles, radius_cells
-from antnav.services.perception.local_grid import grid_frame, grid_size, rasterise
+from antnav.services.perception.local_grid import grid_frame, grid_radius, grid_size, rasterise
 from antnav.services.perception.params import PerceptionParams
 from antnav.services.perception.points import beam_angles, check_angles, check_convention, check_pose, to_world
 from antnav.services.perception.readings import INVALID, NO_RETURN, VALID, as_ranges, check_scan_limits, classify
@@ -72,7 +72,10 @@ def build_grid(
     rmin, rmax = check_scan_limits(range_min, range_max)
     x, y, yaw = check_pose(pose)
     sign = check_convention(params.angle_convention)
-    radius = rmax if params.max_range is None else min(rmax, float(params.max_range))
+    if params.max_range is None:  # the range follows the grid size: no wider than max_grid_cells
+        radius = min(rmax, grid_radius(params.max_grid_cells, params.resolution))
+    else:
+        radius = min(rmax, float(params.max_range))
     if radius <= rmin:
         raise PerceptionError(f"scan radius {radius} must exceed range_min {rmin}")
     # Lattice indices must stay exact integers in float64 and fit the kernels' int64.
@@ -97,6 +100,9 @@ def build_grid(
     sectors = sector_stats(d[valid], theta[valid], params.n_sectors, params.angle_convention)
 
     n = grid_size(radius, params.resolution, params.grid_cells)
+    if n > params.max_grid_cells:
+        raise GridTooLarge(f"a {n}x{n} grid (radius {radius:g} m at {params.resolution:g} m) exceeds max_grid_cells "
+                           f"{params.max_grid_cells}")
     origin_x, origin_y, centre = grid_frame(x, y, params.resolution, n)
     cells, hit_rc = rasterise(
         n, params.resolution, origin_x, origin_y, (x, y, yaw), ends, is_return, free_range,

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from antnav.messages import Grid, Odometry, Scan
-from antnav.services.perception.errors import PerceptionError
+from antnav.services.perception.errors import GridTooLarge, PerceptionError
 from antnav.services.perception.params import PerceptionParams
 from antnav.services.perception.pipeline import build_grid, warmup as compile_kernels
 from antnav.services.runtime.params import build_params, split_params
@@ -43,7 +43,7 @@ def grid_message(scan: Scan, odom: Odometry, params: PerceptionParams, stamp: in
     return Grid(stamp=stamp, source_stamp=scan.stamp, odom_stamp=odom.stamp, resolution=g.resolution,
                 origin_x=float(g.origin_x), origin_y=float(g.origin_y), robot_row=int(g.robot_row),
                 robot_col=int(g.robot_col), x=odom.x, y=odom.y, yaw=odom.yaw, cells=g.cells.astype(np.int8),
-                points=result.points.astype(np.float32), scan_stamp=scan.stamp)
+                points=result.points.astype(np.float32))
 
 
 class PerceptionStage:
@@ -54,7 +54,7 @@ class PerceptionStage:
         self.odoms: collections.deque[Odometry] = collections.deque(maxlen=256)
         self.pending: collections.deque[Scan] = collections.deque(maxlen=8)
         self.unpaired = 0
-        self.bad_scans = 0
+        self.refused: dict[str, int] = {}  # scans that decode but cannot be used, by reason
 
     def warmup(self) -> None:
         """Compile the kernels before the first scan, so that it meets its budget."""
@@ -71,7 +71,8 @@ class PerceptionStage:
         return self._flush(stamp)
 
     def health(self) -> dict:
-        return {"pending_scans": len(self.pending), "unpaired_scans": self.unpaired, "bad_scans": self.bad_scans}
+        return {"pending_scans": len(self.pending), "unpaired_scans": self.unpaired,
+                "bad_scans": sum(self.refused.values()), **{f"refused_{k}": n for k, n in self.refused.items()}}
 
     def _pair(self, scan: Scan) -> Odometry | None:
         if not self.odoms:
@@ -95,8 +96,9 @@ class PerceptionStage:
             scan = self.pending.popleft()
             try:
                 out.append(grid_message(scan, odom, self.params, max(stamp, scan.stamp)))
-            except PerceptionError:  # a scan that decodes but cannot be used (e.g. bad limits)
-                self.bad_scans += 1
+            except PerceptionError as exc:  # a scan that decodes but cannot be used (bad limits, too large)
+                reason = "grid_too_large" if isinstance(exc, GridTooLarge) else "bad_scan"
+                self.refused[reason] = self.refused.get(reason, 0) + 1
         return out
 
 

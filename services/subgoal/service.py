@@ -21,7 +21,7 @@ from antnav.services.subgoal.errors import NoSubgoal
 
 def subgoal_message(grid: Grid, goal: Goal | None, params: SubgoalParams, stamp: int) -> SubGoal:
     """The algorithm of the stage: the sub-goal of one grid for the goal in force."""
-    base = dict(stamp=stamp, source_stamp=grid.stamp, scan_stamp=grid.scan_stamp or grid.source_stamp)
+    base = dict(stamp=stamp, source_stamp=grid.stamp, scan_stamp=grid.source_stamp)
     if goal is None:
         return SubGoal(**base, status="no_goal", row=-1, col=-1, x=grid.x, y=grid.y, is_goal=False,
                        reason="no goal received yet")

@@ -135,7 +135,7 @@ def test_the_schemas_publish_the_declared_bounds():
                for name, prop in SCHEMAS[cls]["properties"].items() if "minimum" in prop}
     assert bounded[("Grid", "resolution")] == 1e-6 and bounded[("Scan", "range_min")] == 0.0
     assert all(bounded[(cls.TYPE, "stamp")] == 0 for cls in m.ALL_TYPES)
-    assert len(bounded) == 47 and ("WheelTicks", "left") not in bounded  # as the old specs declared
+    assert len(bounded) == 46 and ("WheelTicks", "left") not in bounded  # as the old specs (less Grid.scan_stamp)
 
 
 @pytest.mark.parametrize("cls", m.ALL_TYPES, ids=lambda c: c.TYPE)

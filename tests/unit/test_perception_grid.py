@@ -315,3 +315,31 @@ def test_any_float32_scan_is_safe(ranges, x, y, yaw, resolution, range_max, conv
     half = resolution / 2 + params.return_nudge_cells * resolution + 1e-9
     for px, py in zip(cx, cy):
         assert np.any((np.abs(res.points[:, 0] - px) <= half) & (np.abs(res.points[:, 1] - py) <= half))
+
+
+def test_a_long_range_sensor_gets_a_grid_of_bounded_size():
+    # a 50 m laser (CARMEN logs): the range follows the grid size, not the device's maximum
+    angle_min, inc = full_turn(360)
+    ranges = np.full(360, 30.0, np.float32)
+    params = PerceptionParams(resolution=0.1)
+    res = build_grid(ranges, angle_min, inc, 0.0, 50.0, (0.0, 0.0, 0.0), params)
+    assert res.grid.shape == (params.max_grid_cells, params.max_grid_cells) == (101, 101)
+    # a short-range sensor keeps its own radius (the grid is smaller than the limit)
+    short = build_grid(ranges, angle_min, inc, 0.0, 1.2, (0.0, 0.0, 0.0), params)
+    assert short.grid.shape == (15, 15)
+
+
+def test_a_grid_over_the_stated_size_is_refused_and_counted():
+    from antnav.services.perception.errors import GridTooLarge
+    from antnav.services.perception.service import stage_from_params
+    from antnav.messages import Odometry, Scan
+
+    angle_min, inc = full_turn(360)
+    ranges = np.full(360, 30.0, np.float32)
+    with pytest.raises(GridTooLarge, match="exceeds max_grid_cells 101"):
+        build_grid(ranges, angle_min, inc, 0.0, 50.0, (0.0, 0.0, 0.0), PerceptionParams(max_range=50.0))
+    stage = stage_from_params({"max_range": 50.0, "pairing": "wait"})
+    stage.on_odom(Odometry(stamp=10, source_stamp=10, x=0.0, y=0.0, yaw=0.0), 10)
+    scan = Scan(stamp=5, seq=0, angle_min=angle_min, angle_increment=inc, range_min=0.0, range_max=50.0, ranges=ranges)
+    assert stage.on_scan(scan, 10) == []
+    assert stage.health()["refused_grid_too_large"] == 1 and stage.health()["bad_scans"] == 1
