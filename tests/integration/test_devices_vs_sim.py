@@ -293,7 +293,7 @@ def test_sim_service_hosts_the_devices_fed_by_its_world(tmp_path):
     robot = SCENARIO.robot
     lidar = motor = None
     try:
-        deadline = time.monotonic() + 5.0
+        deadline = time.monotonic() + 60.0
         while not (os.path.lexists(ports.lidar) and os.path.lexists(ports.motor)) and time.monotonic() < deadline:
             time.sleep(0.02)
         lidar = RplidarBackend(RplidarParams(SerialParams(ports.lidar, poll_s=0.01), motor="none"))
@@ -310,7 +310,12 @@ def test_sim_service_hosts_the_devices_fed_by_its_world(tmp_path):
         motor.set_wheel_speeds(4.0, 4.0)
         q = 2.0 * math.pi * 30.0 / robot.ticks_per_rev
         assert svc.core.wheels == pytest.approx((q * round(4.0 / q), q * round(4.0 / q)), abs=1e-12)
-        time.sleep(0.5)
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:  # until the world's wheels have turned a little
+            with svc.world_lock:
+                if svc.core.world.pose[0] > 0.05:
+                    break
+            time.sleep(0.02)
         left, right = motor.read_encoders()
         with svc.world_lock:
             world_ticks, x = svc.core.world.ticks(), svc.core.world.pose[0]

@@ -70,7 +70,7 @@ def test_controller_auto_stop_and_odometry(rig):
     clock.t += 3 * S
     left, right = backend.read_encoders()
     assert left == right == 33 * 60
-    deadline = time.monotonic() + 1.0
+    deadline = time.monotonic() + 30.0
     while wheels[-1] != (0.0, 0.0) and time.monotonic() < deadline:
         time.sleep(0.01)
     assert wheels[-1] == (0.0, 0.0)

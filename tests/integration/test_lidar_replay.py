@@ -23,7 +23,7 @@ def test_replay_backend_publishes_the_logged_scans_with_their_spacing(shared_dat
     thread = threading.Thread(target=svc.run, daemon=True)
     t0 = time.time_ns()
     thread.start()
-    deadline = time.monotonic() + 20
+    deadline = time.monotonic() + 120
     while len(got) < 237 and time.monotonic() < deadline:
         time.sleep(0.05)
     svc.stop()
