@@ -9,8 +9,18 @@ t0 + (log_i - log_first) / R on the monotonic clock: every deadline is absolute,
 late once does not shift the rest (no drift), and a slow publish is caught up on the next
 messages. --start / --end are seconds from the first message of the file.
 
-`--stage` selects the stage replay of antnav.tools.stage_replay instead (inputs of one stage
-fed in, its outputs compared); every other flag then belongs to that mode.
+Stamps: with --restamp on, every stamp field of a message (stamp, source_stamp, scan_stamp, ...)
+is shifted by one offset, so that the first message goes out stamped "now" and live services,
+which refuse inputs older than their --max-age, take the recording as current. The default
+(auto) restamps a recording whose stamps are not current: one whose metadata states a time base
+other than the wall clock (an import: `time_base` log or synthetic), or whose first stamp is
+more than a minute away from now (a recording of another day, a lockstep run's simulated time).
+--restamp off republishes the payloads exactly as recorded (for services run with --clock stamps).
+
+Modes (every other flag then belongs to the mode):
+  --stage S   re-run one stage on its recorded inputs and compare (antnav.tools.stage_replay);
+  --run S,... run stages over the recorded inputs offline into a new recording
+              (antnav.tools.offline).
 """
 from __future__ import annotations
 
@@ -24,11 +34,14 @@ import time
 from dataclasses import dataclass
 from typing import Callable, Iterator, Sequence
 
+import msgspec
+
+from antnav.messages import MessageError, decode_any
 from antnav.messages.keys import PREFIX, alive_key, check_name
 from antnav.services.runtime.config import ConfigError, add_common_args, config_from_args
 from antnav.services.runtime.transport import keyexpr_matches
 
-from antnav.services.runtime.mcapfile import McapFileError, iter_messages, read_summary
+from antnav.services.runtime.mcapfile import McapFileError, iter_messages, read_metadata, read_summary
 
 
 _READ_AHEAD = 10000  # messages read ahead of their deadline at most
@@ -216,6 +229,41 @@ def _declared_publishers(transport, opts: ReplayOptions, settle_s: float = 0.5) 
     return publish
 
 
+def restamped(msg, shift_ns: int):
+    """The message with every non-zero stamp field moved by `shift_ns` (zero means "none")."""
+    changes = {f.name: getattr(msg, f.name) + shift_ns for f in msgspec.structs.fields(msg)
+               if f.name.endswith("stamp") and getattr(msg, f.name) > 0}
+    return msgspec.structs.replace(msg, **changes)
+
+
+def restamping(publish: Callable[[str, bytes], None], now_ns: Callable[[], int]) -> Callable[[str, bytes], None]:
+    """A publish that restamps every message that decodes, by the offset that makes the first one
+    "now"; a payload that does not decode goes out as it is."""
+    shift: list[int] = []
+
+    def publish_restamped(key: str, payload: bytes) -> None:
+        try:
+            msg = decode_any(payload)
+        except MessageError:
+            publish(key, payload)
+            return
+        if not shift:
+            shift.append(now_ns() - msg.stamp)
+        publish(key, restamped(msg, shift[0]).encode())
+
+    return publish_restamped
+
+
+def _first_stamp(path: str) -> int | None:
+    """The stamp of the recording's first message that decodes."""
+    for _channel, message in iter_messages(path):
+        try:
+            return decode_any(message.data).stamp
+        except MessageError:
+            continue
+    return None
+
+
 def _robot_of_file(path: str) -> str | None:
     for channel, _message in iter_messages(path):
         parts = channel.topic.split("/", 2)
@@ -226,7 +274,9 @@ def _robot_of_file(path: str) -> str | None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="antnav replay", description=__doc__.splitlines()[0])
+    modes = __doc__[__doc__.index("Modes"):]
+    parser = argparse.ArgumentParser(prog="antnav replay", description=__doc__.splitlines()[0], epilog=modes,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("file", metavar="FILE")
     parser.add_argument("--topics", nargs="+", default=[], metavar="T",
                         help="only these keys, topic names (scan, odom) or key patterns")
@@ -239,6 +289,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--wait-for", action="append", default=[], metavar="SERVICE",
                         help="wait until this service of the target robot is alive before starting")
     parser.add_argument("--wait-timeout", type=float, default=10.0, metavar="S")
+    parser.add_argument("--restamp", choices=("auto", "on", "off"), default="auto",
+                        help="shift the stamps to now (auto: for recordings not on the wall clock, e.g. imports)")
     add_common_args(parser)
     parser.set_defaults(robot=None)  # --robot here rewrites the keys; absent: keys as recorded
     return parser
@@ -250,6 +302,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         from antnav.tools import stage_replay  # the stage mode lives in its own module
 
         return stage_replay.main(argv)
+    if "--run" in argv:
+        from antnav.tools import offline
+
+        return offline.main(argv)
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
@@ -261,9 +317,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ReplayError, ConfigError, McapFileError, OSError) as exc:
         print(f"antnav replay: {exc}", file=sys.stderr)
         return 2
-    if read_summary(args.file) is None:
+    summary = read_summary(args.file)
+    if summary is None:
         print(f"antnav replay: {args.file} has no summary; replaying its complete chunks in file order "
               f"(run antnav recover for an indexed copy)", file=sys.stderr)
+    time_base = read_metadata(args.file, summary).get("antnav", {}).get("time_base", "wall")
+    first = _first_stamp(args.file)
+    stale = first is not None and abs(time.time_ns() - first) > 60e9
+    restamp = args.restamp == "on" or (args.restamp == "auto" and (time_base != "wall" or stale))
+    if restamp:
+        print(f"antnav replay: stamps shifted to now (time base {time_base}, first stamp "
+              f"{'not current' if stale else 'current'}; --restamp off keeps them)", file=sys.stderr)
     from antnav.services.runtime.service import tune_interpreter
     from antnav.services.runtime.transport import ZenohTransport
 
@@ -282,6 +346,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 1
         try:
             publish = _declared_publishers(transport, opts)
+            if restamp:
+                publish = restamping(publish, time.time_ns)
             # Everything alive now (modules, the session) stays alive: keep it out of the garbage
             # collector's full passes, which otherwise stall a publish by milliseconds.
             gc.freeze()

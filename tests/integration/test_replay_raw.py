@@ -67,7 +67,8 @@ def test_replay_rate_1_rerecorded_keeps_order_payloads_and_spacing(tmp_path):
                   "--listen", f"tcp/127.0.0.1:{port}")
     rep = None
     try:
-        rep = program("-m", "antnav.tools.replay", clip, "--rate", "1", "--robot", robot, "--wait-for", "recorder",
+        rep = program("-m", "antnav.tools.replay", clip, "--rate", "1", "--restamp", "off", "--robot", robot,
+                      "--wait-for", "recorder",
                       *net, "--connect", f"tcp/127.0.0.1:{port}")
         r_out, r_err = rep.communicate(timeout=40)
         assert rep.returncode == 0, r_err[-2000:]

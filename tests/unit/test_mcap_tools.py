@@ -207,3 +207,20 @@ def test_replay_hands_stage_mode_to_its_module(monkeypatch):
     monkeypatch.setattr(antnav.tools, "stage_replay", fake, raising=False)
     assert replay_mod.main(["clip.mcap", "--stage", "perception"]) == 7
     assert calls == [["clip.mcap", "--stage", "perception"]]
+
+
+def test_restamping_shifts_every_stamp_field_by_one_offset():
+    from antnav.messages import CmdVel, decode_any
+    from antnav.tools.replay import restamping
+
+    raw = []
+    publish = restamping(lambda k, p: raw.append(p), now_ns=lambda: 5_000_000_000)
+    publish("antnav/r/cmd_vel", CmdVel(stamp=1_000, source_stamp=900, scan_stamp=0, v=0.1, omega=0.0).encode())
+    publish("antnav/r/cmd_vel", CmdVel(stamp=2_000, source_stamp=1_900, scan_stamp=1_500, v=0.1, omega=0.0).encode())
+    publish("antnav/r/junk", b"not msgpack")  # goes out as it is
+    assert raw[2] == b"not msgpack"
+    first, second = (decode_any(p) for p in raw[:2])
+    shift = 5_000_000_000 - 1_000  # the first message goes out stamped now
+    assert (first.stamp, first.source_stamp, first.scan_stamp) == (1_000 + shift, 900 + shift, 0)  # 0 stays "none"
+    assert (second.stamp, second.source_stamp, second.scan_stamp) == (2_000 + shift, 1_900 + shift, 1_500 + shift)
+    assert second.v == 0.1
