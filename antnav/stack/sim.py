@@ -26,7 +26,7 @@ from antnav.launch.profile import dump_profile, parse_profile
 from antnav.services.runtime.config import ServiceConfig
 from antnav.services.runtime.transport import ZenohTransport
 from antnav.services.planner.registry import DEFAULT_PLANNER, planner_names
-from antnav.services.sim.scenario import ScenarioError, load_scenario
+from antnav.services.sim.scenario import ScenarioError, list_scenarios, load_scenario
 
 from .profile import sim_profile
 from .summary import run_summary
@@ -202,13 +202,15 @@ def render(s: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="antnav sim", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--scenario", default="default", help="a shipped scenario name or a YAML file")
+    parser.add_argument("--scenario", default="default",
+                        help=f"a shipped scenario ({', '.join(list_scenarios())}) or a YAML file")
     parser.add_argument("--planner", default=DEFAULT_PLANNER, choices=planner_names(), metavar="NAME",
                         help=f"a registered planner: {', '.join(planner_names())}")
     parser.add_argument("--lockstep", action="store_true", help="deterministic: step the world per answered scan")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--record", default=None, help="MCAP output (default: antnav-<scenario>.mcap here)")
-    parser.add_argument("--plot", default=None, help="PNG output (default: antnav-<scenario>.png here)")
+    parser.add_argument("--record", default=None,
+                        help="MCAP output (default: antnav-<scenario>-<planner>-<time>.mcap here)")
+    parser.add_argument("--plot", default=None, help="PNG output (default: the recording's name with .png)")
     parser.add_argument("--no-plot", action="store_true")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     parser.add_argument("--robot", default="sim")
@@ -229,8 +231,9 @@ def main(argv: list[str] | None = None) -> int:
     except ScenarioError as exc:
         print(f"antnav sim: {exc}", file=sys.stderr)
         return 2
-    args.record = args.record or f"antnav-{scenario.name}.mcap"
-    args.plot = None if args.no_plot else (args.plot or f"antnav-{scenario.name}.png")
+    # default names carry the scenario, the planner and the time, so that runs never overwrite each other
+    args.record = args.record or f"antnav-{scenario.name}-{args.planner}-{time.strftime('%Y%m%d-%H%M%S')}.mcap"
+    args.plot = None if args.no_plot else (args.plot or os.path.splitext(args.record)[0] + ".png")
     summary = run(args)
     print(json.dumps(summary, default=str) if args.json else render(summary))
     return 0 if summary.get("reached") and summary.get("collisions", 1) == 0 else 1

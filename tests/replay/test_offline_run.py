@@ -3,6 +3,7 @@ planner stages run offline over it, an output for every scan, the same outputs t
 replay of the result with no mismatch."""
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from antnav.importers.cli import import_carmen
@@ -68,3 +69,23 @@ def test_bad_run_options_are_refused(runs, tmp_path):
         run_offline(str(log), ["perception"], str(tmp_path / "x.mcap"), sets=["resolution=0.2"])
     with pytest.raises(ReplayError, match="resolution"):
         run_offline(str(log), ["perception"], str(tmp_path / "x.mcap"), sets=["perception.resolution=-1"])
+
+
+def test_plots_of_a_real_log_draw_what_it_holds(runs, tmp_path):
+    from antnav.tools.plot import distance_series, load_run, plot_moment, plot_recording, point_map
+
+    log, folder, _outs = runs
+    _robot, imported = load_run(str(log), None)
+    # the import holds scans and odometry, no goal: a point map and no distance panel
+    pts = point_map(imported)
+    n_returns = sum(int(np.isfinite(s.ranges).sum()) for _t, s in imported["scan"])
+    assert 0 < len(pts) <= n_returns and np.ptp(pts[:, 0]) > 20  # a building tens of metres across
+    assert distance_series(imported, []) is None
+    _robot, ran = load_run(str(folder / "run0.mcap"), None)
+    t, d, source = distance_series(ran, [g for _t, g in ran["goal"]])
+    assert source == "odometry" and len(t) == len(ran["odom"]) and d.min() > 0
+    for out in (plot_recording(str(log), str(tmp_path / "imported.png")),
+                plot_recording(str(folder / "run0.mcap"), str(tmp_path / "run.png")),
+                plot_moment(str(folder / "run0.mcap"), str(tmp_path / "at.png"), 20.0)):
+        data = open(out, "rb").read()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
