@@ -122,6 +122,10 @@ class EpisodeResult:
     plan_time_max_s: float  # slowest single plan() call
     subgoal_time_s: float  # total time inside select_subgoal()
     plan_failures: dict = field(default_factory=dict)  # PlanStatus value -> count
+    # Per plan() call, in step order: the time inside it (s) and its PlanResult.info (the
+    # planner's diagnostics, e.g. the ACO's best_score_history), for the benchmark's records.
+    plan_times_s: tuple = ()
+    plan_infos: tuple = ()
 
 
 def load_occupancy(path: str | Path) -> np.ndarray:
@@ -252,6 +256,7 @@ def run_episode(
     trajectory = [here]
     subgoals, subpaths = [], []
     plan_ns = subgoal_ns = plan_ns_max = 0
+    plan_times, plan_infos = [], []
     failures: dict[str, int] = {}
     reason, detail = STEP_LIMIT, f"goal not reached within {params.max_steps} steps"
     for step in range(params.max_steps):
@@ -275,6 +280,8 @@ def run_episode(
         dt = time.perf_counter_ns() - t0
         plan_ns += dt
         plan_ns_max = max(plan_ns_max, dt)
+        plan_times.append(dt * 1e-9)
+        plan_infos.append(result.info)
         if not result.ok or len(result.cells) < 2:
             subpaths.append(np.zeros((0, 2), dtype=np.int64))
             status = result.status.value
@@ -320,4 +327,6 @@ def run_episode(
         plan_time_max_s=plan_ns_max * 1e-9,
         subgoal_time_s=subgoal_ns * 1e-9,
         plan_failures=failures,
+        plan_times_s=tuple(plan_times),
+        plan_infos=tuple(plan_infos),
     )

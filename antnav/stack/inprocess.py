@@ -27,6 +27,7 @@ class InProcessRun:
     summary: dict
     states: list = field(default_factory=list)  # SimState per cycle, as the sim service publishes them
     outputs: dict = field(default_factory=dict)  # topic -> list of messages (grid, subgoal, path, cmd_vel)
+    plan_infos: list = field(default_factory=list)  # PlanResult.info of every planner call, in order
 
 
 def run_inprocess(scenario: Scenario | str, planner: str = "improved_aco", seed: int = 0,
@@ -43,6 +44,7 @@ def run_inprocess(scenario: Scenario | str, planner: str = "improved_aco", seed:
     sub = subgoal_stage(params["subgoal"])
     plan = planner_stage(params["planner"], seed)
     run = InProcessRun(summary={}, outputs={"grid": [], "subgoal": [], "path": [], "cmd_vel": []})
+    plan.plan_infos = run.plan_infos
     cycles = 0
     while True:
         stamp = core.sim_stamp()

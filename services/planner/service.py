@@ -38,6 +38,9 @@ class PlannerStage:
         self.prev_cmd = (0.0, 0.0)
         self.prev_scan_stamp: int | None = None
         self.failures: dict[str, int] = {}
+        # A list here receives each plan's PlanResult.info (the planner's diagnostics); None (the
+        # service) keeps nothing. The in-process runner sets it for the benchmark's records.
+        self.plan_infos: list | None = None
 
     def add_grid(self, grid: Grid, stamp: int) -> list[tuple[Path, CmdVel]]:
         self.grids[grid.stamp] = grid
@@ -78,6 +81,8 @@ class PlannerStage:
         result = self.planner.plan(grid.cells, (grid.robot_row, grid.robot_col), (sg.row, sg.col),
                                    plan_rng(self.seed, sg.scan_stamp))
         plan_us = (time.perf_counter_ns() - t0) // 1000
+        if self.plan_infos is not None:
+            self.plan_infos.append(result.info)
         cells = np.asarray(result.cells, np.int32).reshape(-1, 2)
         xy = np.column_stack([grid.origin_x + cells[:, 1] * grid.resolution,
                               grid.origin_y + cells[:, 0] * grid.resolution]).astype(np.float32)
