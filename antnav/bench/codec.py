@@ -33,7 +33,12 @@ import numpy as np
 from antnav.messages import Scan
 from antnav.services.runtime import Service, ServiceConfig
 
+from .targets import exit_code
+
 BEAMS = 720
+# Budgets of the two paths a hop pays, cold caches (`--check`): 100 us each is 2 % of the 5 ms
+# between the messages of a 200 Hz stream, well above the measured 30 us (docs/recording.md).
+TARGETS_US = {"build_encode_publish": 100.0, "receive_to_handler": 100.0}
 
 
 class _KeepTransport:
@@ -163,17 +168,27 @@ def format_text(r: dict) -> str:
     return "\n".join(lines)
 
 
+def verdicts(result: dict, targets_us: dict[str, float] = TARGETS_US) -> dict[str, bool]:
+    """The flushed (cold-cache) cost of each targeted path of ``result`` against its budget."""
+    out = {}
+    for name, limit in targets_us.items():
+        value = result["us"][name]["flushed"]
+        out[f"{LABELS[name]}, flushed: {value:.1f} us <= {limit:g} us"] = value <= limit
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="antnav bench codec", description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--samples", type=int, default=100, help="flushed calls per figure (default 100)")
     parser.add_argument("--flush-mb", type=float, default=64.0, help="memory written before each flushed call")
+    parser.add_argument("--check", action="store_true", help="exit 1 when a target is missed")
     args = parser.parse_args(argv)
     if args.samples < 1 or not args.flush_mb > 0:
         parser.error("--samples and --flush-mb must be positive")
     result = run_bench(args.samples, args.flush_mb)
     print(json.dumps(result, sort_keys=True) if args.json else format_text(result))
-    return 0
+    return exit_code(verdicts(result), "antnav bench codec") if args.check else 0
 
 
 if __name__ == "__main__":

@@ -31,6 +31,8 @@ from antnav.services.planner.base import PlanStatus
 from antnav.services.sim.raycast import cast_rays
 from antnav.services.subgoal import NoSubgoal, SubgoalParams, select_subgoal
 
+from .targets import exit_code
+
 # grid side -> (p50 target ms, p99 target ms or None)
 TARGETS_MS: dict[int, tuple[float, float | None]] = {9: (1.0, None), 17: (2.0, 5.0)}
 
@@ -153,7 +155,7 @@ def run(grid: int = 17, ants: int = 20, iters: int = 30, cycles: int = 500, seed
         targets = {"p50_ms": None, "p99_ms": None, "met": None}
     else:
         p50_t, p99_t = target
-        met = stages["total"]["p50_ms"] <= p50_t and (p99_t is None or stages["total"]["p99_ms"] <= p99_t)
+        met = all(verdicts(grid, stages["total"]["p50_ms"], stages["total"]["p99_ms"]).values())
         targets = {"p50_ms": p50_t, "p99_ms": p99_t, "met": bool(met)}
     return {
         "grid": grid,
@@ -169,6 +171,18 @@ def run(grid: int = 17, ants: int = 20, iters: int = 30, cycles: int = 500, seed
         "plan_ok": statuses.get(PlanStatus.OK.value, 0),
         "targets": targets,
     }
+
+
+def verdicts(grid: int, total_p50_ms: float, total_p99_ms: float,
+             targets: dict[int, tuple[float, float | None]] = TARGETS_MS) -> dict[str, bool]:
+    """Whether the cycle's total time meets the targets of a ``grid``-cell grid (empty: none defined)."""
+    if grid not in targets:
+        return {}
+    p50_t, p99_t = targets[grid]
+    out = {f"total p50 {total_p50_ms:.3f} ms <= {p50_t} ms on a {grid}x{grid} grid": total_p50_ms <= p50_t}
+    if p99_t is not None:
+        out[f"total p99 {total_p99_ms:.3f} ms <= {p99_t} ms on a {grid}x{grid} grid"] = total_p99_ms <= p99_t
+    return out
 
 
 def _positive_int(text: str) -> int:
@@ -213,10 +227,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-pin", action="store_true", help="do not pin the process to one core")
     ap.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    ap.add_argument("--check", action="store_true", help="exit 1 when a target is missed")
     args = ap.parse_args(argv)
+    if args.check and args.grid not in TARGETS_MS:
+        print(f"antnav bench cycle: --check: no targets for a {args.grid}x{args.grid} grid "
+              f"(grids with targets: {', '.join(map(str, TARGETS_MS))})", file=sys.stderr)
+        return 2
     result = run(args.grid, args.ants, args.iters, args.cycles, args.seed, pin=not args.no_pin)
     print(json.dumps(result) if args.json else _report(result))
-    return 0
+    if not args.check:
+        return 0
+    total = result["stages"]["total"]
+    return exit_code(verdicts(args.grid, total["p50_ms"], total["p99_ms"]), "antnav bench cycle")
 
 
 if __name__ == "__main__":

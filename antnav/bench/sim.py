@@ -20,6 +20,8 @@ from antnav.services.sim.raycast import cast_rays
 from antnav.services.sim.scenario import load_scenario, scenario_from_dict
 from antnav.services.sim.world import World
 
+from .targets import exit_code
+
 RAYCAST_P50_TARGET_S = 1e-3  # brief: 720 beams, 50 obstacles, p50 <= 1 ms
 STEPS_PER_S_TARGET = 500.0  # lockstep: far above any real-time scan rate (5-10 Hz)
 _MAX_WALL_S = 5.0  # per measured loop
@@ -113,25 +115,46 @@ def run() -> dict:
     }
 
 
+LOCKSTEP_CASES = (("lockstep_generated50", "generated 50 obstacles"),
+                  ("lockstep_paper_sim", "paper_sim (Moving AI map)"),
+                  ("lockstep_moving", "moving (2 moving obstacles)"))
+
+
+def verdicts(result: dict, raycast_p50_s: float = RAYCAST_P50_TARGET_S,
+             steps_per_s: float = STEPS_PER_S_TARGET) -> dict[str, bool]:
+    """The ray-cast p50 and every lockstep rate of ``result`` (as ``run`` returns it) against the targets."""
+    ray = result["raycast"]["p50_s"]
+    out = {f"ray cast p50 {ray * 1e3:.3f} ms <= {raycast_p50_s * 1e3:g} ms": ray <= raycast_p50_s}
+    for key, label in LOCKSTEP_CASES:
+        rate = result[key]["steps_per_s"]
+        out[f"lockstep {label}: {rate:.0f} >= {steps_per_s:.0f} steps/s"] = rate >= steps_per_s
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="antnav bench sim", description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    parser.add_argument("--check", action="store_true", help="exit 1 when a target is missed")
     args = parser.parse_args(argv)
     result = run()
     if args.json:
         print(json.dumps(result, indent=2))
-        return 0
+    else:
+        print(format_text(result))
+    return exit_code(verdicts(result), "antnav bench sim") if args.check else 0
+
+
+def format_text(result: dict) -> str:
+    lines = []
     ray = result["raycast"]
-    print(f"ray cast: {ray['beams']} beams, {ray['segments']} segments + {ray['circles']} circles, "
+    lines.append(f"ray cast: {ray['beams']} beams, {ray['segments']} segments + {ray['circles']} circles, "
           f"{ray['sweeps']} sweeps: p50 {ray['p50_s'] * 1e3:.3f} ms, p99 {ray['p99_s'] * 1e3:.3f} ms "
           f"(target p50 <= {RAYCAST_P50_TARGET_S * 1e3:.1f} ms, ratio {ray['ratio_p50_vs_target']:.2f})")
-    for key, label in (("lockstep_generated50", "generated 50 obstacles"),
-                       ("lockstep_paper_sim", "paper_sim (Moving AI map)"),
-                       ("lockstep_moving", "moving (2 moving obstacles)")):
+    for key, label in LOCKSTEP_CASES:
         lock = result[key]
-        print(f"lockstep step+scan, {label}: {lock['steps_per_s']:.0f} steps/s over {lock['steps']} steps "
+        lines.append(f"lockstep step+scan, {label}: {lock['steps_per_s']:.0f} steps/s over {lock['steps']} steps "
               f"(target >= {STEPS_PER_S_TARGET:.0f}, ratio {lock['ratio_vs_target']:.2f})")
-    return 0
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

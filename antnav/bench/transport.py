@@ -41,6 +41,8 @@ from antnav.services.runtime import Service
 from antnav.services.runtime.service import tune_interpreter
 from antnav.services.runtime.config import add_common_args, config_from_args
 
+from .targets import exit_code
+
 BEAMS = 720
 WARMUP = 20  # first samples of a latency run left out: connection set-up, first-use costs
 TARGET_RATIO = 1.5
@@ -334,12 +336,20 @@ def run_bench(count: int, rate: float, steps: Sequence[float], step_seconds: flo
         "ratio_p99": antnav["p99_ms"] / raw["p99_ms"] if raw["p99_ms"] > 0 else float("nan"),
         "recorder": rec,
     }
-    out["targets"] = {
-        "ratio_p50_max": TARGET_RATIO, "recorder_min_hz": TARGET_RECORDER_HZ,
-        "ratio_p50_met": bool(out["ratio_p50"] <= TARGET_RATIO),
-        "recorder_met": bool(rec is not None and rec["max_sustained_hz"] >= TARGET_RECORDER_HZ),
-    }
+    met = list(verdicts(out["ratio_p50"], rec["max_sustained_hz"] if rec is not None else None).values())
+    out["targets"] = {"ratio_p50_max": TARGET_RATIO, "recorder_min_hz": TARGET_RECORDER_HZ,
+                      "ratio_p50_met": met[0], "recorder_met": met[1]}
     return out
+
+
+def verdicts(ratio_p50: float, recorder_hz: float | None, max_ratio: float = TARGET_RATIO,
+             min_recorder_hz: float = TARGET_RECORDER_HZ) -> dict[str, bool | None]:
+    """The hop's p50 ratio and the recorder's sustained rate (None: not measured) against the targets."""
+    return {
+        f"antnav / raw one-hop p50 {ratio_p50:.2f}x <= {max_ratio}x": bool(ratio_p50 <= max_ratio),
+        f"recorder sustained {recorder_hz or 0:.0f} >= {min_recorder_hz:.0f} scans/s":
+            None if recorder_hz is None else bool(recorder_hz >= min_recorder_hz),
+    }
 
 
 def format_text(r: dict) -> str:
@@ -396,6 +406,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--steps", default="1000,2000,4000,8000,16000", help="recorder offered rates, scans/s")
     parser.add_argument("--step-seconds", type=float, default=2.0, help="seconds per recorder step (default 2)")
     parser.add_argument("--rounds", type=int, default=10, help="alternating antnav / raw latency rounds (default 10)")
+    parser.add_argument("--check", action="store_true", help="exit 1 when a target is missed")
     args = parser.parse_args(argv)
     if args.count < 1 or args.rounds < 1 or not (args.rate > 0) or not (args.step_seconds > 0):
         parser.error("--count, --rounds, --rate and --step-seconds must be positive")
@@ -409,7 +420,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(json.dumps(result, sort_keys=True))
     else:
         print(format_text(result))
-    return 0
+    if not args.check:
+        return 0
+    rec = result["recorder"]
+    return exit_code(verdicts(result["ratio_p50"], rec["max_sustained_hz"] if rec else None), "antnav bench transport")
 
 
 if __name__ == "__main__":

@@ -1,284 +1,292 @@
-"""``antnav paper``: the paper's Table 2, Table 3 and Fig. 5 in the grid-world runner.
+"""``antnav paper``: the paper's Tables 2 and 3 and Figs. 3 and 5, as a preset of ``antnav bench run``.
 
-    antnav paper [--out DIR] [--runs 10] [--json]
+    antnav paper [--out DIR] [--runs 10] [--jobs J] [--mode gridworld|stack] [--json]
 
-The setup is the paper's simulation (section 4.1): a 40 m square map of 1.5 m
-cells (``services/sim/scenarios/paper40.map``, 27 x 27), a LiDAR radius of four
-cells, the eight neighbours of an occupied cell excluded, one cell per step.
-Every run is one ``antnav.gridworld.episode.run_episode`` with seed = run index.
+is ``antnav bench run --preset paper --seeds RUNS --out DIR`` followed by the paper's tables
+printed beside ours. The preset (``preset``):
 
-* Table 2: the improved ACO with the three parameter groups of Table 1,
-  (alpha, beta, omega, delta, zeta) = (4, 1.8, 1, 1, 0), (4, 1.8, 1, 0.7, 0.3),
-  (4, 2, 3, 0.7, 0.3): alpha, beta, omega weigh the sub-goal cost (Eq. 4),
-  delta and zeta the ants' score (Eq. 14). Best / worst / average of the
-  executed path length (m) and of its corners, each column on its own (the
-  paper's table reads that way: its group 1 average corner count equals its
-  worst), over the runs that reached the goal.
-* Table 3: the improved ACO (group 2), the conventional ACO, A*, APF and BFO,
-  all behind the same sub-goal selection (group 2 weights) and the same
-  one-cell motion: success rate, best and average path length (m), average
-  corners and steps (the grid world's counterpart of the paper's time column),
-  planning time per step, and the full-map optimum (``fullmap.py``) beside them.
-  A* and APF ignore the rng, so their runs are identical.
-* Figure ``paths.png`` (like Fig. 5a/5b): the map with each planner's run-0
-  trajectory, and the distance to the goal against the step.
+* the case: the paper's simulation (section 4.1), a 40 m square map of 1.5 m cells
+  (``services/sim/scenarios/paper40.map``, 27 x 27), start (row 2, col 2), goal (24, 24), a LiDAR
+  radius of four cells, the eight neighbours of an occupied cell excluded, one cell per step
+  (``run_episode``). With ``--mode stack`` the same map in the continuous world (the shipped
+  ``paper_sim`` scenario).
+* the settings: Table 1's three groups, (alpha, beta, omega, delta, zeta) = (4, 1.8, 1, 1, 0),
+  (4, 1.8, 1, 0.7, 0.3), (4, 2, 3, 0.7, 0.3); alpha, beta, omega weigh the sub-goal cost (Eq. 4:
+  ``subgoal.*``), delta and zeta the ants' score (Eq. 14: ``improved_aco.*``).
+* the runs: the improved ACO with each group (Table 2), and Table 3's other planners
+  (conventional ACO, APF, BFO, and A* as a reference) with group 2.
 
-Writes ``table2.md``, ``table3.md``, ``tables.json`` and ``paths.png`` into
-``--out`` and prints the tables (or, with ``--json``, the JSON document).
+``results.json``, ``report.md`` and the figures are the benchmark's own (``antnav bench report``
+writes them again); the report gains the section of ``paper_markdown``: Table 2 and Table 3 with
+the paper's numbers beside ours, and one line per claim of the paper saying whether it holds
+here. Fig. 3 (ACO convergence) is the report's ``convergence.png``; Fig. 5a/5b its trajectory
+and distance-to-goal figures.
 """
 from __future__ import annotations
 
 import argparse
 import json
-import math
-import time
-from pathlib import Path
+import sys
+from dataclasses import replace
 
 import numpy as np
 
-from antnav.gridworld.episode import (
-    PAPER40_CELL_SIZE,
-    PAPER40_GOAL,
-    PAPER40_MAP,
-    PAPER40_START,
-    EpisodeParams,
-    EpisodeResult,
-    load_occupancy,
-    run_episode,
-)
-from antnav.gridworld.fullmap import expand_obstacles, full_map_optimum
-from antnav.services.planner.registry import make_planner
-from antnav.services.subgoal.cost import SubgoalParams
+from antnav.bench.cases import Case, GridCase, scenario_case
+from antnav.bench.records import pooled_convergence
+from antnav.bench.settings import Setting, Variant
+from antnav.gridworld.episode import PAPER40_CELL_SIZE, PAPER40_GOAL, PAPER40_MAP, PAPER40_START
 
-# Table 1 of the paper: (alpha, beta, omega, delta, zeta).
+# Table 1: group -> (alpha, beta, omega, delta, zeta)
 GROUPS = {
     "group 1": (4.0, 1.8, 1.0, 1.0, 0.0),
     "group 2": (4.0, 1.8, 1.0, 0.7, 0.3),
     "group 3": (4.0, 2.0, 3.0, 0.7, 0.3),
 }
 TABLE3_GROUP = "group 2"
-# Table 3 rows: label -> (registry name, planner parameters).
+# Table 3 rows: label -> registry name (the paper's four methods, and A* as a reference)
 PLANNERS = {
-    "improved ACO (group 2)": ("improved_aco", {"delta": 0.7, "zeta": 0.3}),
-    "conventional ACO": ("aco", {}),
-    "A*": ("astar", {}),
-    "APF": ("apf", {}),
-    "BFO": ("bfo", {}),
+    "improved ACO (proposed)": "improved_aco",
+    "conventional ACO": "aco",
+    "APF": "apf",
+    "BFO": "bfo",
+    "A* (not in the paper)": "astar",
 }
+PAPER_METHODS = ("improved_aco", "aco", "apf", "bfo")
+
+# The paper's numbers (multi-constraints-obstacle-avoidance.tex). Table 2, simulation, 10 runs
+# per group: (best, worst, average) of the path length (m) and of the corners.
+PAPER_TABLE2 = {
+    "group 1": {"length_m": (78.84, 88.68, 81.2), "corners": (28, 35, 35)},
+    "group 2": {"length_m": (73.8, 79.25, 75.8), "corners": (22, 27, 25)},
+    "group 3": {"length_m": (85.14, 98.91, 89.84), "corners": (29, 51, 41)},
+}
+# Table 3, the real corridor experiment 1 (five runs at 0.2 m/s): optimal (best) and average
+# path length (m) and average time (s).
+PAPER_TABLE3 = {
+    "improved_aco": (15.5, 16.2, 81.0),
+    "aco": (16.0, 17.06, 85.3),
+    "apf": (18.2, 18.5, 92.5),
+    "bfo": (16.6, 17.6, 88.0),
+}
+CASE_ID = "paper40"
 
 
-def _subgoal_params(group: str) -> SubgoalParams:
-    alpha, beta, omega, _, _ = GROUPS[group]
-    return SubgoalParams(alpha=alpha, beta=beta, omega=omega)
+def group_variant(group: str) -> Variant:
+    alpha, beta, omega, delta, zeta = GROUPS[group]
+    values = (("subgoal", "alpha", alpha), ("subgoal", "beta", beta), ("subgoal", "omega", omega),
+              ("improved_aco", "delta", delta), ("improved_aco", "zeta", zeta))
+    return Variant(group, tuple(Setting(st, p, v, f"{st}.{p}={v:g}") for st, p, v in values))
 
 
-def _run_record(result: EpisodeResult) -> dict:
-    return {
-        "reached": result.reached,
-        "reason": result.reason,
-        "detail": result.detail,
-        "steps": result.steps,
-        "length_m": round(result.length_m, 4),
-        "corners": result.corners,
-        "plan_time_ms_per_step": round(1e3 * result.plan_time_s / max(len(result.subgoals), 1), 4),
-        "plan_time_max_ms": round(1e3 * result.plan_time_max_s, 4),
-    }
+def preset(mode: str = "gridworld") -> tuple[list[Case], list[tuple[str, Variant]]]:
+    """The paper's case and its (planner, setting) pairs; see the module docstring."""
+    if mode == "gridworld":
+        grid = GridCase(map_path=str(PAPER40_MAP), start=PAPER40_START, goal=PAPER40_GOAL,
+                        cell_size=PAPER40_CELL_SIZE,
+                        episode={"lidar_radius": 4, "cell_size": PAPER40_CELL_SIZE, "expansion_cells": 1,
+                                 "expansion_metric": "chebyshev"})
+        case = Case(id=CASE_ID, group=CASE_ID, source={"preset": "paper"}, grid=grid, default_mode="gridworld")
+    else:
+        case = replace(scenario_case("paper_sim"), id=CASE_ID, group=CASE_ID, source={"preset": "paper"})
+    pairs = [("improved_aco", group_variant(g)) for g in GROUPS]
+    pairs += [(name, group_variant(TABLE3_GROUP)) for name in PLANNERS.values() if name != "improved_aco"]
+    return [case], pairs
 
 
-def _stats(values: list[float]) -> dict:
+# --------------------------------------------------------------------------- tables and claims
+
+
+def _runs(doc: dict, planner: str, group: str) -> list[dict]:
+    return [r for r in doc["runs"] if r["planner"] == planner and r["variant"] == group]
+
+
+def _stats(values) -> dict:
+    values = [v for v in values if v is not None]
     if not values:
         return {"best": None, "worst": None, "average": None}
     return {"best": float(min(values)), "worst": float(max(values)), "average": float(np.mean(values))}
 
 
-def run_table2(occ, runs: int, params: EpisodeParams) -> tuple[dict, dict]:
-    """Table 2: {group: {...stats...}} and each group's run-0 result."""
-    table, firsts = {}, {}
-    for group, (alpha, beta, omega, delta, zeta) in GROUPS.items():
-        planner = make_planner("improved_aco", delta=delta, zeta=zeta)
-        subgoal = _subgoal_params(group)
-        results = [run_episode(occ, PAPER40_START, PAPER40_GOAL, planner, subgoal, seed, params)
-                   for seed in range(runs)]
-        reached = [r for r in results if r.reached]
-        table[group] = {
-            "params": {"alpha": alpha, "beta": beta, "omega": omega, "delta": delta, "zeta": zeta},
-            "reached": len(reached),
-            "runs": runs,
-            "length_m": _stats([r.length_m for r in reached]),
-            "corners": _stats([r.corners for r in reached]),
-            "per_run": [_run_record(r) for r in results],
-        }
-        firsts[group] = results[0]
-    return table, firsts
+def table2(doc: dict) -> dict:
+    out = {}
+    for group, values in GROUPS.items():
+        runs = _runs(doc, "improved_aco", group)
+        reached = [r for r in runs if r["reached"]]
+        out[group] = {"params": dict(zip(("alpha", "beta", "omega", "delta", "zeta"), values)),
+                      "runs": len(runs), "reached": len(reached),
+                      "length_m": _stats([r["path_length_m"] for r in reached]),
+                      "corners": _stats([r["corners"] for r in reached]),
+                      "paper": PAPER_TABLE2[group]}
+    return out
 
 
-def run_table3(occ, runs: int, params: EpisodeParams, optimum_m: float) -> tuple[dict, dict]:
-    """Table 3: {planner label: {...}} and each planner's run-0 result for the figure."""
-    table, firsts = {}, {}
-    subgoal = _subgoal_params(TABLE3_GROUP)
-    for label, (name, kwargs) in PLANNERS.items():
-        planner = make_planner(name, **kwargs)
-        results = [run_episode(occ, PAPER40_START, PAPER40_GOAL, planner, subgoal, seed, params)
-                   for seed in range(runs)]
-        reached = [r for r in results if r.reached]
-        lengths = [r.length_m for r in reached]
-        steps_planned = sum(len(r.subgoals) for r in results)
-        table[label] = {
-            "planner": name,
-            "params": kwargs,
-            "success_rate": len(reached) / runs,
+def table3(doc: dict) -> dict:
+    out = {}
+    for label, name in PLANNERS.items():
+        runs = _runs(doc, name, TABLE3_GROUP)
+        reached = [r for r in runs if r["reached"]]
+        lengths = [r["path_length_m"] for r in reached]
+        plans = [t for r in runs for t in r.get("plan_ms") or []]
+        times = [r["time_s"] for r in reached if r.get("time_s") is not None]
+        conv = pooled_convergence([r.get("convergence") for r in runs])
+        out[label] = {
+            "planner": name, "runs": len(runs), "reached": len(reached),
+            "success_rate": len(reached) / len(runs) if runs else None,
             "best_length_m": min(lengths) if lengths else None,
             "average_length_m": float(np.mean(lengths)) if lengths else None,
-            "average_corners": float(np.mean([r.corners for r in reached])) if reached else None,
-            "average_steps": float(np.mean([r.steps for r in reached])) if reached else None,
-            "plan_time_ms_per_step": 1e3 * sum(r.plan_time_s for r in results) / max(steps_planned, 1),
-            "full_map_optimum_m": optimum_m,
-            "failures": sorted({f"{r.reason}: {r.detail}" for r in results if not r.reached}),
-            "per_run": [_run_record(r) for r in results],
+            "average_corners": float(np.mean([r["corners"] for r in reached])) if reached else None,
+            "average_steps": float(np.mean([r["steps"] for r in reached])) if reached else None,
+            "average_time_s": float(np.mean(times)) if times else None,
+            "plan_ms_per_step": float(np.mean(plans)) if plans else None,
+            "iterations_to_best": conv["iterations_to_best"] if conv else None,
+            "full_map_optimum_m": runs[0]["optimal_length_m"] if runs else None,
+            "failures": sorted({f"{r['reason']}: {r['detail']}" for r in runs if not r["reached"]}),
+            "paper": dict(zip(("best_length_m", "average_length_m", "average_time_s"), PAPER_TABLE3[name]))
+            if name in PAPER_TABLE3 else None,
         }
-        firsts[label] = results[0]
-    return table, firsts
+    return out
 
 
-def _fmt(value, digits: int = 2) -> str:
+def _by_name(t3: dict) -> dict:
+    return {row["planner"]: row for row in t3.values()}
+
+
+def _least(rows: dict, key: str, who: str, among) -> tuple[bool | None, str]:
+    """Whether ``who`` has the smallest ``key`` among ``among`` (planners without a value left out)."""
+    values = {p: rows[p][key] for p in among if p in rows and rows[p][key] is not None}
+    if who not in values or len(values) < 2:
+        return None, "not measured"
+    text = ", ".join(f"{p} {v:.2f}" for p, v in sorted(values.items(), key=lambda kv: kv[1]))
+    return all(values[who] < v for p, v in values.items() if p != who), text
+
+
+def claims(doc: dict) -> list[dict]:
+    """One entry per claim of the paper: the claim, whether it holds here, our figures."""
+    t2, rows = table2(doc), _by_name(table3(doc))
+    out = []
+
+    def add(claim, holds, ours):
+        out.append({"claim": claim, "holds": holds, "ours": ours})
+
+    g = {k: {"length": v["length_m"]["average"], "corners": v["corners"]["average"], "reached": v["reached"]}
+         for k, v in t2.items()}
+    group_rows = {k: {"length": v["length"], "corners": v["corners"]} for k, v in g.items()}
+    holds, text = _least(group_rows, "length", "group 2", GROUPS)
+    add("Table 2: group 2 gives the shortest average path of the three groups (paper 75.8 m; 81.2, 89.84)",
+        holds, "average length (m): " + text)
+    holds, text = _least(group_rows, "corners", "group 2", ("group 1", "group 2"))
+    add("Table 2: the turn factor (group 2) leaves fewer corners than group 1 (paper 25 against 35)",
+        holds, "average corners: " + text)
+    g3 = g["group 3"]
+    others = [v for k, v in g.items() if k != "group 3" and v["length"] is not None]
+    if g3["length"] is None:
+        holds3, text3 = (False if others else None), f"group 3 reached {g3['reached']} runs"
+    elif not others:
+        holds3, text3 = None, "not measured"
+    else:
+        holds3 = all(g3["length"] > o["length"] and g3["corners"] > o["corners"] for o in others)
+        text3 = (f"group 3: {g3['length']:.2f} m, {g3['corners']:.1f} corners, reached {g3['reached']}; others: "
+                 + "; ".join(f"{o['length']:.2f} m, {o['corners']:.1f} corners, reached {o['reached']}"
+                             for o in others))
+    add("Table 2: too large an azimuth weight (group 3) hurts: the longest paths and the most corners "
+        "(paper 89.84 m, 41 corners)", holds3, text3)
+    for key, what, paper in (("best_length_m", "the shortest best path", "15.5 m; 16, 18.2, 16.6"),
+                             ("average_length_m", "the shortest average path", "16.2 m; 17.06, 18.5, 17.6")):
+        holds, text = _least(rows, key, "improved_aco", PAPER_METHODS)
+        add(f"Table 3: the proposed method has {what} of the four methods (paper {paper})", holds, text)
+    time_key = "average_steps" if "gridworld" in doc.get("modes", []) else "average_time_s"
+    holds, text = _least(rows, time_key, "improved_aco", PAPER_METHODS)
+    add("Table 3: the proposed method takes the least time (paper 81 s; 85.3, 92.5, 88); here "
+        + ("the fewest steps (the grid world has no clock)" if time_key == "average_steps" else "simulated time"),
+        holds, text)
+    holds, text = _least(rows, "average_corners", "improved_aco", ("improved_aco", "apf", "bfo"))
+    add("Fig. 5a: the proposed method's path fluctuates less (fewer corners) than APF's and BFO's", holds,
+        "average corners: " + text)
+    holds, text = _least(rows, "iterations_to_best", "improved_aco", ("improved_aco", "aco"))
+    add("Fig. 3: the improved ACO converges faster than the conventional ACO (its final best comes in fewer "
+        "iterations)", holds, "mean iteration of each plan's final best: " + text)
+    ours = rows.get("improved_aco", {})
+    rate = ours.get("success_rate")
+    add("Section 4.1: the method is globally convergent: the robot reaches the goal in every run",
+        None if rate is None else rate == 1.0,
+        "not measured" if rate is None else f"{ours['reached']} of {ours['runs']} runs reached the goal")
+    return out
+
+
+def _f(value, digits: int = 2) -> str:
     if value is None:
         return "-"
-    if isinstance(value, int):
-        return str(value)
-    return f"{value:.{digits}f}"
+    return f"{value:.{digits}f}" if isinstance(value, float) else str(value)
 
 
-def table2_markdown(table: dict) -> str:
-    groups = list(table)
-    head = "| Results | " + " | ".join(f"{g} length (m) | {g} corners" for g in groups) + " |"
-    sep = "|---" * (1 + 2 * len(groups)) + "|"
-    rows = [head, sep]
-    for key, label in (("best", "Best"), ("worst", "Worst"), ("average", "Average")):
+def paper_markdown(doc: dict) -> str:
+    t2, t3 = table2(doc), table3(doc)
+    steps = "gridworld" in doc.get("modes", [])
+    lines = ["## The paper's tables beside ours", "",
+             "Table 2: improved ACO with Table 1's groups; best / worst / average over the runs that reached the goal "
+             "(ours | paper).", "",
+             "| | " + " | ".join(f"{g} length (m) | {g} corners" for g in t2) + " |",
+             "|---" * (1 + 2 * len(t2)) + "|"]
+    for i, (key, label) in enumerate((("best", "Best"), ("worst", "Worst"), ("average", "Average"))):
         cells = []
-        for g in groups:
-            corners = table[g]["corners"][key]
-            cells += [_fmt(table[g]["length_m"][key]), _fmt(corners, 1 if key == "average" else 0)]
-        rows.append(f"| {label} | " + " | ".join(cells) + " |")
-    reached = []
-    for g in groups:
-        reached += [f"{table[g]['reached']}/{table[g]['runs']}", ""]
-    rows.append("| Reached | " + " | ".join(reached) + " |")
-    params = "; ".join(f"{g} ({', '.join(f'{v:g}' for v in table[g]['params'].values())})" for g in groups)
-    return (
-        "Table 2: improved ACO, path length and corners over the runs that reached the goal\n\n"
-        + "\n".join(rows)
-        + f"\n\n(alpha, beta, omega, delta, zeta): {params}\n"
-    )
+        for row in t2.values():
+            cells += [f"{_f(row['length_m'][key])} \\| {row['paper']['length_m'][i]:g}",
+                      f"{_f(row['corners'][key], 1 if key == 'average' else 0)} \\| {row['paper']['corners'][i]:g}"]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines.append("| Reached | " + " | ".join(f"{row['reached']}/{row['runs']} | " for row in t2.values()) + "|")
+    lines += ["", "(alpha, beta, omega, delta, zeta): "
+              + "; ".join(f"{g} ({', '.join(f'{v:g}' for v in row['params'].values())})" for g, row in t2.items()), ""]
+    time_head = "Steps" if steps else "Time (s)"
+    lines += ["Table 3: the planners behind the same sub-goal selection (group 2) (ours | paper).", "",
+              f"| Algorithm | Success | Best length (m) | Average length (m) | {time_head} \\| paper time (s) "
+              "| Corners | Plan ms/step | Full-map optimum (m) |",
+              "|---|---|---|---|---|---|---|---|"]
+    for label, row in t3.items():
+        p = row["paper"] or {}
+        ours_time = row["average_steps"] if steps else row["average_time_s"]
+        lines.append(
+            f"| {label} | {_f(None if row['success_rate'] is None else 100 * row['success_rate'], 0)}% "
+            f"| {_f(row['best_length_m'])} \\| {_f(p.get('best_length_m'))} "
+            f"| {_f(row['average_length_m'])} \\| {_f(p.get('average_length_m'))} "
+            f"| {_f(ours_time, 1)} \\| {_f(p.get('average_time_s'), 1)} | {_f(row['average_corners'], 1)} "
+            f"| {_f(row['plan_ms_per_step'], 3)} | {_f(row['full_map_optimum_m'])} |")
+    lines += ["", "The paper's Table 3 comes from its real corridor experiment (five runs at 0.2 m/s), "
+              "ours from the paper's simulation map, so the lengths are on another scale; the claims "
+              "compare rankings.", "", "Claims of the paper, here:", ""]
+    for c in claims(doc):
+        verdict = {True: "holds", False: "does not hold", None: "not measured"}[c["holds"]]
+        lines.append(f"- {verdict}: {c['claim']}. Ours: {c['ours']}.")
+    return "\n".join(lines)
 
 
-def table3_markdown(table: dict) -> str:
-    rows = [
-        "| Algorithm | Success | Best length (m) | Average length (m) | Corners | Steps | Plan ms/step "
-        "| Full-map optimum (m) |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for label, row in table.items():
-        rows.append(
-            f"| {label} | {row['success_rate'] * 100:.0f}% | {_fmt(row['best_length_m'])} | "
-            f"{_fmt(row['average_length_m'])} | {_fmt(row['average_corners'], 1)} | "
-            f"{_fmt(row['average_steps'], 1)} | {_fmt(row['plan_time_ms_per_step'], 3)} | "
-            f"{_fmt(row['full_map_optimum_m'])} |"
-        )
-    notes = [f"- {label}: {', '.join(row['failures'])}" for label, row in table.items() if row["failures"]]
-    text = "Table 3: planners behind the same sub-goal selection (group 2) and one-cell motion\n\n"
-    text += "\n".join(rows)
-    if notes:
-        text += "\n\nFailures:\n" + "\n".join(notes)
-    return text + "\n"
-
-
-def plot_paths(occ: np.ndarray, firsts: dict, optimum_cells: np.ndarray, cell_size: float,
-               path: Path) -> None:
-    """Fig. 5a/5b: trajectories on the map and the distance to the goal per step."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax_map, ax_dist) = plt.subplots(1, 2, figsize=(13, 6))
-    h, w = occ.shape
-    extent = (-0.5 * cell_size, (w - 0.5) * cell_size, -0.5 * cell_size, (h - 0.5) * cell_size)
-    # Obstacles black, their expanded margin (the cells no planner may enter) light grey.
-    shade = np.where(occ, 1.0, np.where(expand_obstacles(occ), 0.25, 0.0))
-    ax_map.imshow(shade, origin="lower", cmap="Greys", vmin=0.0, vmax=1.0, extent=extent,
-                  interpolation="nearest")
-    if len(optimum_cells):
-        ax_map.plot(optimum_cells[:, 1] * cell_size, optimum_cells[:, 0] * cell_size, ":", color="0.5",
-                    label="full-map optimum")
-    for label, result in firsts.items():
-        traj = result.trajectory * cell_size
-        ax_map.plot(traj[:, 1], traj[:, 0], "-", lw=1.6, label=f"{label} ({result.reason})")
-        ax_dist.plot(np.arange(len(result.distance_to_goal_m)), result.distance_to_goal_m, label=label)
-    ax_map.plot(PAPER40_START[1] * cell_size, PAPER40_START[0] * cell_size, "go", ms=8)
-    ax_map.plot(PAPER40_GOAL[1] * cell_size, PAPER40_GOAL[0] * cell_size, "r*", ms=12)
-    ax_map.set_xlabel("x (m)")
-    ax_map.set_ylabel("y (m)")
-    ax_map.set_title("Trajectories (run 0)")
-    ax_map.legend(fontsize=7, loc="upper left")
-    ax_dist.set_xlabel("step")
-    ax_dist.set_ylabel("distance to goal (m)")
-    ax_dist.set_title("Convergence")
-    ax_dist.grid(True, alpha=0.3)
-    ax_dist.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="antnav paper", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", default="paper_results", help="output folder (default: paper_results)")
-    parser.add_argument("--runs", type=int, default=10, help="runs per configuration, seeds 0..runs-1")
-    parser.add_argument("--json", action="store_true", help="print the JSON document instead of the tables")
-    return parser
+def paper_doc(doc: dict) -> dict:
+    return {"command": doc.get("command"), "modes": doc.get("modes"), "seeds": doc.get("seeds"),
+            "table2": table2(doc), "table3": table3(doc), "claims": claims(doc)}
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    if args.runs < 1:
-        print("antnav paper: --runs must be >= 1")
-        return 2
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    params = EpisodeParams(lidar_radius=4, cell_size=PAPER40_CELL_SIZE, expansion_cells=1,
-                           expansion_metric="chebyshev")
-    occ = load_occupancy(PAPER40_MAP)
-    t0 = time.perf_counter()
-    optimum_cells_len, optimum_cells = full_map_optimum(occ, PAPER40_START, PAPER40_GOAL, 1, "chebyshev")
-    optimum_m = optimum_cells_len * params.cell_size
-    table2, _ = run_table2(occ, args.runs, params)
-    table3, firsts = run_table3(occ, args.runs, params, optimum_m)
-    elapsed = time.perf_counter() - t0
+    from antnav.bench.results import load_results
+    from antnav.bench.run import build_parser as bench_parser
+    from antnav.bench.run import execute_plan
 
-    doc = {
-        "setup": {
-            "map": PAPER40_MAP.name, "rows": int(occ.shape[0]), "cols": int(occ.shape[1]),
-            "cell_size_m": params.cell_size, "start": list(PAPER40_START), "goal": list(PAPER40_GOAL),
-            "lidar_radius_cells": params.lidar_radius, "expansion": "chebyshev radius 1 (eight neighbours)",
-            "max_steps": params.max_steps, "runs": args.runs, "seeds": list(range(args.runs)),
-            "full_map_optimum_m": optimum_m if math.isfinite(optimum_m) else None,
-            "elapsed_s": round(elapsed, 2),
-        },
-        "table2": table2,
-        "table3": table3,
-    }
-    t2, t3 = table2_markdown(table2), table3_markdown(table3)
-    (out / "table2.md").write_text(t2)
-    (out / "table3.md").write_text(t3)
-    (out / "tables.json").write_text(json.dumps(doc, indent=2))
-    plot_paths(occ, firsts, optimum_cells, params.cell_size, out / "paths.png")
-    if args.json:
-        print(json.dumps(doc, indent=2))
-    else:
-        print(t2)
-        print(t3)
-        print(f"full-map optimum {optimum_m:.2f} m; {elapsed:.1f} s; files in {out}")
-    return 0
+    ap = argparse.ArgumentParser(prog="antnav paper", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", default="paper_results", help="output folder (default: paper_results)")
+    ap.add_argument("--runs", type=int, default=10, help="runs per configuration, seeds 0..runs-1")
+    ap.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    ap.add_argument("--mode", choices=("gridworld", "stack", "distributed"), default="gridworld")
+    ap.add_argument("--json", action="store_true", help="print the tables and claims as one JSON document")
+    args = ap.parse_args(argv)
+    if args.runs < 1 or args.jobs < 1:
+        print("antnav paper: --runs and --jobs must be >= 1", file=sys.stderr)
+        return 2
+    bench_argv = ["--preset", "paper", "--seeds", str(args.runs), "--mode", args.mode, "--out", args.out,
+                  "--jobs", str(args.jobs)]
+    code, out = execute_plan(bench_parser().parse_args(bench_argv), bench_argv)
+    if code not in (0, 1):
+        return code
+    doc = load_results(out)
+    print(json.dumps(paper_doc(doc), indent=2) if args.json else paper_markdown(doc))
+    return code
 
 
 if __name__ == "__main__":

@@ -1,0 +1,503 @@
+"""``antnav bench run``: every planner on every map or scenario, side by side, one record per run.
+
+    antnav bench run [--scenarios NAME...] [--movingai MAP SCEN [--count K | --rows R...] --cell M]
+                     [--planners NAME...] [--seeds N | --seed S...] [--mode gridworld|stack|distributed]
+                     [--set STAGE.PARAM=VALUE ...] [--compare A B] [--preset paper [--variant LABEL...]]
+                     [--out DIR] [--jobs J]
+
+Modes (each calls an existing runner): ``gridworld`` the paper's discrete world
+(``antnav.gridworld.episode.run_episode``); ``stack`` the in-process lockstep stack
+(``antnav.stack.inprocess.run_inprocess``: the real perception, sub-goal and planner stages in a
+continuous world); ``distributed`` the same stack as processes over Zenoh in lockstep
+(``antnav.stack.sim.run``, as ``antnav sim --lockstep``). The default is ``gridworld`` for Moving
+AI rows and ``stack`` for scenarios. With no case named, every shipped scenario runs.
+
+Writes ``DIR/results.json`` (and its append log ``results.jsonl``) as runs finish, then
+``DIR/report.md`` and the figures (``antnav.bench.report``). Worker processes (``--jobs``) are
+started with ``spawn``. Ctrl-C stops the runs in flight, keeps the finished ones, writes the
+report and exits with 130. docs/benchmarks.md describes the records and the report.
+"""
+from __future__ import annotations
+
+import argparse
+import functools
+import importlib
+import multiprocessing as mp
+import os
+import queue
+import shlex
+import signal
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from antnav.services.planner.base import PlannerError
+from antnav.services.planner.registry import PLANNER_NAMES, make_planner, planner_classes
+from antnav.services.runtime.params import build_params
+from antnav.services.sim.scenario import ScenarioError, list_scenarios
+
+from . import records as rec
+from .cases import Case, movingai_case, picture, scenario_case, select_rows
+from .results import ResultsWriter
+from .settings import (DEFAULT_VARIANT, MODES, Setting, SettingsError, Variant, apply_to_scenario, check,
+                       compare_variants, gridworld_overrides, parse_setting)
+
+PRESETS = {"paper": "antnav.gridworld.paper"}  # name -> module with preset(mode) -> (cases, pairs)
+DEFAULT_OUT = "bench-results"
+
+
+@dataclass(frozen=True)
+class Task:
+    index: int
+    case: Case
+    planner: str
+    variant: Variant
+    common: tuple[Setting, ...]
+    seed: int
+    mode: str
+    optimal_length_m: float | None
+    command: str
+
+    @property
+    def settings(self) -> tuple[Setting, ...]:
+        return self.common + self.variant.settings
+
+
+# --------------------------------------------------------------------------- the three runners
+
+
+@functools.lru_cache(maxsize=16)
+def _occupancy(path: str) -> np.ndarray:
+    from antnav.gridworld.episode import load_occupancy
+
+    return load_occupancy(path)
+
+
+def _episode_inputs(task_case: Case, planner: str, settings):
+    from antnav.gridworld.episode import EpisodeParams
+    from antnav.services.subgoal.cost import SubgoalParams
+
+    g = task_case.grid
+    planner_kw, subgoal_kw, episode_kw = gridworld_overrides(settings, planner)
+    return (make_planner(planner, **planner_kw), build_params(SubgoalParams, subgoal_kw, "subgoal"),
+            build_params(EpisodeParams, {**g.episode, **episode_kw}, "episode"))
+
+
+def run_gridworld(task: Task) -> dict:
+    from antnav.gridworld.episode import COLLISION, run_episode
+
+    g = task.case.grid
+    planner, subgoal, episode = _episode_inputs(task.case, task.planner, task.settings)
+    occ = _occupancy(g.map_path)
+    r = run_episode(occ, g.start, g.goal, planner, subgoal, task.seed, episode)
+    s = episode.cell_size
+    traj = r.trajectory
+    return {
+        "reached": bool(r.reached), "reason": r.reason, "detail": r.detail,
+        "collisions": int(r.reason == COLLISION), "path_length_m": r.length_m, "corners": int(r.corners),
+        "steps": int(r.steps), "time_s": None,
+        "plan_ms": [round(t * 1e3, 4) for t in r.plan_times_s],
+        "min_clearance_m": rec.grid_clearance(occ, traj) * s,
+        "trajectory": rec.trajectory_rows(np.arange(len(traj)), traj[:, 1] * s, traj[:, 0] * s),
+        "convergence": rec.convergence(r.plan_infos),
+    }
+
+
+def _scenario_for(task: Task):
+    data = apply_to_scenario(task.case.scenario, task.planner, task.settings)
+    return data, task.case.build_scenario(data)
+
+
+def continuous_record(scenario, planner: str, states, paths, plan_infos, summary: dict) -> dict:
+    """The record of a continuous run from its SimStates, Path messages and the run's summary."""
+    from antnav.services.perception.params import PerceptionParams
+    from antnav.services.sim.world import World
+    from antnav.stack.profile import stack_params
+
+    t = np.array([m.stamp / 1e9 for m in states])
+    x = np.array([m.x for m in states])
+    y = np.array([m.y for m in states])
+    world = World(scenario, seed=0)
+    clearance = min((world.clearance(float(a), float(b), float(c)) for a, b, c in zip(x, y, t)), default=None)
+    perception = stack_params(scenario, planner, lockstep=True)["perception"]
+    resolution = float(perception.get("resolution", PerceptionParams.__dataclass_fields__["resolution"].default))
+    plans = [p for p in paths if p.status in rec.PLAN_STATUSES]
+    reason = summary.get("reason", "unfinished")
+    detail = {"reached": "goal reached", "collision": "touched an obstacle",
+              "time_limit": f"goal not reached within the time limit ({scenario.time_limit_s:g} s)"}.get(reason, reason)
+    failed = [p for p in plans if p.status != "ok"]
+    if reason != "reached" and failed:
+        detail += f"; {len(failed)} of {len(plans)} plans failed, last: {failed[-1].status}: {failed[-1].reason}"
+    return {
+        "reached": bool(summary.get("reached", False)), "reason": reason, "detail": detail,
+        "collisions": int(summary.get("collisions", 0)), "path_length_m": float(summary.get("path_length_m", 0.0)),
+        "corners": rec.polyline_corners(np.column_stack([x, y]), resolution), "steps": len(paths),
+        "time_s": float(summary.get("sim_time_s", t[-1] if len(t) else 0.0)),
+        "plan_ms": [round(p.plan_time_us / 1e3, 3) for p in plans],
+        "min_clearance_m": clearance,
+        "trajectory": rec.trajectory_rows(t, x, y),
+        "convergence": rec.convergence(plan_infos) if plan_infos is not None else None,
+    }
+
+
+def run_stack(task: Task) -> dict:
+    from antnav.stack.inprocess import run_inprocess
+
+    _data, scenario = _scenario_for(task)
+    run = run_inprocess(scenario, planner=task.planner, seed=task.seed)
+    return continuous_record(scenario, task.planner, run.states, run.outputs["path"], run.plan_infos, run.summary)
+
+
+def _absolute_files(data: dict, base_dir: str | None) -> dict:
+    """``data`` with the map's file names made absolute, so that the mapping can live in any folder."""
+    out = dict(data)
+    if isinstance(out.get("map"), dict):
+        m = dict(out["map"])
+        for key in ("movingai", "scen"):
+            if key in m and not Path(m[key]).is_absolute():
+                m[key] = str(Path(base_dir or ".") / m[key])
+        out["map"] = m
+    return out
+
+
+def run_distributed(task: Task) -> dict:
+    from antnav.services.sim.scenario import load_scenario
+    from antnav.stack import sim
+    from antnav.stack.summary import read_run
+
+    data, _ = _scenario_for(task)
+    robot = f"bench{task.index}"
+    with tempfile.TemporaryDirectory(prefix="antnav-bench-") as work:
+        path = Path(work) / "scenario.yaml"
+        path.write_text(yaml.safe_dump(_absolute_files(data, task.case.base_dir), sort_keys=False))
+        args = argparse.Namespace(scenario=str(path), planner=task.planner, lockstep=True, seed=task.seed,
+                                  record=str(Path(work) / "run.mcap"), plot=None, robot=robot, port=0,
+                                  log_dir=str(Path(work) / "logs"), wall_limit=None, quiet=True,
+                                  emulate_devices=False)
+        summary = sim.run(args)
+        if summary.get("recording_error"):
+            raise RuntimeError(f"the run's recording could not be read: {summary['recording_error']}")
+        run = read_run(summary["recording"], robot)
+        scenario = load_scenario(path)
+        states = [m for _t, m in run["sim/state"]]
+        paths = [m for _t, m in run["path"]]
+        return continuous_record(scenario, task.planner, states, paths, None, summary)
+
+
+RUNNERS = {"gridworld": run_gridworld, "stack": run_stack, "distributed": run_distributed}
+
+
+def base_record(task: Task) -> dict:
+    src = task.case.source
+    return {
+        "index": task.index, "case": task.case.id, "group": task.case.group,
+        "scenario": src.get("scenario", task.case.id if "preset" in src else None),
+        "map": Path(src["map"]).name if "map" in src else None,
+        "scen": Path(src["scen"]).name if "scen" in src else None, "scen_row": src.get("row"),
+        "mode": task.mode, "planner": task.planner, "variant": task.variant.label,
+        "settings": {s.key: s.value for s in task.settings}, "seed": task.seed,
+        "optimal_length_m": task.optimal_length_m, "command": task.command,
+    }
+
+
+def execute(task: Task) -> dict:
+    """Run one task; a run that raises becomes a record with reason ``error`` (counted, not fatal)."""
+    record = base_record(task)
+    t0 = time.perf_counter()
+    try:
+        body = RUNNERS[task.mode](task)
+    except Exception as exc:  # noqa: BLE001 - any failure of one run is that run's result
+        body = {"reached": False, "reason": "error", "detail": f"{type(exc).__name__}: {exc}", "collisions": 0,
+                "path_length_m": None, "corners": None, "steps": 0, "time_s": None, "plan_ms": [],
+                "min_clearance_m": None, "trajectory": [], "convergence": None}
+    plan_ms = body.get("plan_ms") or []
+    record.update(body)
+    record["plan_ms_p50"] = rec.percentile(plan_ms, 50)
+    record["plan_ms_p99"] = rec.percentile(plan_ms, 99)
+    opt, length = task.optimal_length_m, record.get("path_length_m")
+    record["length_ratio"] = length / opt if record["reached"] and opt and length is not None else None
+    record["wall_s"] = round(time.perf_counter() - t0, 3)
+    return record
+
+
+# --------------------------------------------------------------------------- workers
+
+
+def _stop_once(_signum, _frame):
+    """SIGINT in a worker: stop the run in flight (its context managers clean up), ignore any repeat."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    raise KeyboardInterrupt
+
+
+def _worker(tasks, results) -> None:
+    signal.signal(signal.SIGINT, _stop_once)
+    try:
+        while True:
+            task = tasks.get()
+            if task is None:
+                break
+            results.put(("done", execute(task)))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        results.put(("exit", os.getpid()))
+
+
+def run_tasks(tasks: list[Task], jobs: int, on_record) -> None:
+    """Execute ``tasks`` (in this process for one job, else in ``jobs`` spawned workers)."""
+    if jobs <= 1:
+        for task in tasks:
+            on_record(execute(task))
+        return
+    ctx = mp.get_context("spawn")  # never fork: a distributed run's parent may hold a Zenoh session
+    todo, done = ctx.Queue(), ctx.Queue()
+    for task in tasks:
+        todo.put(task)
+    workers = [ctx.Process(target=_worker, args=(todo, done), daemon=True) for _ in range(jobs)]
+    for w in workers:
+        todo.put(None)
+        w.start()
+    exited: set[int] = set()
+
+    def collect(timeout: float) -> None:
+        try:
+            kind, payload = done.get(timeout=timeout)
+        except queue.Empty:
+            exited.update(w.pid for w in workers if not w.is_alive())  # a worker that died without a word
+            return
+        if kind == "done":
+            on_record(payload)
+        else:
+            exited.add(payload)
+
+    try:
+        while len(exited) < len(workers):
+            collect(1.0)
+    except KeyboardInterrupt:
+        for w in workers:
+            if w.is_alive():
+                os.kill(w.pid, signal.SIGINT)
+        deadline = time.monotonic() + 60.0
+        while len(exited) < len(workers) and time.monotonic() < deadline:
+            collect(0.5)  # runs that finished just before the interrupt are kept
+        raise
+    finally:
+        for w in workers:
+            w.join(timeout=10.0)
+            if w.is_alive():
+                w.terminate()
+
+
+# --------------------------------------------------------------------------- the plan
+
+
+def replay_command(case: Case, planner: str, variant: Variant, common, seed: int, mode: str) -> str:
+    """The command that runs this one run again, alone."""
+    src = case.source
+    parts = ["antnav", "bench", "run"]
+    settings = list(common)
+    if "preset" in src:
+        parts += ["--preset", src["preset"], "--variant", variant.label]
+    else:
+        settings += list(variant.settings)
+        if "scenario" in src:
+            parts += ["--scenarios", src["scenario"]]
+        else:
+            parts += ["--movingai", src["map"], src["scen"], "--rows", str(src["row"]), "--cell", f"{src['cell']:g}"]
+    parts += ["--planners", planner, "--seed", str(seed), "--mode", mode]
+    for s in settings:
+        parts += ["--set", s.text]
+    return shlex.join(parts + ["--out", "bench-replay"])
+
+
+def _check_stages(case: Case, mode: str, planner: str, settings) -> None:
+    """Build the stages of one run with ``settings`` so that a wrong name or value fails now, not per run."""
+    if mode == "gridworld":
+        _episode_inputs(case, planner, settings)
+        return
+    from antnav.services.motor.service import MotorParams
+    from antnav.services.perception.service import stage_from_params as perception_stage
+    from antnav.services.planner.service import stage_from_params as planner_stage
+    from antnav.services.subgoal.service import stage_from_params as subgoal_stage
+    from antnav.stack.profile import stack_params
+
+    data = apply_to_scenario(case.scenario, planner, settings)
+    params = stack_params(case.build_scenario(data), planner, lockstep=True)
+    perception_stage(params["perception"])
+    subgoal_stage(params["subgoal"])
+    planner_stage(params["planner"])
+    build_params(MotorParams, params["motor"], "motor")
+
+
+def _optimum(case: Case, mode: str, variant_settings) -> float | None:
+    if mode == "gridworld":
+        g = case.grid
+        if g.optimal_length_m is not None:
+            return g.optimal_length_m
+        from antnav.gridworld.fullmap import full_map_optimum
+
+        episode = _episode_inputs(case, PLANNER_NAMES[0], variant_settings)[2]
+        cells, _ = full_map_optimum(_occupancy(g.map_path), g.start, g.goal, episode.expansion_cells,
+                                    episode.expansion_metric)
+        return cells * episode.cell_size if np.isfinite(cells) else None
+    if case.optimal_length_m is not None:
+        return case.optimal_length_m
+    from .optimum import scenario_optimum
+
+    return scenario_optimum(case.build_scenario(apply_to_scenario(case.scenario, PLANNER_NAMES[0],
+                                                                  variant_settings)))
+
+
+def build_tasks(args) -> tuple[list[Task], dict, list[str]]:
+    """Tasks, the cases' pictures and the planners; raises on any bad argument."""
+    common = tuple(parse_setting(t) for t in args.set or [])
+    if args.preset:
+        cases, pairs = importlib.import_module(PRESETS[args.preset]).preset(args.mode or "gridworld")
+        if args.variant:
+            known = {v.label for _p, v in pairs}
+            for label in args.variant:
+                if label not in known:
+                    raise SettingsError(f"--variant {label!r}: the preset has {', '.join(sorted(known))}")
+            pairs = [(p, v) for p, v in pairs if v.label in args.variant]
+        if args.planners:
+            pairs = [(p, v) for p, v in pairs if p in args.planners]
+    else:
+        cases = [scenario_case(name) for name in args.scenarios or []]
+        for map_path, scen_path in args.movingai or []:
+            rows = args.rows if args.rows else select_rows(scen_path, args.count)
+            if not rows:
+                raise ScenarioError(f"{scen_path}: no non-trivial row to run")
+            cases += [movingai_case(map_path, scen_path, r, args.cell) for r in rows]
+        if not cases:
+            cases = [scenario_case(name) for name in list_scenarios()]
+        planners = list(dict.fromkeys(args.planners or PLANNER_NAMES))
+        for p in planners:
+            planner_classes(p)  # UnknownPlannerError names the known ones
+        variants = compare_variants(*args.compare) if args.compare else (DEFAULT_VARIANT,)
+        pairs = [(p, v) for v in variants for p in planners]
+    if not pairs:
+        raise SettingsError("no planner left to run")
+    planners = list(dict.fromkeys(p for p, _v in pairs))
+    seeds = list(dict.fromkeys(args.seed)) if args.seed else list(range(args.seeds))
+    modes = {}
+    for case in cases:
+        mode = args.mode or case.default_mode
+        if mode == "gridworld" and case.grid is None:
+            raise SettingsError(f"{case.id}: gridworld mode runs on a grid map (a Moving AI row, or a scenario "
+                                "with a map and no shapes); use --mode stack")
+        modes[case.id] = mode
+    variants = list(dict.fromkeys(v for _p, v in pairs))
+    check(list(common) + [s for v in variants for s in v.settings], modes.values(), planners)
+    first_of_mode = {}
+    for case in cases:
+        first_of_mode.setdefault(modes[case.id], case)
+    for mode, case in first_of_mode.items():
+        for planner, variant in pairs:
+            _check_stages(case, mode, planner, common + variant.settings)
+    optimum = {(c.id, v.label): _optimum(c, modes[c.id], common + v.settings) for c in cases for v in variants}
+    tasks = []
+    for seed in seeds:
+        for case in cases:
+            for planner, variant in pairs:
+                mode = modes[case.id]
+                tasks.append(Task(len(tasks), case, planner, variant, common, seed, mode,
+                                  optimum[(case.id, variant.label)],
+                                  replay_command(case, planner, variant, common, seed, mode)))
+    pictures = {c.id: picture(c, modes[c.id]) for c in cases}
+    header = {
+        "preset": args.preset, "modes": sorted(set(modes.values())), "planners": planners,
+        "variants": [{"label": v.label, "settings": v.as_dict()} for v in variants],
+        "common_settings": {s.key: s.value for s in common}, "seeds": seeds, "planned_runs": len(tasks),
+        "cases": pictures,
+    }
+    return tasks, header, planners
+
+
+def build_parser(prog: str = "antnav bench run") -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scenarios", nargs="+", metavar="NAME", help="shipped scenario names or YAML files")
+    ap.add_argument("--movingai", nargs=2, action="append", metavar=("MAP", "SCEN"),
+                    help="a Moving AI map and its .scen file (repeatable)")
+    ap.add_argument("--count", type=_positive, default=20, help="rows per .scen file, spread over its non-trivial rows")
+    ap.add_argument("--rows", type=int, nargs="+", metavar="R", help="exactly these .scen rows (0 = the first problem)")
+    ap.add_argument("--cell", type=float, default=1.0, help="metres per Moving AI cell (default 1)")
+    ap.add_argument("--planners", nargs="+", metavar="NAME", help=f"default: all ({', '.join(PLANNER_NAMES)})")
+    ap.add_argument("--seeds", type=_positive, default=1, help="seeds 0..N-1 (default 1)")
+    ap.add_argument("--seed", type=int, nargs="+", metavar="S", help="exactly these seeds")
+    ap.add_argument("--mode", choices=MODES, help="default: gridworld for Moving AI rows, stack for scenarios")
+    ap.add_argument("--set", action="append", metavar="STAGE.PARAM=VALUE", help="override for every run (repeatable)")
+    ap.add_argument("--compare", nargs=2, metavar=("A", "B"),
+                    help="run every case with setting A and with setting B (STAGE.PARAM=VALUE[,...] or 'default')")
+    ap.add_argument("--preset", choices=sorted(PRESETS), help="a predefined set of runs (paper: the paper's tables)")
+    ap.add_argument("--variant", nargs="+", metavar="LABEL", help="with --preset: only these of its settings")
+    ap.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
+    ap.add_argument("--jobs", type=_positive, default=1, help="worker processes (default 1: this process)")
+    return ap
+
+
+def _positive(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def execute_plan(args, argv: list[str], prog: str = "antnav bench run") -> tuple[int, Path]:
+    """Run what ``args`` asks and write results and report; (exit code, output folder)."""
+    try:
+        tasks, header, _planners = build_tasks(args)
+    except (ValueError, PlannerError, OSError) as exc:  # SettingsError, ScenarioError, ConfigError, ...
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return 2, Path(args.out)
+    from tqdm import tqdm
+
+    from .report import write_report
+
+    out = Path(args.out)
+    header.update(command=shlex.join(prog.split() + argv), jobs=args.jobs,
+                  started_at=datetime.now(timezone.utc).isoformat(timespec="seconds"), finished_at=None,
+                  interrupted=False, host={"cpus": os.cpu_count(), "load_average_at_start": list(os.getloadavg())})
+    writer = ResultsWriter(out, header)
+    bar = tqdm(total=len(tasks), unit="run", desc="bench", dynamic_ncols=True, file=sys.stderr, disable=None)
+    reached = [0]
+
+    def on_record(record: dict) -> None:
+        writer.add(record)
+        reached[0] += bool(record.get("reached"))
+        bar.update(1)
+        bar.set_postfix_str(f"reached {reached[0]}/{len(writer.runs)}")
+
+    t0 = time.monotonic()
+    interrupted = False
+    try:
+        run_tasks(tasks, args.jobs, on_record)
+    except KeyboardInterrupt:
+        interrupted = True
+    bar.close()
+    writer.close(interrupted=interrupted, wall_s=round(time.monotonic() - t0, 2),
+                 finished_at=datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                 load_average_at_end=list(os.getloadavg()))
+    write_report(out)
+    runs = writer.runs
+    errors = sum(r["reason"] == "error" for r in runs)
+    word = "interrupted: " if interrupted else ""
+    print(f"{word}{len(runs)} of {len(tasks)} runs, {sum(r['reached'] for r in runs)} reached"
+          f"{f', {errors} errors' if errors else ''}; {out / 'report.md'}", file=sys.stderr)
+    return (130 if interrupted else 1 if errors else 0), out
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_args(argv)
+    return execute_plan(args, argv)[0]
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
