@@ -38,7 +38,7 @@ import numpy as np
 import yaml
 
 from antnav.services.planner.base import PlannerError
-from antnav.services.planner.registry import PLANNER_NAMES, make_planner, planner_classes
+from antnav.services.planner import registry
 from antnav.services.runtime.params import build_params
 from antnav.services.sim.scenario import ScenarioError, list_scenarios
 
@@ -46,7 +46,7 @@ from . import records as rec
 from .cases import Case, movingai_case, picture, scenario_case, select_rows
 from .results import ResultsWriter
 from .settings import (DEFAULT_VARIANT, MODES, Setting, SettingsError, Variant, apply_to_scenario, check,
-                       compare_variants, gridworld_overrides, parse_setting)
+                       compare_variants, parse_setting, planner_overrides, stage_values)
 
 PRESETS = {"paper": "antnav.gridworld.paper"}  # name -> module with preset(mode) -> (cases, pairs)
 DEFAULT_OUT = "bench-results"
@@ -79,14 +79,17 @@ def _occupancy(path: str) -> np.ndarray:
     return load_occupancy(path)
 
 
-def _episode_inputs(task_case: Case, planner: str, settings):
+def _episode_params(case: Case, settings):
     from antnav.gridworld.episode import EpisodeParams
+
+    return build_params(EpisodeParams, {**case.grid.episode, **stage_values(settings, "episode")}, "episode")
+
+
+def _episode_inputs(case: Case, planner: str, settings):
     from antnav.services.subgoal.cost import SubgoalParams
 
-    g = task_case.grid
-    planner_kw, subgoal_kw, episode_kw = gridworld_overrides(settings, planner)
-    return (make_planner(planner, **planner_kw), build_params(SubgoalParams, subgoal_kw, "subgoal"),
-            build_params(EpisodeParams, {**g.episode, **episode_kw}, "episode"))
+    return (registry.make_planner(planner, **planner_overrides(settings, planner)),
+            build_params(SubgoalParams, stage_values(settings, "subgoal"), "subgoal"), _episode_params(case, settings))
 
 
 def run_gridworld(task: Task) -> dict:
@@ -335,14 +338,15 @@ def _check_stages(case: Case, mode: str, planner: str, settings) -> None:
     build_params(MotorParams, params["motor"], "motor")
 
 
-def _optimum(case: Case, mode: str, variant_settings) -> float | None:
+def _optimum(case: Case, mode: str, planner: str, settings) -> float | None:
+    """The case's yardstick under ``settings`` (which may move the robot's radius or the expansion)."""
     if mode == "gridworld":
         g = case.grid
         if g.optimal_length_m is not None:
             return g.optimal_length_m
         from antnav.gridworld.fullmap import full_map_optimum
 
-        episode = _episode_inputs(case, PLANNER_NAMES[0], variant_settings)[2]
+        episode = _episode_params(case, settings)
         cells, _ = full_map_optimum(_occupancy(g.map_path), g.start, g.goal, episode.expansion_cells,
                                     episode.expansion_metric)
         return cells * episode.cell_size if np.isfinite(cells) else None
@@ -350,8 +354,7 @@ def _optimum(case: Case, mode: str, variant_settings) -> float | None:
         return case.optimal_length_m
     from .optimum import scenario_optimum
 
-    return scenario_optimum(case.build_scenario(apply_to_scenario(case.scenario, PLANNER_NAMES[0],
-                                                                  variant_settings)))
+    return scenario_optimum(case.build_scenario(apply_to_scenario(case.scenario, planner, settings)))
 
 
 def build_tasks(args) -> tuple[list[Task], dict, list[str]]:
@@ -376,9 +379,9 @@ def build_tasks(args) -> tuple[list[Task], dict, list[str]]:
             cases += [movingai_case(map_path, scen_path, r, args.cell) for r in rows]
         if not cases:
             cases = [scenario_case(name) for name in list_scenarios()]
-        planners = list(dict.fromkeys(args.planners or PLANNER_NAMES))
+        planners = list(dict.fromkeys(args.planners or registry.PLANNER_NAMES))
         for p in planners:
-            planner_classes(p)  # UnknownPlannerError names the known ones
+            registry.planner_classes(p)  # UnknownPlannerError names the known ones
         variants = compare_variants(*args.compare) if args.compare else (DEFAULT_VARIANT,)
         pairs = [(p, v) for v in variants for p in planners]
     if not pairs:
@@ -400,7 +403,8 @@ def build_tasks(args) -> tuple[list[Task], dict, list[str]]:
     for mode, case in first_of_mode.items():
         for planner, variant in pairs:
             _check_stages(case, mode, planner, common + variant.settings)
-    optimum = {(c.id, v.label): _optimum(c, modes[c.id], common + v.settings) for c in cases for v in variants}
+    optimum = {(c.id, v.label): _optimum(c, modes[c.id], planners[0], common + v.settings)
+               for c in cases for v in variants}
     tasks = []
     for seed in seeds:
         for case in cases:
@@ -428,7 +432,7 @@ def build_parser(prog: str = "antnav bench run") -> argparse.ArgumentParser:
     ap.add_argument("--count", type=_positive, default=20, help="rows per .scen file, spread over its non-trivial rows")
     ap.add_argument("--rows", type=int, nargs="+", metavar="R", help="exactly these .scen rows (0 = the first problem)")
     ap.add_argument("--cell", type=float, default=1.0, help="metres per Moving AI cell (default 1)")
-    ap.add_argument("--planners", nargs="+", metavar="NAME", help=f"default: all ({', '.join(PLANNER_NAMES)})")
+    ap.add_argument("--planners", nargs="+", metavar="NAME", help=f"default: all ({', '.join(registry.PLANNER_NAMES)})")
     ap.add_argument("--seeds", type=_positive, default=1, help="seeds 0..N-1 (default 1)")
     ap.add_argument("--seed", type=int, nargs="+", metavar="S", help="exactly these seeds")
     ap.add_argument("--mode", choices=MODES, help="default: gridworld for Moving AI rows, stack for scenarios")

@@ -183,12 +183,9 @@ def apply_to_scenario(data: dict, planner: str, settings: Iterable[Setting]) -> 
     return out
 
 
-def gridworld_overrides(settings: Iterable[Setting], planner: str) -> tuple[dict, dict, dict]:
-    """``(planner params, SubgoalParams fields, EpisodeParams fields)`` that ``settings`` give."""
-    settings = list(settings)
-    subgoal = {s.param: s.value for s in settings if s.stage == "subgoal"}
-    episode = {s.param: s.value for s in settings if s.stage == EPISODE_STAGE}
-    return planner_overrides(settings, planner), subgoal, episode
+def stage_values(settings: Iterable[Setting], stage: str) -> dict[str, Any]:
+    """The parameters ``settings`` give one stage (gridworld: ``subgoal`` -> SubgoalParams, ``episode``)."""
+    return {s.param: s.value for s in settings if s.stage == stage}
 
 
 def label_of(settings: Iterable[Setting]) -> str:

@@ -60,9 +60,9 @@ def test_stack_settings_land_in_the_scenario_mapping():
 def test_gridworld_settings_are_split_by_stage():
     sets = [parse_setting(t) for t in ("subgoal.beta=2", "episode.max_steps=50", "planner.ants=5",
                                        "improved_aco.zeta=0")]
-    planner, subgoal, episode = st.gridworld_overrides(sets, "improved_aco")
-    assert (planner, subgoal, episode) == ({"ants": 5, "zeta": 0}, {"beta": 2}, {"max_steps": 50})
-    assert st.gridworld_overrides(sets, "astar")[0] == {}
+    assert st.planner_overrides(sets, "improved_aco") == {"ants": 5, "zeta": 0}
+    assert st.planner_overrides(sets, "astar") == {}
+    assert st.stage_values(sets, "subgoal") == {"beta": 2} and st.stage_values(sets, "episode") == {"max_steps": 50}
 
 
 def test_check_refuses_stages_the_mode_has_not():
