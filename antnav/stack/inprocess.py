@@ -28,6 +28,7 @@ class InProcessRun:
     summary: dict
     states: list = field(default_factory=list)  # SimState per cycle, as the sim service publishes them
     outputs: dict = field(default_factory=dict)  # topic -> list of messages (grid, subgoal, path, cmd_vel)
+    plan_infos: list = field(default_factory=list)  # PlanResult.info of every planner call, in order
 
 
 def run_inprocess(scenario: Scenario | str, planner: str = "improved_aco", seed: int = 0,
@@ -41,6 +42,7 @@ def run_inprocess(scenario: Scenario | str, planner: str = "improved_aco", seed:
     motor = MotorStage(build_params(MotorParams, params["motor"], "motor"))
     pipeline = Pipeline.build(STAGES.values(), params, seed)
     run = InProcessRun(summary={}, outputs={topic: [] for topic in RECORDED})
+    pipeline.stage("planner").plan_infos = run.plan_infos  # the benchmark's per-plan records
     cycles = 0
     while True:
         stamp = core.sim_stamp()

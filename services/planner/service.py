@@ -38,6 +38,9 @@ class PlannerStage:
         self.prev_cmd = (0.0, 0.0)
         self.prev_scan_stamp: int | None = None
         self.failures: dict[str, int] = {}
+        # A list here receives each plan's PlanResult.info (the planner's diagnostics); None (the
+        # service) keeps nothing. The in-process runner sets it for the benchmark's records.
+        self.plan_infos: list | None = None
 
     def warmup(self) -> None:
         """Compile the planner's kernels (numba) before the first grid arrives, where it has any."""
@@ -87,6 +90,8 @@ class PlannerStage:
         result = self.planner.plan(grid.cells, (grid.robot_row, grid.robot_col), (sg.row, sg.col),
                                    plan_rng(self.seed, sg.scan_stamp))
         plan_us = (time.perf_counter_ns() - t0) // 1000
+        if self.plan_infos is not None:
+            self.plan_infos.append(result.info)
         cells = np.asarray(result.cells, np.int32).reshape(-1, 2)
         xy = np.column_stack(local_grid(grid).cell_center(cells[:, 0], cells[:, 1])).astype(np.float32)
         path = Path(**base, status=result.status.value, cells=cells, waypoints=xy.reshape(-1, 2),
