@@ -12,6 +12,9 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "sim": ("antnav.stack.sim", "main", "run the whole stack in simulation (the default first run)"),
     "launch": ("antnav.launch.launcher", "main", "start the services of a profile as separate processes"),
     "status": ("antnav.launch.status", "main", "list the services alive on the network, with their health"),
+    "goal": ("antnav.launch.goal", "main", "give a running robot a goal (--wait: follow it), or --cancel it"),
+    "drive": ("antnav.launch.drive", "main", "drive the robot by hand for a moment (tries the motors)"),
+    "certs": ("antnav.launch.certs", "main", "make a private CA and a certificate per host (TLS set-up)"),
     "run": ("antnav.launch.registry", "run_main", "run one service by name in this process"),
     "record": ("antnav.services.recorder.service", "main", "record antnav/<robot>/** to MCAP"),
     "info": ("antnav.tools.info", "main", "summarise an MCAP recording"),
@@ -21,7 +24,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "plot": ("antnav.tools.plot", "main", "draw the map, trajectory and distance-to-goal of a recording"),
     "import": ("antnav.importers.cli", "main", "convert a laser log (CARMEN) to MCAP"),
     "paper": ("antnav.gridworld.paper", "main", "reproduce the paper's Tables 2 and 3 in the grid world"),
-    "bench": ("antnav.cli", "bench_main", "benchmarks: cycle, transport, codec, sim"),
+    "bench": ("antnav.cli", "bench_main", "benchmarks: cycle, transport, codec, sim, link"),
 }
 
 BENCHES: dict[str, tuple[str, str]] = {
@@ -29,6 +32,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     "transport": ("antnav.bench.transport", "one-hop Scan latency vs raw zenoh, recorder throughput"),
     "codec": ("antnav.bench.codec", "one Scan's build, encode, publish, decode and receive path, warm and cold"),
     "sim": ("antnav.bench.sim", "ray-cast time and lockstep world steps per second"),
+    "link": ("antnav.bench.link", "robot and laptop in two network namespaces over TLS: start-up, status, cut link"),
 }
 
 

@@ -1,10 +1,14 @@
 # The paper's kind of robot: an EAI base with a YDLIDAR (X4 at 128000 baud), everything on the robot.
-#   antnav launch deploy/robot-ydlidar.yaml
+#   antnav launch robot-ydlidar --host robot          (on the robot)
+# A laptop with the certificate named "laptop" may give goals and watch, over TLS:
+#   antnav goal 2 0 --wait --connect tls/eai.local:7448 --profile robot-ydlidar
 robot: eai
 zenoh:
-  router: tcp/0.0.0.0:7447
-  listen: tcp/0.0.0.0:0
-  multicast: false
+  router: tcp/127.0.0.1:7447
+  network: tls/0.0.0.0:7448
+  tls: {dir: /etc/antnav/tls, robot: eai, laptop: laptop}
+access:
+  operators: [laptop]
 services:
   lidar:
     host: robot

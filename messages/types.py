@@ -96,7 +96,8 @@ class Goal(Message):
     x: float = field("float", "m")
     y: float = field("float", "m")
     tolerance: float = field("float", "reached when closer than this, m", default=0.2, minimum=0.0)
-    goal_id: int = field("int", "increments with every new goal", default=0, minimum=0)
+    goal_id: int = field("int", "changes with every new goal", default=0, minimum=0)
+    cancel: bool = field("bool", "stop where you are: no goal in force (x, y and tolerance ignored)", default=False)
 
 
 @message

@@ -45,9 +45,12 @@ class RateLimitedLog:
         self.logger, self.period_s, self.clock = logger, period_s, clock
         self._last: dict[str, float] = {}
         self._held: dict[str, int] = {}
+        self.last_error: tuple[str, float] | None = None  # the newest warning or error, held back or not
 
     def __call__(self, level: int, key: str, text: str) -> bool:
         now = self.clock()
+        if level >= logging.WARNING:
+            self.last_error = (text, now)
         last = self._last.get(key)
         if last is not None and now - last < self.period_s:
             self._held[key] = self._held.get(key, 0) + 1
@@ -101,6 +104,7 @@ class Service:
         self.last_proc_ms = 0.0
         self.max_proc_ms = 0.0
         self._proc_ms: collections.deque[float] = collections.deque(maxlen=2048)  # recent handler times
+        self._rate_marks: collections.deque = collections.deque(maxlen=3)  # (monotonic, msgs_in), one a second
         self.state = "ok"
         self.logger = logging.getLogger(f"antnav.{self.name}")
         self.log = RateLimitedLog(self.logger, config.log_period_s)
@@ -196,8 +200,28 @@ class Service:
             msgs_out=dict(self.msgs_out), decode_errors=self.decode_errors, stale_drops=self.stale_drops,
             last_proc_ms=self.last_proc_ms, max_proc_ms=self.max_proc_ms, state=self.state,
             extra={"superseded": self.superseded, "handler_errors": self.handler_errors, **self._proc_percentiles(),
-                   **self.health_extra()},
+                   **self._input_rates(), **self._last_error(), **self.health_extra()},
         )
+
+    def _mark_rates(self) -> None:
+        self._rate_marks.append((time.monotonic(), dict(self.msgs_in)))
+
+    def _input_rates(self) -> dict:
+        """in_hz.<topic>: messages per second over the last two to three seconds (while run() runs)."""
+        if not self._rate_marks:
+            return {}
+        t0, counts = self._rate_marks[0]
+        dt = time.monotonic() - t0
+        if dt < 0.5:
+            return {}
+        return {f"in_hz.{t}": round((n - counts.get(t, 0)) / dt, 2) for t, n in self.msgs_in.items()}
+
+    def _last_error(self) -> dict:
+        last = self.log.last_error
+        if last is None:
+            return {}
+        text, when = last
+        return {"last_error": text[:300], "last_error_age_s": round(self.log.clock() - when, 1)}
 
     def _proc_percentiles(self) -> dict:
         if not self._proc_ms:
@@ -297,6 +321,8 @@ class Service:
         self.setup()
         self._declare_shell()
         self._watch_parent()
+        self._mark_rates()
+        self.every(1.0, self._mark_rates)
         deadline = None if duration_s is None else time.monotonic() + duration_s
         self._shell_live = True
         self.running.set()

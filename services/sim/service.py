@@ -1,9 +1,13 @@
 """The simulator service: the world behind the `sim` backends of the lidar and motor services.
 
 It publishes `sim/scan` (the ray-cast sweep as a `Scan`), `sim/wheel_ticks` (encoder counts),
-`sim/state` (ground truth for plots and scoring), the scenario's `goal`, and events
-("scenario" once at start with the scenario text, "collision", "run_finished"). It executes the
-`WheelCmd` set-points the motor service sends on `sim/wheel_cmd`.
+`sim/state` (ground truth for plots and scoring), the scenario's `goal` (unless `publish_goal` is
+false: then goals come from `antnav goal`, and the run ends when the robot reaches the scenario's
+goal), and events ("scenario" once at start with the scenario text, "collision", "goal_reached"
+once the robot is at the scenario's goal, "run_finished"). It executes the `WheelCmd` set-points
+the motor service sends on `sim/wheel_cmd`. Its health report tells when the wheels last stopped
+(`wheel_stop_ns`, wall clock, and `wheel_last_move_ns`, the last moving set-point before it), so
+the time a safety stop takes can be read from the world's side.
 
 Clocks:
   real time  the world advances with the wall clock (times `speedup`); stamps are wall time.
@@ -52,6 +56,7 @@ class SimParams:
     stop_on_collision: bool = True
     emulate_devices: bool = False  # host the RPLIDAR and motor-controller emulators (antnav.services.sim.emulators.hosted)
     device_dir: str = ""  # folder of the emulated ports' symlinks
+    publish_goal: bool = True  # publish the scenario's goal; false: the goal comes from elsewhere (`antnav goal`)
 
     def __post_init__(self):
         for name in ("physics_dt", "ticks_hz", "state_hz", "speedup", "lockstep_timeout_s"):
@@ -162,6 +167,8 @@ class SimService(Service):
         self.await_since = 0.0
         self.lockstep_timeouts = 0
         self.commands = 0
+        self.wheels_moving = False
+        self.wheel_stops = self.wheel_stop_ns = self.wheel_last_move_ns = 0
         self.subscribe("sim/wheel_cmd", WheelCmd, self.on_wheel_cmd, check_age=False)
         self._t_ready = None
         # The emulated devices read and drive the world from their own threads.
@@ -214,6 +221,10 @@ class SimService(Service):
         self.finished_reason = reason
         with self.world_lock:
             self.core.wheels = (0.0, 0.0)
+        if reason == "reached":
+            self.publish("event", Event(stamp=self.stamp(), source=self.name, kind="goal_reached", severity="info",
+                                        text="the robot is at the scenario's goal",
+                                        data={"x": self.scenario.goal.x, "y": self.scenario.goal.y}))
         self.repeat_finish()
 
     def repeat_finish(self) -> None:
@@ -236,7 +247,8 @@ class SimService(Service):
         """Publish what the robot senses now; in lockstep, then wait for the answering command."""
         stamp = self.stamp()
         self.publish("sim/wheel_ticks", self.core.ticks_msg(stamp))
-        self.publish("goal", self.core.goal_msg(stamp))
+        if self.params.publish_goal:
+            self.publish("goal", self.core.goal_msg(stamp))
         self.publish("sim/state", self.core.state_msg(stamp))
         scan = self.core.scan_msg(stamp)
         self.awaiting_scan = scan.stamp
@@ -292,7 +304,7 @@ class SimService(Service):
         if t >= self._sim_next_state:
             self.publish("sim/state", core.state_msg(stamp))
             self._sim_next_state = t + 1.0 / p.state_hz
-        if time.monotonic() - self._last_goal_wall >= 1.0:
+        if p.publish_goal and time.monotonic() - self._last_goal_wall >= 1.0:
             self.publish("goal", core.goal_msg(stamp))
             self._last_goal_wall = time.monotonic()
         if t >= self._sim_next_scan:
@@ -305,10 +317,22 @@ class SimService(Service):
         return reason
 
     # ------------------------------------------------------------------ commands
+    def _track_wheels(self, left: float, right: float) -> None:
+        """When the wheels last stopped, and the last moving set-point before that (wall clock, ns)."""
+        now = time.time_ns()
+        if left != 0.0 or right != 0.0:
+            self.wheel_last_move_ns = now
+            self.wheels_moving = True
+        elif self.wheels_moving:
+            self.wheels_moving = False
+            self.wheel_stop_ns = now
+            self.wheel_stops += 1
+
     def on_wheel_cmd(self, cmd: WheelCmd) -> None:
         self.commands += 1
         if self.finished_reason is not None:
             return
+        self._track_wheels(cmd.left, cmd.right)
         self.core.wheels = (cmd.left, cmd.right)
         if self.params.lockstep and self.awaiting_scan is not None and cmd.scan_stamp == self.awaiting_scan:
             self.lockstep_step()
@@ -317,13 +341,15 @@ class SimService(Service):
         """The emulated controller's wheel speeds (called on its thread, with `world_lock` held)."""
         self.commands += 1
         if self.finished_reason is None:
+            self._track_wheels(left, right)
             self.core.wheels = (left, right)
 
     def health_extra(self) -> dict:
         s = self.core.summary()
         extra = {"sim_time_s": s["sim_time_s"], "collisions": s["collisions"], "started": self.started,
                  "finished": self.finished_reason or "", "lockstep_timeouts": self.lockstep_timeouts,
-                 "commands": self.commands}
+                 "commands": self.commands, "wheels_moving": self.wheels_moving, "wheel_stops": self.wheel_stops,
+                 "wheel_stop_ns": self.wheel_stop_ns, "wheel_last_move_ns": self.wheel_last_move_ns}
         if self.devices is not None:
             extra.update(self.devices.health())
         return extra

@@ -3,7 +3,9 @@
 The pose is the one the grid was built at (carried in the Grid message), so the sub-goal is
 consistent with the cells it was chosen from. Parameters: the fields of `SubgoalParams`.
 Status values: "ok", "reached" (the robot is within the goal tolerance), "no_goal" (no goal
-received yet), "no_subgoal" (no reachable frontier cell: the robot is boxed in).
+received yet, or the goal was cancelled: a `Goal` with `cancel` set; reason "goal cancelled"),
+"no_subgoal" (no reachable frontier cell: the robot is boxed in). A new goal replaces the one in
+force at any time.
 """
 from __future__ import annotations
 
@@ -27,9 +29,9 @@ def local_grid(grid: Grid) -> LocalGrid:
 def subgoal_message(grid: Grid, goal: Goal | None, params: SubgoalParams, stamp: int) -> SubGoal:
     """The algorithm of the stage: the sub-goal of one grid for the goal in force."""
     base = dict(stamp=stamp, source_stamp=grid.stamp, scan_stamp=grid.scan_stamp or grid.source_stamp)
-    if goal is None:
+    if goal is None or goal.cancel:  # a cancel is answered like no goal: the planner stops the robot
         return SubGoal(**base, status="no_goal", row=-1, col=-1, x=grid.x, y=grid.y, is_goal=False,
-                       reason="no goal received yet")
+                       reason="goal cancelled" if goal is not None else "no goal received yet")
     where = dict(goal_x=goal.x, goal_y=goal.y)
     if math.hypot(goal.x - grid.x, goal.y - grid.y) <= goal.tolerance:
         return SubGoal(**base, **where, status="reached", row=-1, col=-1, x=goal.x, y=goal.y, is_goal=True)

@@ -1,4 +1,5 @@
-"""Every shipped profile and Zenoh configuration is valid, down to each service's parameters."""
+"""Every shipped profile and Zenoh configuration is valid, down to each service's parameters; profiles
+are found by name, overridden from the command line, and refuse what would face the network."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -6,10 +7,12 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from antnav.launch.launcher import service_argv
-from antnav.launch.profile import parse_profile
+from antnav.launch import launcher
+from antnav.launch.launcher import missing_ports, service_argv
+from antnav.launch.network import check_secure
+from antnav.launch.profile import apply_overrides, parse_profile, resolve_profile, shipped_dir, shipped_profiles
 from antnav.launch.registry import SERVICES
-from antnav.services.runtime.config import ConfigError
+from antnav.services.runtime.config import ConfigError, config_from_args, parse_service_args
 from antnav.services.runtime.params import build_params
 
 DEPLOY = Path(__file__).resolve().parents[2] / "deploy"
@@ -44,8 +47,97 @@ def check_params(name: str, params: dict) -> None:
         assert params.get("path")
 
 
-def test_there_are_profiles():
-    assert {"demo.yaml", "robot-rplidar.yaml", "sim-default.yaml"} <= {p.name for p in PROFILES}
+def test_there_are_profiles_and_they_are_the_installed_ones():
+    assert {"demo", "robot", "robot-ydlidar", "sim"} <= set(shipped_profiles())
+    assert Path(shipped_dir()) == DEPLOY  # antnav.deploy is this folder (installed as package data)
+
+
+def test_a_shipped_profile_is_found_by_name_and_a_path_still_works(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # nothing called "robot" here: the shipped one is meant
+    assert resolve_profile("robot") == str(DEPLOY / "robot.yaml")
+    assert resolve_profile("sim.yaml") == str(DEPLOY / "sim.yaml")
+    mine = tmp_path / "mine.yaml"
+    mine.write_text("robot: r2\nservices: {talker: {host: robot}}\n")
+    assert parse_profile(str(mine)).robot == "r2"
+    with pytest.raises(ConfigError, match="no profile 'robbot'.*demo, robot, robot-ydlidar, sim"):
+        resolve_profile("robbot")
+
+
+def test_set_overrides_a_value_that_the_services_then_read(tmp_path):
+    sets = ["services.lidar.params.port=/dev/ttyUSB1", "robot=bot2", "zenoh.tls.dir=certs",
+            "services.planner.params.follower.v_max=0.15"]
+    profile = parse_profile("robot", sets)
+    assert profile.robot == "bot2" and profile.tls.dir == str(Path.cwd() / "certs")  # a --set path: from here
+    assert profile.entry("lidar").params["port"] == "/dev/ttyUSB1"
+    run = launcher.Launcher(profile, "robot", str(tmp_path), out=open("/dev/null", "w"), table_period_s=0)
+    argv = run.children[0].argv
+    assert argv[argv.index("--profile") + 1] == str(tmp_path / "profile.yaml")
+    cfg, _ = parse_service_args("lidar", argv[argv.index("lidar") + 1:])
+    assert cfg.params["port"] == "/dev/ttyUSB1" and cfg.robot == "bot2"
+    planner, _ = parse_service_args("planner", ["--profile", str(tmp_path / "profile.yaml")])
+    assert planner.params["follower"]["v_max"] == 0.15
+
+
+@pytest.mark.parametrize("text, needle", [("services.lidar", "expected KEY=VALUE"),
+                                          ("robot.name=x", "robot is not a mapping"),
+                                          ("services..params=1", "dotted path")])
+def test_a_bad_override_names_the_problem(text, needle):
+    with pytest.raises(ConfigError, match=needle):
+        apply_overrides({"robot": "bot1", "services": {}}, [text])
+
+
+def test_services_and_the_router_stay_on_loopback():
+    with pytest.raises(ConfigError, match="faces the network"):
+        parse_profile("robot", ["zenoh.router=tcp/0.0.0.0:7447"])
+    with pytest.raises(ConfigError, match="faces the network"):
+        parse_profile("robot", ["zenoh.listen=tcp/192.168.1.5:0"])
+    for path in PROFILES:
+        profile = parse_profile(str(path))
+        for entry in profile.services:
+            argv = service_argv(profile, entry)
+            assert "127.0.0.1" in argv[argv.index("--listen") + 1]
+            assert argv[argv.index("--multicast") + 1] == "off" and "--config" not in argv
+
+
+def test_a_plaintext_network_endpoint_must_be_chosen_explicitly(tmp_path):
+    plain = parse_profile("robot", ["zenoh.network=tcp/0.0.0.0:7448"])
+    with pytest.raises(ConfigError, match="plaintext.*--insecure"):
+        check_secure(plain, "robot", insecure=False)
+    check_secure(plain, "robot", insecure=True)
+    tls = parse_profile("robot", [f"zenoh.tls.dir={tmp_path}"])
+    with pytest.raises(ConfigError, match=f"{tmp_path}/ca.pem does not exist.*antnav certs init"):
+        check_secure(tls, "laptop", insecure=False)
+
+
+def test_access_defaults_name_the_laptop_when_it_plans():
+    robot = parse_profile("robot")
+    assert robot.access.operators == ("laptop",) and robot.access.planners == ("laptop",)
+    everything_on_the_robot = parse_profile("robot-ydlidar")
+    assert everything_on_the_robot.access.planners == ()
+    with pytest.raises(ConfigError, match="unknown key.*drivers"):
+        parse_profile("robot", ["access.drivers=[x]"])
+
+
+def test_a_missing_serial_port_is_one_line_naming_it(tmp_path):
+    profile = parse_profile("robot", ["services.lidar.params.port=/dev/antnav-no-such-port"])
+    problems = missing_ports(profile, "robot")
+    assert any("services.lidar.params.port: /dev/antnav-no-such-port does not exist" in p for p in problems)
+    assert missing_ports(profile, "laptop") == []  # the laptop opens no port
+    emulated = {"robot": "e", "services": {
+        "sim": {"host": "robot", "params": {"emulate_devices": True, "device_dir": str(tmp_path / "dev")}},
+        "lidar": {"host": "robot", "params": {"backend": "rplidar", "port": str(tmp_path / "dev" / "rplidar")}}}}
+    path = tmp_path / "e.yaml"
+    path.write_text(__import__("yaml").safe_dump(emulated))
+    assert missing_ports(parse_profile(str(path)), "robot") == []  # the simulator makes it when it starts
+
+
+def test_launch_refuses_with_one_line_and_no_traceback(capsys, tmp_path):
+    code = launcher.main(["robot", "--host", "robot", "--set", f"zenoh.tls.dir={tmp_path}"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and err[0].startswith("antnav launch: zenoh.tls:")
+    code = launcher.main(["robot", "--host", "robot", "--insecure", "--set", "services.motor.params.port=/dev/nope0"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "does not exist" in err[0]
 
 
 @pytest.mark.parametrize("path", PROFILES, ids=lambda p: p.name)
@@ -71,6 +163,9 @@ def test_zenoh_configuration_loads(path):
     zenoh.Config.from_file(str(path))  # zenoh refuses unknown keys: a typo fails here
 
 
-def test_systemd_unit_runs_the_launcher():
+def test_systemd_unit_runs_the_robots_share_unprivileged_and_restarts_it():
     unit = (DEPLOY / "systemd" / "antnav-robot.service").read_text()
-    assert "ExecStart=" in unit and "antnav launch" in unit and "KillSignal=SIGTERM" in unit
+    keys = dict(line.split("=", 1) for line in unit.splitlines() if "=" in line and not line.startswith("#"))
+    assert "antnav launch robot --host robot" in keys["ExecStart"] and keys["KillSignal"] == "SIGTERM"
+    assert keys["User"] not in ("", "root") and keys["Restart"] == "on-failure"
+    assert keys["NoNewPrivileges"] == "yes" and "dialout" in keys["SupplementaryGroups"]

@@ -1,5 +1,7 @@
 # The simulated stack of `antnav sim` (default scenario, real time) as a plain launch profile:
-#   antnav launch deploy/sim-default.yaml        (then: antnav status --robot sim)
+#   antnav launch sim        (then, from another terminal: antnav status --robot sim)
+# Everything on loopback; the simulator publishes its scenario's goal (publish_goal: false, to give
+# goals with `antnav goal X Y` instead).
 # Swap the planner by editing services.planner.params.planner (improved_aco, aco, astar, apf, bfo).
 robot: sim
 zenoh:

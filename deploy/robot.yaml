@@ -1,14 +1,23 @@
-# A real robot: an RPLIDAR and a ROSArduinoBridge motor controller on the robot's computer,
-# the planning stages on the laptop. On the robot:   antnav launch deploy/robot-rplidar.yaml --host robot
-# On the laptop (same file, with zenoh.router pointing at the robot):
-#                                                    antnav launch deploy/robot-rplidar.yaml --host laptop
-# Both launchers run a router; the laptop's services reach the robot's through it (see
-# docs/deployment.md for a TLS setup across an untrusted network).
+# A real robot: an RPLIDAR and a ROSArduinoBridge motor controller on the robot's computer, the
+# planning stages and the recorder on the laptop, over TLS with mutual authentication.
+#   certificates, once:   antnav certs init tls --robot bot1 --laptop laptop --address bot1.local
+#                         (then copy the files to /etc/antnav/tls on each host, as it prints)
+#   on the robot:         antnav launch robot --host robot
+#   on the laptop:        antnav launch robot --host laptop
+#                         (another address: --set zenoh.robot_endpoint=tls/192.168.1.20:7448)
+#   then, on the laptop:  antnav goal 2 0 --wait        and   antnav status
+# Only the robot's router faces the network (zenoh.network); it lets the laptop send goal and
+# cmd_vel, and no one else (access). A trusted LAN without certificates: --insecure on both hosts.
 robot: bot1
 zenoh:
-  router: tcp/0.0.0.0:7447
-  listen: tcp/0.0.0.0:0
-  multicast: true
+  router: tcp/127.0.0.1:7447
+  network: tls/0.0.0.0:7448
+  robot_endpoint: tls/bot1.local:7448
+  tls: {dir: /etc/antnav/tls, robot: bot1, laptop: laptop}
+access:
+  operators: [laptop]
+  planners: [laptop]
+  viewers: []
 restart: {enabled: true, backoff_s: 0.5, max_backoff_s: 8.0, max_restarts: 50, stable_s: 10.0}
 services:
   lidar:
