@@ -84,19 +84,33 @@ def write_profile(path, port, restart=True):
     return str(path)
 
 
+def client_of_launcher(port, timeout=30.0):
+    """A client session to a launcher's router, once it listens (the launcher takes a while to start)."""
+    from antnav.services.runtime.config import ServiceConfig
+    from antnav.services.runtime.transport import ZenohTransport
+
+    cfg = ServiceConfig(service="probe", robot=ROBOT, mode="client", connect=(endpoint(port),), multicast=False)
+
+    def attempt():
+        try:
+            return ZenohTransport(cfg)
+        except Exception:
+            return None
+
+    net = wait_for(attempt, timeout=timeout, period=0.2)
+    assert net is not None, f"no launcher router on port {port} within {timeout} s"
+    return net
+
+
 def test_launcher_restarts_a_killed_service_and_ctrl_c_leaves_nothing(tmp_path):
     port = free_port()
     profile = write_profile(tmp_path / "p.yaml", port)
     launcher = subprocess.Popen([sys.executable, "-m", "antnav.cli", "launch", profile, "--table-period", "0.5",
                                  "--log-dir", str(tmp_path / "logs")],
                                 stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    from antnav.services.runtime.config import ServiceConfig
-    from antnav.services.runtime.transport import ZenohTransport
     pids_seen = set()
     try:
-        time.sleep(1.0)
-        with ZenohTransport(ServiceConfig(service="probe", robot=ROBOT, mode="client", connect=(endpoint(port),),
-                                          multicast=False)) as net:
+        with client_of_launcher(port) as net:
             def pids():
                 rows = collect(net, ROBOT, 0.5)
                 found = {r["service"]: r["health"].pid for r in rows if r["health"] is not None}
@@ -126,12 +140,8 @@ def test_services_stop_by_themselves_when_the_launcher_is_killed(tmp_path):
     launcher = subprocess.Popen([sys.executable, "-m", "antnav.cli", "launch", profile, "--table-period", "0",
                                  "--log-dir", str(tmp_path / "logs")], stdin=subprocess.DEVNULL,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    from antnav.services.runtime.config import ServiceConfig
-    from antnav.services.runtime.transport import ZenohTransport
     try:
-        time.sleep(1.0)
-        with ZenohTransport(ServiceConfig(service="probe", robot=ROBOT, mode="client", connect=(endpoint(port),),
-                                          multicast=False)) as net:
+        with client_of_launcher(port) as net:
             def both():
                 pids = {r["health"].pid for r in collect(net, ROBOT, 0.5) if r["health"]}
                 return pids if len(pids) == 2 else None  # the two services may come up one after the other
