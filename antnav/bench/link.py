@@ -8,10 +8,13 @@ laptop's share (perception, sub-goal, planner, recorder) in the other, both laun
 `antnav launch` from one profile; `antnav goal --wait` from the laptop drives the robot to the
 default scenario's goal while the link is cut for a few seconds on the way.
 
-Printed, from one run: the time from `antnav launch` to the first `cmd_vel` (from the laptop's
-recording), `antnav status` latency across the link (its own measure of the answer), and the
-wheel-stop time on the cut link (from the simulator's wheel commands: when the wheels stopped,
-after the cut and after the last moving command), and whether the robot went on to the goal.
+Printed, from one run: the time from `antnav launch` (both hosts at once, the goal sent as soon as
+the laptop's router answers) to the first `cmd_vel` (from the laptop's recording); `antnav status`
+latency across the link (its own measure of the answer, via the laptop's router and directly over
+TLS, and the whole command with its interpreter start); the wheel-stop time on the cut link (from
+the simulator's wheel commands: when the wheels stopped, after the last moving command and after
+the cut); whether the laptop's router saw the link lost, and whether the robot went on to the goal
+(the goal command's exit code) with no laptop service restarted.
 
 The same pieces serve the integration test (tests/integration/test_two_hosts.py).
 """
@@ -300,7 +303,9 @@ def measure(work: str, say=print) -> dict:
                           and h["extra"].get("wheels_moving") and h["extra"].get("sim_time_s", 0) > 3.0, 240)
         if not moving:
             raise RuntimeError(f"the robot did not start moving; logs in {work}")
+        t0 = time.monotonic()
         across = status(hosts, "laptop", "--robot", "bot")
+        figures["status_command_s"] = time.monotonic() - t0  # the whole command: interpreter, imports, session
         figures["status_across_link_ms"] = None if across is None else across["elapsed_s"] * 1e3
         direct = status(hosts, "laptop", "--robot", "bot", "--connect", f"tls/{hosts.addr['robot']}:7448",
                         "--profile", profile)

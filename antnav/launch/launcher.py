@@ -43,6 +43,7 @@ from .profile import Profile, ServiceEntry, dump_profile, parse_profile
 from .status import delivery_problems
 
 SERIAL_BACKENDS = ("rplidar", "ydlidar", "serial")
+HEALTH_PERIOD_S = 2.0  # how often the services' health is read when no table is shown
 
 
 @dataclass
@@ -218,8 +219,9 @@ class Launcher:
             self.health[h.service] = h
         mine = {c.entry.name for c in self.children}
         for text in delivery_problems(list(self.health.values()), senders=mine):
-            if text not in self._said:
-                self._said.add(text)
+            which = text.split(":", 1)[0]  # "<topic> to <receiver>": said once, not at every poll
+            if which not in self._said:
+                self._said.add(which)
                 self._say(text)
 
     def table(self) -> str:
@@ -285,18 +287,22 @@ class Launcher:
                       f"router {self.profile.router}; logs in {self.log_dir}")
             self._say(self.link)
             t_end = None if duration_s is None else time.monotonic() + duration_s
-            last_table = time.monotonic()
+            last_poll = time.monotonic()
+            # the services' health is read for the table, and without one for the delivery check
+            poll_period = self.table_period_s if self.table_period_s > 0 else HEALTH_PERIOD_S
             try:
                 while not self._stop.is_set():
                     self._supervise()
                     now = time.monotonic()
                     if t_end is not None and now >= t_end:
                         break
-                    if self.table_period_s > 0 and now - last_table >= self.table_period_s:
-                        self._poll_health(transport, now - last_table)
-                        last_table = now
-                        text = self.table()
-                        print(("\x1b[H\x1b[2J" if tty else "") + text + ("" if tty else "\n"), file=self.out, flush=True)
+                    if now - last_poll >= poll_period:
+                        self._poll_health(transport, now - last_poll)
+                        last_poll = now
+                        if self.table_period_s > 0:
+                            text = self.table()
+                            print(("\x1b[H\x1b[2J" if tty else "") + text + ("" if tty else "\n"), file=self.out,
+                                  flush=True)
                     self._stop.wait(0.1)
             finally:
                 self._say("stopping every service")

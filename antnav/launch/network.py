@@ -31,6 +31,8 @@ MESSAGES = ["put", "delete", "declare_subscriber", "query", "reply", "declare_qu
 # A viewer asks (subscribes, queries) and is answered; it declares nothing the robot would act on.
 VIEWER_IN = ["declare_subscriber", "query", "declare_liveliness_subscriber", "liveliness_query"]
 VIEWER_OUT = ["put", "delete", "reply", "liveliness_token", "declare_queryable"]
+# The wildcard selectors of `antnav status --all-robots` and of finding the robot in sight.
+DISCOVERY = ["antnav/*/alive/*", "antnav/*/status/*"]
 # A laptop's router reconnects quickly once the link is back (Zenoh's default backs off to 4 s).
 RECONNECT = {"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2}
 
@@ -47,7 +49,9 @@ def plaintext(ep: str) -> str:
 
 def access_control(robot: str, access: Access) -> dict:
     """The robot router's policy: loopback links may do anything; operators and planners anything on
-    antnav/<robot>/**; viewers may subscribe and query there; every other host nothing."""
+    antnav/<robot>/**; viewers may subscribe and query there; both may ask which robots are there
+    (queries on antnav/*/alive/* and antnav/*/status/*, answered with this robot's keys only); every
+    other host nothing."""
     own = [f"antnav/{robot}/**"]
     rules = [{"id": "local", "messages": MESSAGES, "flows": ["ingress", "egress"], "permission": "allow",
               "key_exprs": ["**"]}]
@@ -59,6 +63,13 @@ def access_control(robot: str, access: Access) -> dict:
         subjects.append({"id": "commanders", "cert_common_names": list(access.commanders)})
         policies.append({"rules": ["command"], "subjects": ["commanders"]})
     viewers = [v for v in access.viewers if v not in access.commanders]
+    if access.commanders or viewers:
+        # `antnav status` and the tools look for robots with antnav/*/...: such a query may come in (the
+        # answers that go back are this robot's own keys, allowed above or below)
+        rules.append({"id": "discover", "messages": ["query", "liveliness_query"], "flows": ["ingress"],
+                      "permission": "allow", "key_exprs": DISCOVERY})
+        subjects.append({"id": "known", "cert_common_names": list(dict.fromkeys(access.commanders + tuple(viewers)))})
+        policies.append({"rules": ["discover"], "subjects": ["known"]})
     if viewers:
         rules += [{"id": "watch-in", "messages": VIEWER_IN, "flows": ["ingress"], "permission": "allow",
                    "key_exprs": own},

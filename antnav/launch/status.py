@@ -59,8 +59,9 @@ def collect(transport, robot: str | None, timeout_s: float = 1.0, launchers: lis
 
 
 def delivery_problems(healths: list[Health], senders: set[str] | None = None) -> list[str]:
-    """Topics that services sent and a subscriber of theirs never received (one line each): what a
-    publication denied by the robot's access control, or lost on the way, looks like."""
+    """Topics that services sent and a subscriber of theirs never received (one line each, starting
+    with "<topic> to <receiver>:"): what a publication denied by the robot's access control, or lost
+    on the way, looks like."""
     out = []
     for rx in healths:
         if rx.uptime_s < MIN_UPTIME_S or rx.service.startswith(LAUNCHER_PREFIX):
@@ -72,9 +73,9 @@ def delivery_problems(healths: list[Health], senders: set[str] | None = None) ->
                   and h.service != rx.service and (senders is None or h.service in senders)]
             if tx:
                 sent = ", ".join(f"{h.service} sent {h.msgs_out[topic]}" for h in tx)
-                out.append(f"{topic}: {sent}, {rx.service} on robot {rx.robot} received none: the robot's access "
-                           f"control does not let the sending host publish {topic} (access.operators / "
-                           f"access.planners in the profile), or the link drops it")
+                out.append(f"{topic} to {rx.service}: {sent}, {rx.service} on robot {rx.robot} received none: the "
+                           f"robot's access control does not let the sending host publish {topic} "
+                           f"(access.operators / access.planners in the profile), or the link drops it")
     return out
 
 

@@ -94,6 +94,17 @@ def test_goals_change_mid_run_a_cancel_stops_the_robot_and_a_goal_is_reached(tmp
             motor = next(r for r in rates["services"] if r["service"] == "motor")
             assert motor["health"]["extra"]["in_hz.cmd_vel"] > 1.0  # status shows input rates
 
+            with open(tmp_path / "watch.txt", "wb") as out:  # status --watch refreshes until Ctrl-C
+                watcher = subprocess.Popen([sys.executable, "-m", "antnav.cli", "status", "--connect", ep, "--watch",
+                                            "0.3"], stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+            try:
+                text = lambda: (tmp_path / "watch.txt").read_text()  # noqa: E731
+                assert wait_for(lambda: text().count("answered in") >= 3, timeout=60), text()
+            finally:
+                watcher.send_signal(signal.SIGINT)
+                assert watcher.wait(timeout=20) == 0
+            assert text().count("motor") >= 3 and "Traceback" not in text()
+
             cancel = goal("--cancel")
             assert cancel.returncode == 0 and "stops where it is" in cancel.stdout, cancel.stderr
             assert wait_for(lambda: (s := watch.last_subgoal()) and s.reason == "goal cancelled", timeout=30)

@@ -137,7 +137,7 @@ def test_the_laptop_drives_the_robot_to_its_goal_across_a_cut_link(setup):
     hosts.start("laptop", link.antnav("launch", setup["profile"], "--host", "laptop", "--table-period", "0",
                                       "--log-dir", os.path.join(work, "laptop-logs")),
                 os.path.join(work, "laptop-launch.log"))
-    both = lambda: link.status(hosts, "laptop", "--robot", "bot")  # noqa: E731  (via the laptop's router)
+    both = lambda: link.status(hosts, "laptop")  # noqa: E731  (via the laptop's router, the robot found there)
     first = link.wait_for(lambda: (r := both()) and ROBOT_SERVICES | LAPTOP_SERVICES <= services(r) and r, 180)
     assert first, open(os.path.join(work, "laptop-launch.log")).read()
     assert first["elapsed_s"] <= 2.0  # the status answer: bounded by its 1 s query timeout
@@ -147,7 +147,7 @@ def test_the_laptop_drives_the_robot_to_its_goal_across_a_cut_link(setup):
     print(f"\nstatus across the link: {first['elapsed_s'] * 1e3:.0f} ms via the laptop's router, "
           f"{direct['elapsed_s'] * 1e3:.0f} ms direct over TLS")
 
-    goal = hosts.start("laptop", link.antnav("goal", "7.5", "0", "--robot", "bot", "--wait", "--timeout", "400"),
+    goal = hosts.start("laptop", link.antnav("goal", "7.5", "0", "--wait", "--timeout", "400"),
                        os.path.join(work, "goal.log"))
     sim = lambda: link.health(link.status(hosts, "robot", "--robot", "bot"), "sim")  # noqa: E731
     moving = link.wait_for(lambda: (h := sim()) and h["extra"]["wheels_moving"] and h["extra"]["sim_time_s"] > 3, 120)

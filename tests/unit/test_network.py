@@ -35,7 +35,11 @@ def test_the_policy_confines_every_network_host_to_its_robot():
     assert subjects_of(acl, "watch-in") == [{"id": "viewers", "cert_common_names": ["tablet"]}]
     assert "put" not in rules["watch-in"]["messages"] and rules["watch-in"]["flows"] == ["ingress"]
     assert "declare_subscriber" not in rules["watch-out"]["messages"] and rules["watch-out"]["flows"] == ["egress"]
-    assert all(r["key_exprs"] == ["antnav/bot1/**"] for r in acl["rules"] if r["id"] != "local")
+    # both may look for robots with a wildcard query; the answers are this robot's keys, under the rules above
+    assert subjects_of(acl, "discover") == [{"id": "known", "cert_common_names": ["laptop", "nuc", "tablet"]}]
+    assert rules["discover"]["messages"] == ["query", "liveliness_query"] and rules["discover"]["flows"] == ["ingress"]
+    assert rules["discover"]["key_exprs"] == ["antnav/*/alive/*", "antnav/*/status/*"]
+    assert all(r["key_exprs"] == ["antnav/bot1/**"] for r in acl["rules"] if r["id"] not in ("local", "discover"))
     zenoh_conf({"access_control": acl})  # Zenoh knows every key
 
 
@@ -143,7 +147,7 @@ def test_a_topic_sent_and_never_received_is_a_problem_naming_both_ends():
     planner = health("planner", msgs_in={"grid": 30}, msgs_out={"cmd_vel": 30, "path": 30})
     problems = delivery_problems([motor, planner])
     assert len(problems) == 1
-    assert problems[0].startswith("cmd_vel: planner sent 30, motor on robot bot1 received none")
+    assert problems[0].startswith("cmd_vel to motor: planner sent 30, motor on robot bot1 received none")
     assert "access control" in problems[0]
     assert delivery_problems([health("motor", msgs_in={"cmd_vel": 5}), planner]) == []
     assert delivery_problems([health("motor", msgs_in={"cmd_vel": 0}, uptime=1.0), planner]) == []  # just started
