@@ -75,3 +75,19 @@ def pid_alive(pid: int) -> bool:
             return fh.read().split(")")[-1].split()[0] != "Z"
     except OSError:
         return False
+
+
+def client_of_launcher(port: int, robot: str = "test", timeout: float = 30.0) -> ZenohTransport:
+    """A client session to a launcher's router on 127.0.0.1:port, once it listens (a launcher takes a
+    while to start on a loaded host)."""
+    cfg = ServiceConfig(service="probe", robot=robot, mode="client", connect=(endpoint(port),), multicast=False)
+
+    def attempt():
+        try:
+            return ZenohTransport(cfg)
+        except Exception:
+            return None
+
+    net = wait_for(attempt, timeout=timeout, period=0.2)
+    assert net is not None, f"no launcher router on port {port} within {timeout} s"
+    return net

@@ -10,7 +10,8 @@ import time
 
 from antnav.messages import ALL_TYPES, Health
 from antnav.launch.status import collect
-from tests.netutil import endpoint, free_port, pid_alive, router, service_cmd, spawn, stop, wait_for
+from tests.netutil import (client_of_launcher, endpoint, free_port, pid_alive, router, service_cmd, spawn, stop,
+                           wait_for)
 
 ROBOT = "itest"
 
@@ -82,24 +83,6 @@ def write_profile(path, port, restart=True):
         f"restart: {{enabled: {str(restart).lower()}, backoff_s: 0.2, max_backoff_s: 1.0}}\n"
         "services:\n  talker: {host: robot}\n  listener: {host: laptop}\n")
     return str(path)
-
-
-def client_of_launcher(port, timeout=30.0):
-    """A client session to a launcher's router, once it listens (the launcher takes a while to start)."""
-    from antnav.services.runtime.config import ServiceConfig
-    from antnav.services.runtime.transport import ZenohTransport
-
-    cfg = ServiceConfig(service="probe", robot=ROBOT, mode="client", connect=(endpoint(port),), multicast=False)
-
-    def attempt():
-        try:
-            return ZenohTransport(cfg)
-        except Exception:
-            return None
-
-    net = wait_for(attempt, timeout=timeout, period=0.2)
-    assert net is not None, f"no launcher router on port {port} within {timeout} s"
-    return net
 
 
 def test_launcher_restarts_a_killed_service_and_ctrl_c_leaves_nothing(tmp_path):

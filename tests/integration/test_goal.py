@@ -13,9 +13,7 @@ import threading
 import pytest
 
 from antnav.messages import SimState, SubGoal
-from antnav.services.runtime.config import ServiceConfig
-from antnav.services.runtime.transport import ZenohTransport
-from tests.netutil import endpoint, free_port, wait_for
+from tests.netutil import client_of_launcher, endpoint, free_port, stop, wait_for
 
 ROBOT = "sim"
 
@@ -77,9 +75,7 @@ def test_goals_change_mid_run_a_cancel_stops_the_robot_and_a_goal_is_reached(tmp
         stderr=subprocess.STDOUT, cwd=tmp_path)
     goal = lambda *a, timeout=200: antnav("goal", *a, "--connect", ep, "--robot", ROBOT, timeout=timeout)  # noqa: E731
     try:
-        assert wait_for(lambda: antnav("status", "--connect", ep, timeout=60).returncode == 0, timeout=60, period=0.5)
-        with ZenohTransport(ServiceConfig(service="probe", robot=ROBOT, mode="client", connect=(ep,),
-                                          multicast=False)) as net:
+        with client_of_launcher(port, ROBOT, timeout=60) as net:
             watch = Watch(net)
             first = goal("1.0", "1.3", "--ack-timeout", "180")
             assert first.returncode == 0 and "taken by robot sim" in first.stdout, first.stderr
@@ -121,10 +117,5 @@ def test_goals_change_mid_run_a_cancel_stops_the_robot_and_a_goal_is_reached(tmp
             assert final.stdout.strip().splitlines()[-1].startswith("[goal] reached")
             assert "m to go | sub-goal" in final.stdout  # progress lines while it drove
     finally:
-        launch.send_signal(signal.SIGINT)
-        try:
-            launch.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            launch.kill()
-            launch.wait()
+        stop(launch, timeout=20)
     assert os.path.getsize(tmp_path / "run.mcap") > 0

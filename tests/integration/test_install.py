@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -18,9 +17,7 @@ from pathlib import Path
 import pytest
 
 from antnav.messages import Event, MessageError
-from antnav.services.runtime.config import ServiceConfig
-from antnav.services.runtime.transport import ZenohTransport
-from tests.netutil import endpoint, free_port, wait_for
+from tests.netutil import client_of_launcher, endpoint, free_port, stop, wait_for
 
 REPO = Path(__file__).resolve().parents[2]
 IGNORE = shutil.ignore_patterns(".git", "build", "dist", "*.egg-info", "__pycache__", ".pytest_cache", "*.mcap",
@@ -103,24 +100,10 @@ def test_antnav_launch_sim_by_name_reaches_its_goal(installed, tmp_path):
             finished.append(dict(ev.data))
 
     try:
-        def connected():
-            try:
-                return ZenohTransport(ServiceConfig(service="probe", robot="sim", mode="client",
-                                                    connect=(endpoint(port),), multicast=False))
-            except Exception:
-                return None
-
-        net = wait_for(connected, timeout=60, period=0.5)
-        assert net is not None, (tmp_path / "launch.log").read_text()
-        with net:
+        with client_of_launcher(port, "sim", timeout=60) as net:
             net.subscribe("antnav/sim/event", on_event, with_key=False)
             assert wait_for(lambda: finished, timeout=600, period=0.5), (tmp_path / "launch.log").read_text()
     finally:
-        launch.send_signal(signal.SIGINT)
-        try:
-            launch.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            launch.kill()
-            launch.wait()
+        stop(launch, timeout=30)
     assert finished[0]["reached"] is True and finished[0]["collisions"] == 0, finished[0]
     assert (tmp_path / "antnav-default.mcap").stat().st_size > 0  # the profile's recording, written here

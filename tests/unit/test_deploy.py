@@ -12,7 +12,7 @@ from antnav.launch.launcher import missing_ports, service_argv
 from antnav.launch.network import check_secure
 from antnav.launch.profile import apply_overrides, parse_profile, resolve_profile, shipped_dir, shipped_profiles
 from antnav.launch.registry import SERVICES
-from antnav.services.runtime.config import ConfigError, config_from_args, parse_service_args
+from antnav.services.runtime.config import ConfigError, parse_service_args
 from antnav.services.runtime.params import build_params
 
 DEPLOY = Path(__file__).resolve().parents[2] / "deploy"
