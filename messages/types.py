@@ -78,6 +78,7 @@ class Goal(Message):
     y: Float("m")
     tolerance: Float("reached when closer than this, m", ge=0.0) = 0.2
     goal_id: Int("increments with every new goal", ge=0) = 0
+    cancel: Bool("stop where you are: no goal in force (x, y and tolerance ignored)") = False
 
 
 class SubGoal(Message):

@@ -98,3 +98,19 @@ def wait_received(port: int, robot: str, count: int, timeout: float = 120.0) -> 
         return health is not None and int(health.extra.get("received", 0)) >= count
 
     return bool(wait_for(enough, timeout, period=0.2))
+
+
+def client_of_launcher(port: int, robot: str = "test", timeout: float = 30.0) -> ZenohTransport:
+    """A client session to a launcher's router on 127.0.0.1:port, once it listens (a launcher takes a
+    while to start on a loaded host)."""
+    cfg = ServiceConfig(service="probe", robot=robot, mode="client", connect=(endpoint(port),), multicast=False)
+
+    def attempt():
+        try:
+            return ZenohTransport(cfg)
+        except Exception:
+            return None
+
+    net = wait_for(attempt, timeout=timeout, period=0.2)
+    assert net is not None, f"no launcher router on port {port} within {timeout} s"
+    return net

@@ -9,7 +9,8 @@ import sys
 
 from antnav.messages import ALL_TYPES, Health
 from antnav.launch.status import collect
-from tests.netutil import endpoint, free_port, pid_alive, router, service_cmd, spawn, stop, wait_for
+from tests.netutil import (client_of_launcher, endpoint, free_port, pid_alive, router, service_cmd, spawn, stop,
+                           wait_for)
 
 ROBOT = "itest"
 
@@ -88,11 +89,9 @@ def test_launcher_restarts_a_killed_service_and_ctrl_c_leaves_nothing(tmp_path):
     launcher = subprocess.Popen([sys.executable, "-m", "antnav.cli", "launch", profile, "--table-period", "0.5",
                                  "--log-dir", str(tmp_path / "logs")],
                                 stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    from antnav.stack.sim import connect
-
     pids_seen = set()
     try:
-        with connect(port, ROBOT, timeout_s=120) as net:  # retried while the launcher's router comes up
+        with client_of_launcher(port, ROBOT, timeout=120) as net:
             def pids():
                 rows = collect(net, ROBOT, 0.5)
                 found = {r["service"]: r["health"].pid for r in rows if r["health"] is not None}
@@ -122,10 +121,8 @@ def test_services_stop_by_themselves_when_the_launcher_is_killed(tmp_path):
     launcher = subprocess.Popen([sys.executable, "-m", "antnav.cli", "launch", profile, "--table-period", "0",
                                  "--log-dir", str(tmp_path / "logs")], stdin=subprocess.DEVNULL,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    from antnav.stack.sim import connect
-
     try:
-        with connect(port, ROBOT, timeout_s=120) as net:  # retried while the launcher's router comes up
+        with client_of_launcher(port, ROBOT, timeout=120) as net:
             def both():
                 pids = {r["health"].pid for r in collect(net, ROBOT, 0.5) if r["health"]}
                 return pids if len(pids) == 2 else None  # the two services may come up one after the other
