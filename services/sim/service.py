@@ -1,9 +1,15 @@
 """The simulator service: the world behind the `sim` backends of the lidar and motor services.
 
 It publishes `sim/scan` (the ray-cast sweep as a `Scan`), `sim/wheel_ticks` (encoder counts),
-`sim/state` (ground truth for plots and scoring), the scenario's `goal`, and events
-("scenario" once at start with the scenario text, "collision", "run_finished"). It executes the
-`WheelCmd` set-points the motor service sends on `sim/wheel_cmd`.
+`sim/state` (ground truth for plots and scoring), the goal in force on `goal`, and events
+("scenario" once at start with the scenario text, "goal" when it takes a goal from outside,
+"collision", "run_finished"). It executes the `WheelCmd` set-points the motor service sends on
+`sim/wheel_cmd`.
+
+Goals: the run's goal is the scenario's (goal_id 1), until a `Goal` with a higher goal_id arrives on
+`goal` from outside (a viewer through `antnav foxglove`, any publisher): the world then measures
+"reached" against that one, and the sim republishes it. With `wait_for_goal` the run starts only
+once such a goal has arrived, and the scenario's goal is never used.
 
 Clocks:
   real time  the world advances with the wall clock (times `speedup`); stamps are wall time.
@@ -30,6 +36,7 @@ import numpy as np
 from antnav.messages import Event, Goal, Scan, SimState, WheelCmd, WheelTicks
 from antnav.services.runtime import Service
 from antnav.services.runtime.params import build_params
+from antnav.services.sim.scenario import Goal as ScenarioGoal
 from antnav.services.sim.scenario import Scenario, load_scenario
 from antnav.services.sim.world import World
 
@@ -50,6 +57,7 @@ class SimParams:
     start_delay_s: float = 0.5  # after they are alive, let their subscriptions settle
     time_limit_s: float = 0.0  # 0: the scenario's
     stop_on_collision: bool = True
+    wait_for_goal: bool = False  # start the run when a goal arrives on `goal`, not with the scenario's
     emulate_devices: bool = False  # host the RPLIDAR and motor-controller emulators (antnav.services.sim.emulators.hosted)
     device_dir: str = ""  # folder of the emulated ports' symlinks
 
@@ -88,6 +96,7 @@ class SimCore:
         self.time_limit = params.time_limit_s or scenario.time_limit_s
         self.scan_period = 1.0 / scenario.lidar.rate_hz
         self.events_sent = 0
+        self.goal_id = 0 if params.wait_for_goal else 1  # id of the goal in force; 0: none yet
 
     def sim_stamp(self) -> int:
         return int(round(self.world.time_s * NS))
@@ -133,8 +142,17 @@ class SimCore:
                         movers=np.asarray(movers, np.float32).reshape(-1, 2), step=self.seq)
 
     def goal_msg(self, stamp: int) -> Goal:
-        g = self.scenario.goal
-        return Goal(stamp=stamp, x=g.x, y=g.y, tolerance=g.tolerance, goal_id=1)
+        g = self.world.goal
+        return Goal(stamp=stamp, x=g.x, y=g.y, tolerance=g.tolerance, goal_id=self.goal_id)
+
+    def adopt_goal(self, goal: Goal) -> bool:
+        """Make a newer goal (higher goal_id) the goal in force; False for one already known or
+        older, or one whose tolerance the world cannot use."""
+        if goal.goal_id <= self.goal_id or not goal.tolerance > 0:
+            return False
+        self.world.goal = ScenarioGoal(goal.x, goal.y, goal.tolerance)
+        self.goal_id = goal.goal_id
+        return True
 
     def new_collisions(self) -> list[dict]:
         events = self.world.events[self.events_sent:]
@@ -163,6 +181,7 @@ class SimService(Service):
         self.lockstep_timeouts = 0
         self.commands = 0
         self.subscribe("sim/wheel_cmd", WheelCmd, self.on_wheel_cmd, check_age=False)
+        self.subscribe("goal", Goal, self.on_goal, check_age=False)
         self._t_ready = None
         # The emulated devices read and drive the world from their own threads.
         self.world_lock = threading.Lock()
@@ -185,6 +204,8 @@ class SimService(Service):
     def tick_start(self) -> None:
         if self.started:
             return
+        if self.core.goal_id == 0:
+            return  # wait_for_goal: no goal has arrived yet
         if self.params.wait_for:
             alive = {k.rsplit("/", 1)[-1] for k in self.transport.alive(f"antnav/{self.config.robot}/alive/*", 0.3)}
             if not set(self.params.wait_for) <= alive:
@@ -313,6 +334,20 @@ class SimService(Service):
         if self.params.lockstep and self.awaiting_scan is not None and cmd.scan_stamp == self.awaiting_scan:
             self.lockstep_step()
 
+    def on_goal(self, goal: Goal) -> None:
+        """A goal from outside; the sim's own goal (the same goal_id) comes back here too and is ignored."""
+        if self.finished_reason is not None:
+            return
+        with self.world_lock:
+            adopted = self.core.adopt_goal(goal)
+        if adopted:
+            self.publish("event", Event(stamp=self.stamp(), source=self.name, kind="goal", severity="info",
+                                        text=f"goal {goal.goal_id} from outside: ({goal.x:.2f}, {goal.y:.2f})",
+                                        data={"goal_id": goal.goal_id, "x": goal.x, "y": goal.y,
+                                              "tolerance": goal.tolerance}))
+            if self.started and not self.params.lockstep:
+                self.publish("goal", self.core.goal_msg(self.stamp()))
+
     def on_device_wheels(self, left: float, right: float) -> None:
         """The emulated controller's wheel speeds (called on its thread, with `world_lock` held)."""
         self.commands += 1
@@ -323,7 +358,7 @@ class SimService(Service):
         s = self.core.summary()
         extra = {"sim_time_s": s["sim_time_s"], "collisions": s["collisions"], "started": self.started,
                  "finished": self.finished_reason or "", "lockstep_timeouts": self.lockstep_timeouts,
-                 "commands": self.commands}
+                 "commands": self.commands, "goal_id": self.core.goal_id}
         if self.devices is not None:
             extra.update(self.devices.health())
         return extra

@@ -69,6 +69,7 @@ class World:
             static = static.concat(geometry_from_grid(~m.grid.world_passable(), m.cell_size))
         self.static = static
         self._x, self._y, self._yaw = scenario.start.x, scenario.start.y, wrap_angle(scenario.start.yaw)
+        self.goal = scenario.goal  # the goal in force: the scenario's, until the sim adopts another
         self.time_s = 0.0
         # Actual wheel angular speeds (rad/s) after the limits: the motor's state.
         self._w = np.zeros(2)
@@ -105,11 +106,11 @@ class World:
 
     @property
     def distance_to_goal(self) -> float:
-        return math.hypot(self.scenario.goal.x - self._x, self.scenario.goal.y - self._y)
+        return math.hypot(self.goal.x - self._x, self.goal.y - self._y)
 
     @property
     def reached_goal(self) -> bool:
-        return self.distance_to_goal <= self.scenario.goal.tolerance
+        return self.distance_to_goal <= self.goal.tolerance
 
     @property
     def timed_out(self) -> bool:

@@ -1,0 +1,42 @@
+"""The simulator takes a newer goal from outside, and can wait for one before the run starts."""
+from __future__ import annotations
+
+import math
+
+from antnav.messages import Event, Goal
+from antnav.services.runtime import MemoryBus, ServiceConfig, memory_service
+from antnav.services.sim.scenario import load_scenario
+from antnav.services.sim.service import SimCore, SimParams, SimService
+
+
+def test_a_goal_with_a_higher_id_becomes_the_goal_in_force():
+    core = SimCore(load_scenario("default"), SimParams(scenario="default"))
+    assert core.goal_msg(0).goal_id == 1 and core.goal_msg(0).x == 7.5
+    assert not core.adopt_goal(Goal(stamp=0, x=1.0, y=1.0, tolerance=0.2, goal_id=1))  # not newer
+    assert not core.adopt_goal(Goal(stamp=0, x=1.0, y=1.0, tolerance=0.0, goal_id=5))  # never reachable
+    assert core.adopt_goal(Goal(stamp=0, x=0.5, y=0.0, tolerance=0.6, goal_id=2))
+    g = core.goal_msg(7)
+    assert (g.x, g.y, g.tolerance, g.goal_id) == (0.5, 0.0, 0.6, 2)
+    assert math.isclose(core.world.distance_to_goal, 0.5)  # the robot starts at the origin
+    assert core.world.reached_goal and core.finished() == "reached"
+
+
+def test_waiting_for_a_goal_holds_the_start_until_one_arrives():
+    bus = MemoryBus()
+    cfg = ServiceConfig(service="sim", robot="r", params={"scenario": "default", "lockstep": True,
+                                                          "wait_for_goal": True, "start_delay_s": 0.0})
+    sim, _t = memory_service(SimService, bus, cfg)
+    outside = bus.transport()
+    sim.tick_start()
+    sim.tick_start()
+    assert not sim.started and not any(k.endswith("/sim/scan") for k, _ in bus.published)
+    outside.publish("antnav/r/goal", Goal(stamp=0, x=2.0, y=0.5, tolerance=0.3, goal_id=1).encode())
+    sim.drain()
+    sim.tick_start()
+    sim.tick_start()
+    assert sim.started
+    goals = [Goal.decode(p) for k, p in bus.published if k == "antnav/r/goal"]
+    assert (goals[-1].x, goals[-1].y, goals[-1].goal_id) == (2.0, 0.5, 1)  # republished by the sim
+    events = [Event.decode(p) for k, p in bus.published if k == "antnav/r/event"]
+    assert [e.kind for e in events][:2] == ["goal", "scenario"]
+    assert any(k == "antnav/r/sim/scan" for k, _ in bus.published)
