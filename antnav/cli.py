@@ -21,7 +21,9 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "plot": ("antnav.tools.plot", "main", "draw the map, trajectory and distance-to-goal of a recording"),
     "import": ("antnav.importers.cli", "main", "convert a laser log (CARMEN) to MCAP"),
     "paper": ("antnav.gridworld.paper", "main", "reproduce the paper's Tables 2 and 3 in the grid world"),
-    "bench": ("antnav.cli", "bench_main", "benchmarks: cycle, transport, codec, sim"),
+    "foxglove": ("antnav.foxglove.service", "main", "serve the robot live to the Foxglove viewer (WebSocket)"),
+    "export": ("antnav.foxglove.export", "main", "convert a recording for a viewer: export foxglove IN OUT"),
+    "bench": ("antnav.cli", "bench_main", "benchmarks: cycle, transport, codec, sim, foxglove"),
 }
 
 BENCHES: dict[str, tuple[str, str]] = {
@@ -29,6 +31,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     "transport": ("antnav.bench.transport", "one-hop Scan latency vs raw zenoh, recorder throughput"),
     "codec": ("antnav.bench.codec", "one Scan's build, encode, publish, decode and receive path, warm and cold"),
     "sim": ("antnav.bench.sim", "ray-cast time and lockstep world steps per second"),
+    "foxglove": ("antnav.bench.foxglove", "scan-to-command p50 of a real-time sim with and without the live bridge"),
 }
 
 

@@ -6,6 +6,10 @@ stops everything, and prints a summary (with --json, one JSON object). The exit 
 if the goal was reached without collision. With no arguments it runs the default scenario and
 writes the recording and the plot to the current folder.
 
+With --wait-goal the run starts when a goal arrives on antnav/<robot>/goal (a viewer's, through
+`antnav foxglove`) instead of with the scenario's; with --foxglove the live bridge to the Foxglove
+viewer runs beside the stack (docs/foxglove.md).
+
 With --emulate-devices (real time only) the simulator also hosts an RPLIDAR and a motor
 controller on pseudo-terminals, and the lidar and motor services drive them with their serial
 backends, as on the robot (services/sim/devices.py).
@@ -129,6 +133,16 @@ class Stack:
         return next(c for c in self.launcher.children if c.entry.name == name)
 
 
+def _extras(profile: dict, args) -> None:
+    """The profile changes of --wait-goal and --foxglove."""
+    if getattr(args, "wait_goal", False):
+        profile["services"]["sim"]["params"]["wait_for_goal"] = True
+    if getattr(args, "foxglove", None) is not None:
+        from antnav.foxglove.service import profile_entry
+
+        profile["services"]["foxglove"] = profile_entry(args.foxglove)
+
+
 def run(args) -> dict:
     scenario = load_scenario(args.scenario)
     robot = args.robot
@@ -137,7 +151,7 @@ def run(args) -> dict:
     slowest = None
     emulate = bool(getattr(args, "emulate_devices", False))
     with Stack(scenario, args.planner, args.lockstep, args.seed, args.record, robot, args.port, args.log_dir,
-               emulate_devices=emulate) as stack:
+               emulate_devices=emulate, edit_profile=lambda profile: _extras(profile, args)) as stack:
         if say:
             say(f"scenario {scenario.name}, planner {args.planner}, {'lockstep' if args.lockstep else 'real time'}, "
                 f"seed {args.seed}{', emulated devices in ' + stack.device_dir if emulate else ''}; "
@@ -214,6 +228,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--log-dir", default=None)
     parser.add_argument("--wall-limit", type=float, default=None, help="give up after this many wall seconds")
     parser.add_argument("--quiet", action="store_true")
+    parser.add_argument("--wait-goal", action="store_true",
+                        help="start the run when a goal arrives on antnav/<robot>/goal (e.g. from the viewer "
+                             "through antnav foxglove) instead of with the scenario's goal")
+    parser.add_argument("--foxglove", type=int, nargs="?", const=8765, default=None, metavar="PORT",
+                        help="also run the live bridge to the Foxglove viewer on ws://127.0.0.1:PORT (8765)")
     parser.add_argument("--emulate-devices", action="store_true",
                         help="real time only: drive an emulated RPLIDAR and motor controller on ptys "
                              "with the serial backends")

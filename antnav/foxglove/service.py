@@ -1,0 +1,431 @@
+"""`antnav foxglove`: the live bridge from a robot's Zenoh topics to the Foxglove viewer.
+
+A thin service shell around foxglove-sdk's WebSocket server (the Foxglove WebSocket protocol):
+
+- one raw subscription to ``antnav/<robot>/**``; the Zenoh callback only appends the sample to a
+  bounded inbox (when it is full the oldest sample is dropped and counted), so a slow viewer or a
+  slow bridge never holds back Zenoh, and through it the robot's stages;
+- a mapper thread decodes each sample and, for every Foxglove channel of it that a client has
+  subscribed to, converts it with the mapping table (antnav.foxglove.mapping) and logs it to the
+  SDK, which keeps a bounded queue per client (`backlog` messages; for a client that stops
+  reading it drops the oldest, and reports it in its log, which the bridge counts);
+- channels are advertised from the start for every known topic, and on first sight for others;
+- while a client is subscribed, the services' Health reports are polled once a second and shown
+  as a table (``/health``) and as JSON per service (``/antnav/health/<service>``);
+- goals from the viewer: only `GOAL_TOPIC` may be published (antnav.foxglove.goals); each accepted
+  message becomes an antnav `Goal` on ``antnav/<robot>/goal`` with the next goal_id, repeated once a
+  second (same goal_id) until a newer goal is seen, so that a service that starts later gets it;
+  every other client channel or message is refused, counted and reported to the viewer.
+
+Parameters (profile ``services.foxglove.params``, or the flags): port (8765; 0: any free port),
+host (127.0.0.1; the WebSocket faces only this machine unless told otherwise), accept_goals,
+goal_tolerance, backlog, inbox, health_period_s.
+"""
+from __future__ import annotations
+
+import collections
+import logging
+import sys
+import threading
+from dataclasses import dataclass
+from typing import Sequence
+
+import foxglove
+import msgspec
+from foxglove.websocket import Capability, StatusLevel
+
+from antnav.messages import BY_TOPIC, Event, Goal, Health, MessageError, decode_any
+from antnav.messages.keys import is_data_topic, robot_wildcard, split_key
+from antnav.services.runtime import ConfigError, Service
+from antnav.services.runtime.params import build_params
+
+from .goals import GOAL_TOPIC, GoalRefused, GoalRequest, check_channel, parse_goal
+from .mapping import Route, SchemaSpec, routes_for
+
+DEFAULT_ROUTER = "tcp/127.0.0.1:7447"  # the launcher's router on this machine (as `antnav status`)
+GOAL_REPEAT_S = 1.0  # the viewer's goal is repeated this often while it is the newest
+HEALTH_TOPIC = "/health"
+HEALTH_SCHEMA = SchemaSpec(name="antnav.HealthTable", encoding="jsonschema", data=msgspec.json.encode({
+    "$schema": "https://json-schema.org/draft/2020-12/schema",
+    "title": "antnav.HealthTable",
+    "description": "One row per service that answered its status query (msgs_in / msgs_out: totals over topics).",
+    "type": "object",
+    "properties": {
+        "stamp": {"type": "integer", "description": "wall clock of the poll, ns"},
+        "services": {"type": "array", "items": {"type": "object", "properties": {
+            "service": {"type": "string"}, "state": {"type": "string"}, "pid": {"type": "integer"},
+            "uptime_s": {"type": "number"}, "msgs_in": {"type": "integer"}, "msgs_out": {"type": "integer"},
+            "decode_errors": {"type": "integer"}, "stale_drops": {"type": "integer"},
+            "last_proc_ms": {"type": "number"}, "max_proc_ms": {"type": "number"},
+            "proc_p50_ms": {"type": "number"}, "proc_p99_ms": {"type": "number"}}}},
+    },
+}))
+
+
+@dataclass(frozen=True)
+class BridgeParams:
+    port: int = 8765
+    host: str = "127.0.0.1"
+    accept_goals: bool = True
+    goal_tolerance: float = 0.2  # m, for goals that do not carry one (the 3D panel's poses)
+    backlog: int = 256  # messages the SDK queues per client before it drops the oldest
+    inbox: int = 1024  # samples waiting for the mapper before the oldest is dropped
+    health_period_s: float = 1.0
+
+    def __post_init__(self):
+        if isinstance(self.port, bool) or not isinstance(self.port, int) or not 0 <= self.port <= 65535:
+            raise ValueError(f"port must be 0..65535, got {self.port!r}")
+        if not self.goal_tolerance > 0:
+            raise ValueError(f"goal_tolerance must be > 0, got {self.goal_tolerance}")
+        for name in ("backlog", "inbox"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        if not self.health_period_s > 0:
+            raise ValueError(f"health_period_s must be > 0, got {self.health_period_s}")
+
+
+class _SdkReports(logging.Handler):
+    """Counts foxglove-sdk's reports that a client's outbox was full (the SDK then drops the oldest
+    message for that client; it reports the condition, not each message)."""
+
+    def __init__(self):
+        super().__init__(logging.INFO)
+        self.outbox_full = 0
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if "full" in record.getMessage():
+            self.outbox_full += 1
+
+
+class FoxgloveBridge(Service):
+    name = "foxglove"
+    description = "serve the robot's topics to the Foxglove viewer (Foxglove WebSocket protocol)"
+
+    def __init__(self, config, transport, params: BridgeParams | None = None, clock=None):
+        super().__init__(config, transport, clock=clock)
+        self.params = params if params is not None else build_params(BridgeParams, config.params, "foxglove")
+        self.server = None
+        self.port = 0
+        self._ctx = None
+        self._channels: dict[str, foxglove.Channel] = {}
+        self._channel_lock = threading.Lock()
+        self._inbox: collections.deque = collections.deque(maxlen=self.params.inbox)
+        self._wake = threading.Event()
+        self._done = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self._count_lock = threading.Lock()  # counters the SDK's threads touch
+        self._subscriptions: set[tuple[int, int]] = set()
+        self._clients_seen: set[int] = set()
+        self._client_channels: dict[tuple[int, int], str] = {}  # accepted goal channels -> schema name
+        self._sdk_reports = _SdkReports()
+        self.robot_clock = 0  # the newest stamp seen on the robot's topics: the bridge's clock for goals
+        self.robot_pose: tuple[float, float, float] | None = None
+        self.goal_seen = 0  # the highest goal_id seen on the robot's goal topic
+        self.goal_sent = 0
+        self.viewer_goal: GoalRequest | None = None  # the last goal from the viewer, repeated while in force
+        self.inbox_dropped = 0
+        self.inbox_peak = 0
+        self.sent = 0
+        self.unwatched = 0  # outputs not built: no client subscribed to their channel
+        self.map_errors = 0
+        self.goals_sent = 0
+        self.refused_channels = 0
+        self.refused_messages = 0
+        self.refused_goals = 0
+
+    # ------------------------------------------------------------------ flags
+    @classmethod
+    def add_arguments(cls, parser) -> None:
+        parser.add_argument("--port", type=int, default=None, help="WebSocket port (default 8765; 0: any free one)")
+        parser.add_argument("--host", default=None, help="address to serve on (default 127.0.0.1: this machine only)")
+        parser.add_argument("--no-goals", action="store_true", help="refuse every client publication (view only)")
+
+    @classmethod
+    def from_args(cls, config, args, transport) -> "FoxgloveBridge":
+        values = dict(config.params)
+        if args.port is not None:
+            values["port"] = args.port
+        if args.host is not None:
+            values["host"] = args.host
+        if args.no_goals:
+            values["accept_goals"] = False
+        return cls(config, transport, params=build_params(BridgeParams, values, "foxglove"))
+
+    # ------------------------------------------------------------------ the shell
+    def setup(self) -> None:
+        p = self.params
+        foxglove.set_log_level("INFO")  # the SDK's log reaches Python's logging (its first call wins)
+        sdk_log = logging.getLogger("foxglove")
+        sdk_log.setLevel(logging.INFO)
+        sdk_log.addHandler(self._sdk_reports)
+        self._ctx = foxglove.Context()
+        for topic, cls in BY_TOPIC.items():
+            if topic != "health":  # Health is a status reply, polled below, never a topic
+                for route in routes_for(cls.TYPE):
+                    self._channel(route.topic_for(topic), route.schema, route.encoding)
+        self._channel(HEALTH_TOPIC, HEALTH_SCHEMA, "json")
+        try:
+            self.server = foxglove.start_server(
+                name=f"antnav {self.config.robot}", host=p.host, port=p.port,
+                capabilities=[Capability.ClientPublish] if p.accept_goals else [],
+                supported_encodings=["json"] if p.accept_goals else None,
+                server_listener=_Listener(self), context=self._ctx, message_backlog_size=p.backlog)
+        except Exception as exc:  # the SDK raises a plain RuntimeError for a port in use
+            raise ConfigError(f"cannot serve on {p.host}:{p.port}: {exc}") from None
+        self.port = self.server.port
+        for target, name in ((self._map_loop, "foxglove-mapper"), (self._health_loop, "foxglove-health")):
+            thread = threading.Thread(target=target, name=name, daemon=True)
+            thread.start()
+            self._threads.append(thread)
+        self._status_pattern = f"antnav/{self.config.robot}/status/*"
+        self._subscription = self.transport.subscribe(robot_wildcard(self.config.robot), self._on_sample)
+        self.every(GOAL_REPEAT_S, self._repeat_goal)
+        print(f"antnav foxglove: serving robot {self.config.robot} on ws://{p.host}:{self.port} "
+              f"(goals on {GOAL_TOPIC}: {'accepted' if p.accept_goals else 'refused'})", flush=True)
+
+    def teardown(self) -> None:
+        try:
+            self._subscription.undeclare()
+        except Exception:
+            pass  # the session may be closing already
+        self._done.set()
+        self._wake.set()
+        for thread in self._threads:
+            thread.join(timeout=5)
+        if self.server is not None:
+            self.server.stop()
+        logging.getLogger("foxglove").removeHandler(self._sdk_reports)
+
+    def health_extra(self) -> dict:
+        with self._count_lock:
+            clients = len({c for c, _ in self._subscriptions})
+            subscriptions = len(self._subscriptions)
+            seen = len(self._clients_seen)
+        return {"port": self.port, "clients": clients, "subscriptions": subscriptions, "clients_seen": seen,
+                "channels": len(self._channels), "sent": self.sent, "unwatched": self.unwatched,
+                "inbox_dropped": self.inbox_dropped, "inbox_peak": self.inbox_peak,
+                "client_outbox_full": self._sdk_reports.outbox_full, "map_errors": self.map_errors,
+                "goals_sent": self.goals_sent, "refused_channels": self.refused_channels,
+                "refused_messages": self.refused_messages, "refused_goals": self.refused_goals}
+
+    # ------------------------------------------------------------------ robot -> viewer
+    def _channel(self, topic: str, schema: SchemaSpec, encoding: str) -> foxglove.Channel:
+        ch = self._channels.get(topic)
+        if ch is None:
+            with self._channel_lock:
+                ch = self._channels.get(topic)
+                if ch is None:
+                    ch = self._channels[topic] = foxglove.Channel(
+                        topic, schema=foxglove.Schema(name=schema.name, encoding=schema.encoding, data=schema.data),
+                        message_encoding=encoding, context=self._ctx)
+        return ch
+
+    def _on_sample(self, key: str, payload: bytes) -> None:
+        """On Zenoh's callback thread: append and wake the mapper, nothing else."""
+        inbox = self._inbox
+        if len(inbox) == inbox.maxlen:
+            self.inbox_dropped += 1  # append() below pushes the oldest out
+        inbox.append((key, payload))
+        if not self._wake.is_set():
+            self._wake.set()
+
+    def _map_loop(self) -> None:
+        inbox = self._inbox
+        while True:
+            try:
+                key, payload = inbox.popleft()
+            except IndexError:
+                if self._done.is_set():
+                    return
+                self._wake.clear()
+                if not inbox:  # checked after clear(): a sample appended before it is seen here
+                    self._wake.wait(0.5)
+                continue
+            depth = len(inbox) + 1
+            if depth > self.inbox_peak:
+                self.inbox_peak = depth
+            self._forward(key, payload)
+
+    def _forward(self, key: str, payload: bytes) -> None:
+        try:
+            _robot, topic = split_key(key)
+        except ValueError:
+            return
+        if not is_data_topic(topic):
+            return
+        try:
+            msg = decode_any(payload)
+        except MessageError as exc:
+            self.decode_errors += 1
+            self.log(logging.WARNING, f"decode:{topic}", f"foxglove: dropped a bad {topic} message: {exc}")
+            return
+        self.msgs_in[topic] = self.msgs_in.get(topic, 0) + 1
+        if msg.stamp > self.robot_clock:
+            self.robot_clock = msg.stamp
+        if msg.TYPE == "Odometry":
+            self.robot_pose = (msg.x, msg.y, msg.yaw)
+        elif msg.TYPE == "Goal" and msg.goal_id > self.goal_seen:
+            self.goal_seen = msg.goal_id
+        self.emit(msg, topic)
+
+    def emit(self, msg, topic: str) -> None:
+        """Log `msg` (of antnav `topic`) on each of its Foxglove channels that a client watches."""
+        for route in routes_for(msg.TYPE):
+            ch = self._channel(route.topic_for(topic), route.schema, route.encoding)
+            if not ch.has_sinks():
+                self.unwatched += 1
+                continue
+            self._log(ch, route, msg)
+
+    def _log(self, ch, route: Route, msg) -> None:
+        try:
+            data = route.convert(msg)
+        except (ValueError, TypeError, OverflowError) as exc:  # a message the mapping cannot express
+            self.map_errors += 1
+            self.log(logging.WARNING, f"map:{route.topic}", f"foxglove: cannot map a {msg.TYPE} to {route.topic}: {exc!r}")
+            return
+        ch.log(data)
+        self.sent += 1
+
+    # ------------------------------------------------------------------ service health
+    def _health_loop(self) -> None:
+        period = self.params.health_period_s
+        while not self._done.wait(period):
+            with self._count_lock:
+                watched = bool(self._subscriptions)
+            if not watched:
+                continue  # no viewer, no queries
+            try:
+                replies = self.transport.query(self._status_pattern, timeout_s=min(0.5, period))
+            except Exception as exc:  # a session that is closing
+                self.log(logging.WARNING, "health", f"foxglove: status query failed: {exc!r}")
+                continue
+            rows = []
+            for _key, payload in replies:
+                try:
+                    h = Health.decode(payload)
+                except MessageError:
+                    self.decode_errors += 1
+                    continue
+                rows.append(health_row(h))
+                self.emit(h, f"health/{h.service}")
+            table = self._channel(HEALTH_TOPIC, HEALTH_SCHEMA, "json")
+            if table.has_sinks():
+                rows.sort(key=lambda r: r["service"])
+                table.log(msgspec.json.encode({"stamp": self._wall(), "services": rows}))
+                self.sent += 1
+
+    # ------------------------------------------------------------------ viewer -> robot
+    def client_advertised(self, client_id: int, channel_id: int, topic: str, encoding: str, schema_name: str) -> None:
+        try:
+            if not self.params.accept_goals:
+                raise GoalRefused("channel", "this bridge takes no publications (--no-goals)")
+            check_channel(topic, encoding, schema_name)
+        except GoalRefused as exc:
+            with self._count_lock:
+                self.refused_channels += 1
+            self._tell_viewer("refused_channel", f"refused client channel {topic!r}: {exc}", StatusLevel.Warning)
+            return
+        with self._count_lock:
+            self._client_channels[(client_id, channel_id)] = schema_name
+
+    def client_message(self, client_id: int, channel_id: int, data: bytes) -> None:
+        with self._count_lock:
+            schema_name = self._client_channels.get((client_id, channel_id))
+            if schema_name is None:
+                self.refused_messages += 1
+        if schema_name is None:
+            self.log(logging.WARNING, "refused", "foxglove: refused a client message on a channel that may not publish")
+            return
+        try:
+            request = parse_goal(schema_name, data, self.robot_pose, self.params.goal_tolerance)
+        except GoalRefused as exc:
+            with self._count_lock:
+                self.refused_goals += 1
+            self._tell_viewer("refused_goal", f"refused a goal: {exc}", StatusLevel.Warning)
+            return
+        self.post(lambda: self._send_goal(request, client_id))
+
+    def _send_goal(self, request: GoalRequest, client_id: int) -> None:
+        """On the loop thread: publish the goal with the next goal_id, stamped with the robot's clock."""
+        goal_id = max(self.goal_seen, self.goal_sent) + 1
+        self.goal_sent = goal_id
+        self.viewer_goal = request
+        stamp = self.robot_clock
+        self.publish("goal", Goal(stamp=stamp, x=request.x, y=request.y, tolerance=request.tolerance, goal_id=goal_id))
+        self.goals_sent += 1
+        text = f"goal {goal_id} from the viewer: ({request.x:.2f}, {request.y:.2f}), tolerance {request.tolerance:.2f} m"
+        self.publish("event", Event(stamp=stamp, source=self.name, kind="goal_from_viewer", severity="info", text=text,
+                                    data={"goal_id": goal_id, "x": request.x, "y": request.y, "client": client_id}))
+        self._tell_viewer("goal", text, StatusLevel.Info)
+
+    def _repeat_goal(self) -> None:
+        """The viewer's goal again (same goal_id), so that a service that starts later gets it too; until
+        a newer goal (a higher goal_id, from anyone) is seen."""
+        g = self.viewer_goal
+        if g is None or self.goal_seen > self.goal_sent:
+            return
+        self.publish("goal", Goal(stamp=self.robot_clock, x=g.x, y=g.y, tolerance=g.tolerance, goal_id=self.goal_sent))
+
+    def _tell_viewer(self, what: str, text: str, level) -> None:
+        """A status line in the viewer, and in the service's log (rate-limited per kind)."""
+        self.log(logging.INFO if level == StatusLevel.Info else logging.WARNING, what, f"foxglove: {text}")
+        if self.server is not None:
+            self.server.publish_status(text, level)
+
+
+def health_row(h: Health) -> dict:
+    """One row of the /health table."""
+    return {"service": h.service, "state": h.state, "pid": h.pid, "uptime_s": h.uptime_s,
+            "msgs_in": sum(int(v) for v in h.msgs_in.values()), "msgs_out": sum(int(v) for v in h.msgs_out.values()),
+            "decode_errors": h.decode_errors, "stale_drops": h.stale_drops, "last_proc_ms": h.last_proc_ms,
+            "max_proc_ms": h.max_proc_ms, "proc_p50_ms": float(h.extra.get("proc_p50_ms", 0.0)),
+            "proc_p99_ms": float(h.extra.get("proc_p99_ms", 0.0))}
+
+
+class _Listener:
+    """foxglove-sdk's server callbacks (on the SDK's threads): bookkeeping, then the bridge decides."""
+
+    def __init__(self, bridge: FoxgloveBridge):
+        self.bridge = bridge
+
+    def on_subscribe(self, client, channel) -> None:
+        b = self.bridge
+        with b._count_lock:
+            b._subscriptions.add((client.id, channel.id))
+            b._clients_seen.add(client.id)
+
+    def on_unsubscribe(self, client, channel) -> None:
+        b = self.bridge
+        with b._count_lock:
+            b._subscriptions.discard((client.id, channel.id))
+
+    def on_client_advertise(self, client, channel) -> None:
+        self.bridge.client_advertised(client.id, channel.id, channel.topic, channel.encoding, channel.schema_name)
+
+    def on_client_unadvertise(self, client, client_channel_id: int) -> None:
+        b = self.bridge
+        with b._count_lock:
+            b._client_channels.pop((client.id, client_channel_id), None)
+
+    def on_message_data(self, client, client_channel_id: int, data: bytes) -> None:
+        self.bridge.client_message(client.id, client_channel_id, data)
+
+
+def profile_entry(port: int = 8765) -> dict:
+    """The bridge as a service of a launch profile (`antnav sim --foxglove`, the benchmark)."""
+    return {"host": "laptop", "class": "antnav.foxglove.service:FoxgloveBridge", "params": {"port": int(port)}}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """`antnav foxglove [--robot R] [--connect EP] [--port 8765] ...`."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not any(a.split("=", 1)[0] in ("--connect", "--listen", "--config") for a in argv):
+        # the launcher's router on this machine, and a listener so the stages' peers link directly
+        argv += ["--connect", DEFAULT_ROUTER, "--listen", "tcp/127.0.0.1:0"]
+    return FoxgloveBridge.cli(argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
