@@ -196,6 +196,7 @@ class FoxgloveBridge(Service):
         if self.server is not None:
             self.server.stop()
         logging.getLogger("foxglove").removeHandler(self._sdk_reports)
+        print(f"antnav foxglove: stopped {msgspec.json.encode(self.health_extra()).decode()}", flush=True)
 
     def health_extra(self) -> dict:
         with self._count_lock:

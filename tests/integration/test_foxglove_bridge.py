@@ -1,0 +1,231 @@
+"""The live bridge on an in-memory bus, served on 127.0.0.1 and read by a protocol client over websockets."""
+from __future__ import annotations
+
+import asyncio
+import json
+import threading
+
+import numpy as np
+import pytest
+
+from antnav.foxglove.service import BridgeParams, FoxgloveBridge
+from antnav.messages import Goal
+from antnav.messages.examples import example_messages
+from antnav.services.runtime import MemoryBus, ServiceConfig
+from tests.foxglove_util import Decoders, FoxgloveWsClient, channel_schema, grid_codes, scan_ranges
+from tests.netutil import wait_for
+
+ROBOT = "r1"
+
+
+@pytest.fixture
+def bridge():
+    """A bridge on an in-memory bus, its loop on a thread, serving on a free port of 127.0.0.1."""
+    bus = MemoryBus()
+    svc = FoxgloveBridge(ServiceConfig(service="foxglove", robot=ROBOT), bus.transport(),
+                         params=BridgeParams(port=0, health_period_s=0.2))
+    thread = threading.Thread(target=svc.run, daemon=True)
+    thread.start()
+    assert wait_for(lambda: svc.running.is_set() and svc.port, 20)
+    yield svc, bus
+    svc.stop()
+    thread.join(timeout=10)
+    assert not thread.is_alive()
+
+
+def url(svc) -> str:
+    return f"ws://127.0.0.1:{svc.port}"
+
+
+def publish_examples(bus, stamp: int = 10) -> list:
+    out = bus.transport()
+    msgs = example_messages(stamp)
+    for m in msgs:
+        if m.TYPE != "Health":
+            out.publish(f"antnav/{ROBOT}/{m.TOPIC}", m.encode())
+    return msgs
+
+
+def run(coro):
+    return asyncio.run(asyncio.wait_for(coro, 60))
+
+
+def test_known_topics_are_advertised_with_their_schemas_before_any_message(bridge):
+    svc, _bus = bridge
+
+    async def session():
+        c = await FoxgloveWsClient(url(svc)).connect()
+        await c.wait_channels(["/scan", "/grid", "/tf", "/pose", "/path", "/subgoal", "/goal", "/log", "/health",
+                               "/antnav/sim/state", "/antnav/cmd_vel"], 20)
+        await c.close()
+        return c
+
+    c = run(session())
+    assert c.ws.subprotocol == "foxglove.sdk.v1"
+    assert "clientPublish" in c.server_info["capabilities"]
+    assert c.server_info["supportedEncodings"] == ["json"]
+    kinds = {t: (ch["schemaName"], ch["encoding"]) for t, ch in c.channels.items()}
+    assert kinds["/scan"] == ("foxglove.LaserScan", "protobuf")
+    assert kinds["/grid"] == ("foxglove.Grid", "protobuf")
+    assert kinds["/tf"] == ("foxglove.FrameTransforms", "protobuf")
+    assert kinds["/path"] == kinds["/subgoal"] == kinds["/goal"] == ("foxglove.SceneUpdate", "protobuf")
+    assert kinds["/log"] == ("foxglove.Log", "protobuf")
+    assert kinds["/antnav/sim/state"] == ("antnav.SimState", "json")
+    assert "distance_to_goal" in json.loads(c.channels["/antnav/sim/state"]["schema"])["properties"]
+
+
+def test_subscribed_channels_carry_the_messages_and_unwatched_ones_cost_nothing(bridge):
+    svc, bus = bridge
+    dec = Decoders()
+
+    async def session():
+        c = await FoxgloveWsClient(url(svc)).connect()
+        await c.wait_channels(["/scan", "/grid"], 20)
+        await c.subscribe(["/scan", "/grid"])
+        assert wait_for(lambda: len(svc._subscriptions) == 2, 20)
+        before = svc.unwatched
+        msgs = await asyncio.to_thread(publish_examples, bus)
+        got = {}
+        while len(got) < 2:
+            ch, _t, data = await c.next_message(20)
+            got[ch["topic"]] = dec.decode(*channel_schema(ch), data)
+        await c.close()
+        return msgs, got, before
+
+    msgs, got, before = run(session())
+    scan, grid = msgs[0], msgs[3]
+    ranges = scan_ranges(got["/scan"])
+    ok = np.isfinite(scan.ranges)
+    np.testing.assert_array_equal(ranges[ok], scan.ranges[ok])
+    assert np.array_equal(np.isnan(ranges), np.isnan(scan.ranges)) and np.array_equal(np.isinf(ranges), np.isinf(scan.ranges))
+    np.testing.assert_array_equal(grid_codes(got["/grid"]), grid.cells)
+    assert wait_for(lambda: svc.sent >= 2, 10)
+    # everything else found no subscriber: not converted (JSON of the scan, the tf, the scenes ...)
+    assert svc.unwatched - before >= 10
+    assert svc.msgs_in["scan"] == 1
+
+
+def test_only_goals_may_be_published_and_each_becomes_an_antnav_goal_with_the_next_id(bridge):
+    svc, bus = bridge
+    outside = bus.transport()
+    outside.publish(f"antnav/{ROBOT}/goal", Goal(stamp=5, x=9.0, y=9.0, goal_id=4).encode())  # someone's goal
+    outside.publish(f"antnav/{ROBOT}/odom", example_messages()[2].encode())  # x 1.5, y -2, yaw 0.3
+    assert wait_for(lambda: svc.goal_seen == 4 and svc.robot_pose is not None, 10)
+
+    async def session():
+        c = await FoxgloveWsClient(url(svc)).connect()
+        bad = await c.advertise("/cmd_vel", "antnav.CmdVel")
+        await c.publish(bad, b'{"v": 1.0, "omega": 0.0}')
+        wrong = await c.advertise("/set_goal", "std_msgs/String")
+        await c.publish(wrong, b'{"data": "go"}')
+        goal = await c.advertise("/set_goal", "foxglove.PoseInFrame")
+        await c.publish(goal, b'{"frame_id": "map", "pose": {"position": {"x": 1, "y": 2}}}')  # unknown frame
+        await c.publish(goal, json.dumps({"frame_id": "odom", "pose": {"position": {"x": 3.0, "y": -1.0, "z": 0}}}).encode())
+        await c.publish(goal, json.dumps({"frame_id": "base_link", "pose": {"position": {"x": 1.0, "y": 0.0}}}).encode())
+        plain = await c.advertise("/set_goal", "antnav.Goal")
+        await c.publish(plain, b'{"x": -2, "y": 0.5, "tolerance": 0.4}')
+        while not any("goal 7 from the viewer" in s["message"] for s in c.statuses):
+            await c._read_one()
+        await c.close()
+        return c.statuses
+
+    statuses = run(session())
+    goals = [Goal.decode(p) for k, p in bus.published if k == f"antnav/{ROBOT}/goal"]
+    sent = [g for g in goals if g.goal_id > 4]
+    first = {}
+    for g in sent:
+        first.setdefault(g.goal_id, g)
+    assert sorted(first) == [5, 6, 7]
+    assert (first[5].x, first[5].y, first[5].tolerance) == (3.0, -1.0, 0.2)
+    assert np.isclose(first[6].x, 1.5 + np.cos(0.3)) and np.isclose(first[6].y, -2.0 + np.sin(0.3))
+    assert (first[7].x, first[7].y, first[7].tolerance) == (-2.0, 0.5, 0.4)
+    assert all(g.stamp == 12 for g in first.values())  # the robot's clock: the newest stamp the bridge saw
+    assert not any(k.endswith("/cmd_vel") for k, _ in bus.published)
+    assert (svc.refused_channels, svc.refused_messages, svc.refused_goals) == (2, 2, 1)
+    assert any("refused client channel '/cmd_vel'" in s["message"] for s in statuses)
+    assert any("goal 7 from the viewer" in s["message"] for s in statuses)
+    events = [k for k, _ in bus.published if k == f"antnav/{ROBOT}/event"]
+    assert len(events) == 3  # one goal_from_viewer event per goal
+
+
+def test_the_viewer_goal_is_repeated_until_a_newer_goal_appears(bridge):
+    svc, bus = bridge
+
+    async def session():
+        c = await FoxgloveWsClient(url(svc)).connect()
+        goal = await c.advertise("/set_goal", "antnav.Goal")
+        await c.publish(goal, b'{"x": 1, "y": 1}')
+        await c.close()
+
+    run(session())
+    key = f"antnav/{ROBOT}/goal"
+    assert wait_for(lambda: sum(1 for k, _ in bus.published if k == key) >= 3, 20)  # the first and two repeats
+    assert {Goal.decode(p).goal_id for k, p in bus.published if k == key} == {1}
+    bus.transport().publish(key, Goal(stamp=1, x=0.0, y=0.0, goal_id=2).encode())  # a newer goal, from elsewhere
+    assert wait_for(lambda: svc.goal_seen == 2, 10)
+    count = sum(1 for k, _ in bus.published if k == key)
+    svc._repeat_goal()  # the repeat timer's work: nothing to repeat once a newer goal is in force
+    assert sum(1 for k, _ in bus.published if k == key) == count
+
+
+def test_a_view_only_bridge_refuses_every_publication():
+    bus = MemoryBus()
+    svc = FoxgloveBridge(ServiceConfig(service="foxglove", robot=ROBOT), bus.transport(),
+                         params=BridgeParams(port=0, accept_goals=False))
+    thread = threading.Thread(target=svc.run, daemon=True)
+    thread.start()
+    try:
+        assert wait_for(lambda: svc.running.is_set() and svc.port, 20)
+
+        async def session():
+            c = await FoxgloveWsClient(url(svc)).connect()
+            await c.wait_channels(["/scan"], 20)
+            goal = await c.advertise("/set_goal", "antnav.Goal")
+            await c.publish(goal, b'{"x": 1, "y": 1}')
+            while not any("Unknown channel" in s["message"] for s in c.statuses):  # the SDK's answer to it
+                await c._read_one()
+            await c.close()
+            return c
+
+        c = run(session())
+        assert "clientPublish" not in c.server_info["capabilities"]
+        assert svc.goals_sent == 0
+        assert not any(k.endswith("/goal") for k, _ in bus.published)
+    finally:
+        svc.stop()
+        thread.join(timeout=10)
+
+
+def test_bad_payloads_are_counted_and_new_topics_get_a_channel_on_first_sight(bridge):
+    svc, bus = bridge
+    out = bus.transport()
+    out.publish(f"antnav/{ROBOT}/scan", b"\x93not a message")
+    scan = example_messages()[0]
+    out.publish(f"antnav/{ROBOT}/sim/scan", scan.encode())
+    assert wait_for(lambda: svc.decode_errors == 1 and "/sim/scan" in svc._channels, 10)
+
+    async def session():
+        c = await FoxgloveWsClient(url(svc)).connect()
+        await c.wait_channels(["/sim/scan", "/antnav/sim/scan"], 20)
+        await c.close()
+        return c
+
+    c = run(session())
+    assert c.channels["/sim/scan"]["schemaName"] == "foxglove.LaserScan"
+
+
+def test_the_health_table_lists_the_services_that_answer(bridge):
+    svc, _bus = bridge
+    dec = Decoders()
+
+    async def session():
+        c = await FoxgloveWsClient(url(svc)).connect()
+        await c.wait_channels(["/health"], 20)
+        await c.subscribe(["/health"])
+        ch, _t, data = await c.next_message(20)
+        await c.close()
+        return dec.decode(*channel_schema(ch), data)
+
+    table = run(session())
+    rows = {r["service"]: r for r in table["services"]}
+    assert rows["foxglove"]["state"] == "ok" and rows["foxglove"]["pid"] > 0
