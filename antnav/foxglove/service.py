@@ -19,14 +19,17 @@ A thin service shell around foxglove-sdk's WebSocket server (the Foxglove WebSoc
 
 Parameters (profile ``services.foxglove.params``, or the flags): port (8765; 0: any free port),
 host (127.0.0.1; the WebSocket faces only this machine unless told otherwise), accept_goals,
-goal_tolerance, backlog, inbox, health_period_s.
+goal_tolerance, backlog, inbox, health_period_s, nice (10: the process runs at a lower CPU priority
+than the robot's stages, so that watching never takes their time; 0 leaves it).
 """
 from __future__ import annotations
 
 import collections
 import logging
+import os
 import sys
 import threading
+import time
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -71,6 +74,7 @@ class BridgeParams:
     backlog: int = 256  # messages the SDK queues per client before it drops the oldest
     inbox: int = 1024  # samples waiting for the mapper before the oldest is dropped
     health_period_s: float = 1.0
+    nice: int = 10  # the process's niceness: the robot's stages come first for the CPU (0: unchanged)
 
     def __post_init__(self):
         if isinstance(self.port, bool) or not isinstance(self.port, int) or not 0 <= self.port <= 65535:
@@ -83,6 +87,8 @@ class BridgeParams:
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
         if not self.health_period_s > 0:
             raise ValueError(f"health_period_s must be > 0, got {self.health_period_s}")
+        if isinstance(self.nice, bool) or not isinstance(self.nice, int) or not 0 <= self.nice <= 19:
+            raise ValueError(f"nice must be 0..19, got {self.nice!r}")
 
 
 class _SdkReports(logging.Handler):
@@ -150,7 +156,10 @@ class FoxgloveBridge(Service):
             values["host"] = args.host
         if args.no_goals:
             values["accept_goals"] = False
-        return cls(config, transport, params=build_params(BridgeParams, values, "foxglove"))
+        params = build_params(BridgeParams, values, "foxglove")
+        if params.nice:
+            os.nice(params.nice)  # a process of its own (the command, the launcher): lower it once, here
+        return cls(config, transport, params=params)
 
     # ------------------------------------------------------------------ the shell
     def setup(self) -> None:
@@ -203,7 +212,7 @@ class FoxgloveBridge(Service):
             clients = len({c for c, _ in self._subscriptions})
             subscriptions = len(self._subscriptions)
             seen = len(self._clients_seen)
-        return {"port": self.port, "clients": clients, "subscriptions": subscriptions, "clients_seen": seen,
+        return {"port": self.port, "cpu_s": round(time.process_time(), 3), "clients": clients, "subscriptions": subscriptions, "clients_seen": seen,
                 "channels": len(self._channels), "sent": self.sent, "unwatched": self.unwatched,
                 "inbox_dropped": self.inbox_dropped, "inbox_peak": self.inbox_peak,
                 "client_outbox_full": self._sdk_reports.outbox_full, "map_errors": self.map_errors,

@@ -1,0 +1,226 @@
+"""``antnav bench foxglove``: what the live bridge costs a real-time run, measured in one invocation.
+
+Runs the real-time `antnav sim` stack (every stage its own process over Zenoh on 127.0.0.1) several
+times, alternating: without the bridge, and with `antnav foxglove` beside it and a viewer subscribed
+to every channel it offers, reading all of it (the simulator waits for the bridge, so the whole run
+is watched). Prints the scan-to-command latency p50 and p99 of each run (from its recording, as
+`antnav sim` does), the median p50 of each kind of run and their ratio against the target
+(the bridge adds at most 10 %). With --stress the watched runs also have a second client that
+subscribes to everything and never reads, and a third that connects and disconnects in a loop.
+
+Needs the `websockets` package for the viewer (installed with antnav's test extras).
+"""
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import socket
+import statistics
+import sys
+import tempfile
+import threading
+import time
+
+from antnav.messages import Health, MessageError
+from antnav.services.sim.scenario import ScenarioError, load_scenario
+from antnav.stack.sim import RunWatch, Stack, connect, free_port
+from antnav.stack.summary import run_summary
+
+RATIO_TARGET = 1.10
+ROBOT = "sim"
+SUBPROTOCOLS = ["foxglove.websocket.v1", "foxglove.sdk.v1"]
+
+
+class Viewer:
+    """A client of the bridge on a thread of its own: `reader` subscribes to every channel and reads
+    everything; `staller` subscribes to everything and never reads; `churner` connects, subscribes to
+    the scan and disconnects, over and over. Counts what it got."""
+
+    def __init__(self, url: str, role: str = "reader"):
+        self.url, self.role = url, role
+        self.messages = self.bytes = self.connections = 0
+        self.error = ""
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=lambda: asyncio.run(self._main()), name=f"viewer-{role}", daemon=True)
+
+    def start(self) -> "Viewer":
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=20)
+
+    async def _open(self, deadline: float, **kw):
+        import websockets
+
+        while True:
+            try:
+                return await websockets.connect(self.url, subprotocols=SUBPROTOCOLS, max_size=None, **kw)
+            except OSError:
+                if time.monotonic() > deadline or self._stop.is_set():
+                    raise
+                await asyncio.sleep(0.2)
+
+    async def _subscribe_all(self, ws) -> None:
+        channels: list[int] = []
+        while not channels:
+            frame = await ws.recv()
+            if isinstance(frame, str) and json.loads(frame).get("op") == "advertise":
+                channels = [c["id"] for c in json.loads(frame)["channels"]]
+        await ws.send(json.dumps({"op": "subscribe",
+                                  "subscriptions": [{"id": i, "channelId": c} for i, c in enumerate(channels)]}))
+
+    async def _main(self) -> None:
+        try:
+            deadline = time.monotonic() + 300
+            if self.role == "churner":
+                while not self._stop.is_set():
+                    ws = await self._open(deadline)
+                    await self._subscribe_all(ws)
+                    await ws.close()
+                    self.connections += 1
+                return
+            kw = {"max_queue": 1} if self.role == "staller" else {}
+            ws = await self._open(deadline, **kw)
+            self.connections = 1
+            await self._subscribe_all(ws)
+            while not self._stop.is_set():
+                if self.role == "staller":
+                    await asyncio.sleep(0.2)
+                    continue
+                try:
+                    frame = await asyncio.wait_for(ws.recv(), 0.5)
+                except asyncio.TimeoutError:
+                    continue
+                self.messages += 1
+                self.bytes += len(frame)
+            ws.transport.abort()
+        except Exception as exc:  # reported with the run's figures, never hidden
+            self.error = repr(exc)
+
+
+def bridge_health(port: int) -> dict:
+    with connect(port, ROBOT) as transport:
+        for _key, payload in transport.query(f"antnav/{ROBOT}/status/foxglove", timeout_s=1.0):
+            try:
+                return dict(Health.decode(payload).extra)
+            except MessageError:
+                pass
+    return {}
+
+
+def one_run(scenario_name: str, watched: bool, stress: bool, seed: int, folder: str, index: int) -> dict:
+    from antnav.foxglove.service import profile_entry
+
+    scenario = load_scenario(scenario_name)
+    ws_port = free_port()
+
+    def edit(profile: dict) -> None:
+        if watched:
+            profile["services"]["foxglove"] = profile_entry(ws_port)
+            profile["services"]["sim"]["params"]["wait_for"].append("foxglove")  # the whole run is watched
+
+    record = os.path.join(folder, f"run{index}-{'watched' if watched else 'plain'}.mcap")
+    viewers: list[Viewer] = []
+    extra: dict = {}
+    with Stack(scenario, "improved_aco", False, seed, record, ROBOT, edit_profile=edit) as stack:
+        if watched:
+            url = f"ws://127.0.0.1:{ws_port}"
+            viewers = [Viewer(url).start()] + ([Viewer(url, "staller").start(), Viewer(url, "churner").start()]
+                                               if stress else [])
+        with connect(stack.port, ROBOT) as transport:
+            watch = RunWatch(transport, ROBOT, None)
+            finished = watch.finished.wait(max(180.0, 4.0 * scenario.time_limit_s))
+        if watched:
+            extra = bridge_health(stack.port)
+        for v in viewers:
+            v.stop()
+    s = run_summary(record, ROBOT)
+    out = {"watched": watched, "finished": bool(finished), "reached": s["reached"], "cycles": s["cycles"],
+           "p50_ms": s["scan_to_cmd_ms_p50"], "p99_ms": s["scan_to_cmd_ms_p99"]}
+    if watched:
+        out["viewers"] = {v.role: {"messages": v.messages, "bytes": v.bytes, "connections": v.connections,
+                                   "error": v.error} for v in viewers}
+        out["bridge"] = {k: extra.get(k) for k in ("cpu_s", "sent", "unwatched", "inbox_dropped",
+                                                   "client_outbox_full", "clients_seen")}
+    return out
+
+
+def run(scenario: str = "default", pairs: int = 2, stress: bool = False, seed: int = 0, say=None) -> dict:
+    runs = []
+    with tempfile.TemporaryDirectory(prefix="antnav-bench-foxglove-") as folder:
+        for i in range(pairs):
+            # alternate the order, so that a machine that grows busier favours neither kind
+            for watched in ((False, True) if i % 2 == 0 else (True, False)):
+                r = one_run(scenario, watched, stress, seed, folder, len(runs))
+                runs.append(r)
+                if say:
+                    say(render_run(len(runs), r))
+    plain = [r["p50_ms"] for r in runs if not r["watched"] and r["p50_ms"] is not None]
+    watched = [r["p50_ms"] for r in runs if r["watched"] and r["p50_ms"] is not None]
+    p50_plain = statistics.median(plain) if plain else None
+    p50_watched = statistics.median(watched) if watched else None
+    ratio = p50_watched / p50_plain if p50_plain and p50_watched else None
+    return {"scenario": scenario, "pairs": pairs, "stress": stress, "runs": runs, "p50_ms_without": p50_plain,
+            "p50_ms_with": p50_watched, "ratio": ratio, "target": RATIO_TARGET,
+            "met": ratio is not None and ratio <= RATIO_TARGET}
+
+
+def render_run(n: int, r: dict) -> str:
+    kind = "with the bridge and a viewer" if r["watched"] else "without the bridge          "
+    line = (f"run {n}  {kind}: scan->cmd p50 {r['p50_ms']:.2f} ms, p99 {r['p99_ms']:.2f} ms, "
+            f"{r['cycles']} cycles, reached {'yes' if r['reached'] else 'no'}")
+    if r["watched"]:
+        v = r["viewers"]["reader"]
+        line += f"; viewer got {v['messages']} messages ({v['bytes'] / 1e6:.1f} MB)"
+        for role in ("staller", "churner"):
+            if role in r["viewers"]:
+                line += f", {role} {r['viewers'][role]['connections']} connection(s)"
+        line += f"; bridge {r['bridge']}"
+        errors = [f"{role}: {x['error']}" for role, x in r["viewers"].items() if x["error"]]
+        if errors:
+            line += f"; viewer errors {errors}"
+    return line
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="antnav bench foxglove", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenario", default="default")
+    parser.add_argument("--pairs", type=int, default=2, help="runs of each kind (default 2)")
+    parser.add_argument("--stress", action="store_true", help="add a client that never reads and one that churns")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    try:
+        import websockets  # noqa: F401
+        load_scenario(args.scenario)
+    except ImportError:
+        print("antnav bench foxglove: the viewer needs the websockets package (pip install 'antnav[test]')",
+              file=sys.stderr)
+        return 2
+    except ScenarioError as exc:
+        print(f"antnav bench foxglove: {exc}", file=sys.stderr)
+        return 2
+    if args.pairs < 1:
+        print("antnav bench foxglove: --pairs must be >= 1", file=sys.stderr)
+        return 2
+    say = None if args.json else (lambda text: print(text, flush=True))
+    if say:
+        say(f"antnav bench foxglove: scenario {args.scenario}, real time, {args.pairs} run(s) of each kind"
+            + (", with a stalled and a churning client" if args.stress else ""))
+    result = run(args.scenario, args.pairs, args.stress, args.seed, say)
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    fmt = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
+    print(f"scan->cmd p50, median of runs: without the bridge {fmt(result['p50_ms_without'])} ms, "
+          f"with it {fmt(result['p50_ms_with'])} ms; ratio {fmt(result['ratio'])} "
+          f"(target <= {RATIO_TARGET:.2f}: {'met' if result['met'] else 'not met'})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
