@@ -62,6 +62,7 @@ class RunWatch:
 
     def __init__(self, transport: ZenohTransport, robot: str, progress):
         self.finished = threading.Event()
+        self.started = threading.Event()  # the simulator's "scenario" event: the run has begun
         self.result: dict = {}
         self.progress = progress
         self.last_print = 0.0
@@ -72,6 +73,8 @@ class RunWatch:
             ev = Event.decode(payload)
         except MessageError:
             return
+        if ev.kind == "scenario":
+            self.started.set()
         if ev.kind == "run_finished" and not self.finished.is_set():
             self.result = dict(ev.data)
             self.finished.set()
@@ -158,6 +161,11 @@ def run(args) -> dict:
                 f"logs in {stack.log_dir}")
         with connect(stack.port, robot) as transport:
             watch = RunWatch(transport, robot, say)
+            if getattr(args, "wait_goal", False) and not args.wall_limit:
+                if say:
+                    say(f"waiting for a goal on antnav/{robot}/goal (Ctrl-C to stop)")
+                while not watch.started.wait(1.0):
+                    pass  # as long as it takes to pick a goal; the run's wall limit starts then
             wall_limit = args.wall_limit or max(120.0, 4.0 * scenario.time_limit_s)
             if not watch.finished.wait(wall_limit) and say:
                 say(f"no end of run within {wall_limit:.0f} s of wall time: stopping")
