@@ -22,16 +22,15 @@ import sys
 from dataclasses import dataclass, field
 from typing import Sequence
 
-from mcap.writer import CompressionType, Writer
+from mcap.writer import Writer
 
 from antnav.messages import MessageError, decode_any
 from antnav.messages.keys import KeyError_, is_data_topic, split_key
-from antnav.services.runtime.mcapfile import (Attachment, Channel, McapFileError, Message, Metadata, Schema,
-                                              ScanReport, scan_records)
+from antnav.services.runtime.mcapfile import Attachment, Channel, Message, Metadata, ScanReport, Schema
+from antnav.tools.recover import COMPRESSIONS, RecoverError, start_rewrite
 
 from .mapping import SchemaSpec, routes_for
 
-_COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 LIBRARY = "antnav export foxglove"
 
 
@@ -107,27 +106,22 @@ class _Out:
 
 def export_foxglove(source: str, output: str, keep_raw: bool = False, robot: str | None = None,
                     compression: str = "zstd") -> ExportResult:
-    if compression not in _COMPRESSION:
-        raise ExportError(f"compression: {compression!r} is not one of {', '.join(_COMPRESSION)}")
-    if os.path.abspath(source) == os.path.abspath(output):
-        raise ExportError("IN and OUT must be different files")
-    report = ScanReport(source)
-    records = scan_records(source, report)
+    """Write every antnav message of `source` (as recover keeps it) to `output` through the mapping table."""
     try:
-        first = next(records, None)
-    except McapFileError as exc:
+        kind, report, records = start_rewrite(source, output, compression)
+    except RecoverError as exc:
         raise ExportError(str(exc)) from None
     result = ExportResult(source=source, output=output, report=report, robot=robot)
     schemas_in: dict[int, Schema] = {}
     channels_in: dict[int, Channel] = {}
     with open(output, "wb") as fh:
-        writer = Writer(fh, compression=_COMPRESSION[compression])
+        writer = Writer(fh, compression=kind)
         writer.start(profile="", library=LIBRARY)
         out = _Out(writer)
         writer.add_metadata("antnav.export", {"source": os.path.basename(source), "keep_raw": str(keep_raw).lower(),
                                               "library": LIBRARY})
 
-        def take(rec) -> None:
+        for rec in records:
             if isinstance(rec, Schema):
                 schemas_in[rec.id] = rec
             elif isinstance(rec, Channel):
@@ -136,7 +130,7 @@ def export_foxglove(source: str, output: str, keep_raw: bool = False, robot: str
                 channel = channels_in.get(rec.channel_id)
                 if channel is None:
                     result.orphans += 1
-                    return
+                    continue
                 if keep_raw:
                     _copy_raw(out, channel, schemas_in.get(channel.schema_id), rec)
                     result.raw += 1
@@ -145,11 +139,6 @@ def export_foxglove(source: str, output: str, keep_raw: bool = False, robot: str
                 writer.add_metadata(rec.name, dict(rec.metadata))
             elif isinstance(rec, Attachment):
                 writer.add_attachment(rec.create_time, rec.log_time, rec.name, rec.media_type, rec.data)
-
-        if first is not None:
-            take(first)
-        for rec in records:
-            take(rec)
         writer.finish()
     if robot is not None and result.messages_in == 0 and result.other_robots:
         os.remove(output)
@@ -204,7 +193,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("output", metavar="OUT")
     parser.add_argument("--keep-raw", action="store_true", help="also copy the original msgpack channels")
     parser.add_argument("--robot", default=None, help="the robot to export (default: the first one in the file)")
-    parser.add_argument("--compression", default="zstd", choices=sorted(_COMPRESSION))
+    parser.add_argument("--compression", default="zstd", choices=COMPRESSIONS)
     args = parser.parse_args(argv[1:])
     try:
         result = export_foxglove(args.source, args.output, args.keep_raw, args.robot, args.compression)

@@ -8,10 +8,11 @@ with their log and publish times and sequence numbers, metadata and attachments)
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import sys
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Iterator, Sequence
 
 
 from antnav.services.runtime.mcapfile import (Attachment, Channel, Header, McapFileError, Message, Metadata, Schema,
@@ -19,6 +20,7 @@ from antnav.services.runtime.mcapfile import (Attachment, Channel, Header, McapF
 from antnav.services.runtime.mcapwriter import CompressionType, Writer
 
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+COMPRESSIONS = sorted(_COMPRESSION)  # the --compression choices of every rewrite
 
 
 class RecoverError(ValueError):
@@ -56,8 +58,10 @@ class RecoverResult:
         return out
 
 
-def recover(source: str, output: str, compression: str = "zstd") -> RecoverResult:
-    """Copy every complete record of `source` into a new, indexed `output`."""
+def start_rewrite(source: str, output: str, compression: str) -> tuple[CompressionType, ScanReport, Iterator]:
+    """What every rewrite of a recording (recover, export) starts with: its options checked, and the
+    records of `source` as recover keeps them (the report fills in as they are read). RecoverError
+    for a bad option, IN = OUT, or an input that is not MCAP."""
     if compression not in _COMPRESSION:
         raise RecoverError(f"compression: {compression!r} is not one of {', '.join(_COMPRESSION)}")
     if os.path.abspath(source) == os.path.abspath(output):
@@ -67,15 +71,22 @@ def recover(source: str, output: str, compression: str = "zstd") -> RecoverResul
     try:
         first = next(records)
     except StopIteration:
-        first = None
+        return _COMPRESSION[compression], report, iter(())
     except McapFileError as exc:
         raise RecoverError(str(exc)) from None
+    return _COMPRESSION[compression], report, itertools.chain([first], records)
+
+
+def recover(source: str, output: str, compression: str = "zstd") -> RecoverResult:
+    """Copy every complete record of `source` into a new, indexed `output`."""
+    kind, report, records = start_rewrite(source, output, compression)
+    first = next(records, None)
     result = RecoverResult(source=source, output=output, report=report)
     schema_ids: dict[int, int] = {}
     channel_ids: dict[int, int] = {}
     topics: dict[int, str] = {}  # new channel id -> topic
     with open(output, "wb") as fh:
-        writer = Writer(fh, compression=_COMPRESSION[compression])
+        writer = Writer(fh, compression=kind)
         profile, library = "", "antnav-recover"
         if isinstance(first, Header):
             profile = first.profile
@@ -124,7 +135,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="antnav recover", description=__doc__.splitlines()[0])
     parser.add_argument("source", metavar="IN")
     parser.add_argument("output", metavar="OUT")
-    parser.add_argument("--compression", default="zstd", choices=sorted(_COMPRESSION))
+    parser.add_argument("--compression", default="zstd", choices=COMPRESSIONS)
     args = parser.parse_args(argv)
     try:
         result = recover(args.source, args.output, args.compression)
