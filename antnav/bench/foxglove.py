@@ -4,8 +4,8 @@ Runs the real-time `antnav sim` stack (every stage its own process over Zenoh on
 times, alternating: without the bridge, and with `antnav foxglove` beside it and a viewer subscribed
 to every channel it offers, reading all of it (the simulator waits for the bridge, so the whole run
 is watched). Prints the scan-to-command latency p50 and p99 of each run (from its recording, as
-`antnav sim` does), the median p50 of each kind of run and their ratio against the target
-(the bridge adds at most 10 %). With --stress the watched runs also have a second client that
+`antnav sim` does), then the p50 over every cycle of each kind of run and their ratio against the
+target (the bridge adds at most 10 %), and the median of the runs' p50s. With --stress the watched runs also have a second client that
 subscribes to everything and never reads, and a third that connects and disconnects in a loop.
 
 Needs the `websockets` package for the viewer (installed with antnav's test extras).
@@ -26,7 +26,7 @@ import time
 from antnav.messages import Health, MessageError
 from antnav.services.sim.scenario import ScenarioError, load_scenario
 from antnav.stack.sim import RunWatch, Stack, connect, free_port
-from antnav.stack.summary import run_summary
+from antnav.stack.summary import latencies_ms, read_run, run_summary
 
 RATIO_TARGET = 1.10
 ROBOT = "sim"
@@ -140,7 +140,8 @@ def one_run(scenario_name: str, watched: bool, stress: bool, seed: int, folder: 
             v.stop()
     s = run_summary(record, ROBOT)
     out = {"watched": watched, "finished": bool(finished), "reached": s["reached"], "cycles": s["cycles"],
-           "p50_ms": s["scan_to_cmd_ms_p50"], "p99_ms": s["scan_to_cmd_ms_p99"]}
+           "p50_ms": s["scan_to_cmd_ms_p50"], "p99_ms": s["scan_to_cmd_ms_p99"], "run_wall_s": s["run_wall_s"],
+           "latencies_ms": latencies_ms(read_run(record, ROBOT)).tolist()}
     if watched:
         out["viewers"] = {v.role: {"messages": v.messages, "bytes": v.bytes, "connections": v.connections,
                                    "error": v.error} for v in viewers}
@@ -159,14 +160,19 @@ def run(scenario: str = "default", pairs: int = 2, stress: bool = False, seed: i
                 runs.append(r)
                 if say:
                     say(render_run(len(runs), r))
-    plain = [r["p50_ms"] for r in runs if not r["watched"] and r["p50_ms"] is not None]
-    watched = [r["p50_ms"] for r in runs if r["watched"] and r["p50_ms"] is not None]
-    p50_plain = statistics.median(plain) if plain else None
-    p50_watched = statistics.median(watched) if watched else None
-    ratio = p50_watched / p50_plain if p50_plain and p50_watched else None
-    return {"scenario": scenario, "pairs": pairs, "stress": stress, "runs": runs, "p50_ms_without": p50_plain,
-            "p50_ms_with": p50_watched, "ratio": ratio, "target": RATIO_TARGET,
-            "met": ratio is not None and ratio <= RATIO_TARGET}
+    figures = {}
+    for kind, watched in (("without", False), ("with", True)):
+        of_kind = [r for r in runs if r["watched"] == watched]
+        pooled = [x for r in of_kind for x in r["latencies_ms"]]
+        p50s = [r["p50_ms"] for r in of_kind if r["p50_ms"] is not None]
+        figures[f"p50_ms_{kind}"] = statistics.median(pooled) if pooled else None  # every cycle of that kind
+        figures[f"median_run_p50_ms_{kind}"] = statistics.median(p50s) if p50s else None
+    for r in runs:
+        r.pop("latencies_ms")
+    a, b = figures["p50_ms_without"], figures["p50_ms_with"]
+    ratio = b / a if a and b else None
+    return {"scenario": scenario, "pairs": pairs, "stress": stress, "runs": runs, **figures, "ratio": ratio,
+            "target": RATIO_TARGET, "met": ratio is not None and ratio <= RATIO_TARGET}
 
 
 def render_run(n: int, r: dict) -> str:
@@ -175,6 +181,9 @@ def render_run(n: int, r: dict) -> str:
             f"{r['cycles']} cycles, reached {'yes' if r['reached'] else 'no'}")
     if r["watched"]:
         v = r["viewers"]["reader"]
+        cpu = r["bridge"].get("cpu_s")
+        if cpu is not None and r["run_wall_s"]:
+            line += f"; bridge CPU {cpu:.1f} s (start-up included) over a {r['run_wall_s']:.1f} s run"
         line += f"; viewer got {v['messages']} messages ({v['bytes'] / 1e6:.1f} MB)"
         for role in ("staller", "churner"):
             if role in r["viewers"]:
@@ -216,9 +225,10 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(result, indent=2))
         return 0
     fmt = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
-    print(f"scan->cmd p50, median of runs: without the bridge {fmt(result['p50_ms_without'])} ms, "
+    print(f"scan->cmd p50 over every cycle: without the bridge {fmt(result['p50_ms_without'])} ms, "
           f"with it {fmt(result['p50_ms_with'])} ms; ratio {fmt(result['ratio'])} "
-          f"(target <= {RATIO_TARGET:.2f}: {'met' if result['met'] else 'not met'})")
+          f"(target <= {RATIO_TARGET:.2f}: {'met' if result['met'] else 'not met'}); median of the runs' p50: "
+          f"{fmt(result['median_run_p50_ms_without'])} ms and {fmt(result['median_run_p50_ms_with'])} ms")
     return 0
 
 

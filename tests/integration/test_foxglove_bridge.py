@@ -229,3 +229,24 @@ def test_the_health_table_lists_the_services_that_answer(bridge):
     table = run(session())
     rows = {r["service"]: r for r in table["services"]}
     assert rows["foxglove"]["state"] == "ok" and rows["foxglove"]["pid"] > 0
+
+
+def test_command_line_errors_are_one_line():
+    import socket
+    import subprocess
+    import sys
+
+    from tests.netutil import endpoint, free_port
+
+    base = [sys.executable, "-m", "antnav.cli", "foxglove", "--robot", ROBOT, "--connect", endpoint(free_port()),
+            "--multicast", "off"]
+    bad = subprocess.run(base + ["--port", "70000"], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "port must be 0..65535" in bad.stderr
+    assert len(bad.stderr.strip().splitlines()) == 1
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        busy = subprocess.run(base + ["--port", str(taken.getsockname()[1])], capture_output=True, text=True,
+                              timeout=120)
+    assert busy.returncode == 1 and "cannot serve on 127.0.0.1" in busy.stderr
+    assert "Traceback" not in busy.stderr

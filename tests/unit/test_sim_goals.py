@@ -40,3 +40,26 @@ def test_waiting_for_a_goal_holds_the_start_until_one_arrives():
     events = [Event.decode(p) for k, p in bus.published if k == "antnav/r/event"]
     assert [e.kind for e in events][:2] == ["goal", "scenario"]
     assert any(k == "antnav/r/sim/scan" for k, _ in bus.published)
+
+
+def test_antnav_sim_flags_put_the_wait_and_the_bridge_in_the_profile(tmp_path):
+    import argparse
+
+    from antnav.foxglove.service import BridgeParams, FoxgloveBridge
+    from antnav.launch.profile import dump_profile, parse_profile
+    from antnav.launch.registry import service_class
+    from antnav.services.runtime.params import build_params
+    from antnav.stack.profile import sim_profile
+    from antnav.stack.sim import _extras
+
+    profile = sim_profile(load_scenario("default"), "improved_aco", True, 0, str(tmp_path / "r.mcap"), 7447)
+    _extras(profile, argparse.Namespace(wait_goal=True, foxglove=9001, lockstep=True))
+    dump_profile(profile, str(tmp_path / "p.yaml"))
+    parsed = {e.name: e for e in parse_profile(str(tmp_path / "p.yaml")).services}
+    assert build_params(SimParams, parsed["sim"].params, "sim").wait_for_goal is True
+    bridge = parsed["foxglove"]
+    assert service_class(bridge.cls) is FoxgloveBridge
+    assert build_params(BridgeParams, bridge.params, "foxglove").port == 9001
+    plain = sim_profile(load_scenario("default"), "improved_aco", True, 0, str(tmp_path / "r.mcap"), 7447)
+    _extras(plain, argparse.Namespace(wait_goal=False, foxglove=None, lockstep=True))
+    assert "foxglove" not in plain["services"] and "wait_for_goal" not in plain["services"]["sim"]["params"]
