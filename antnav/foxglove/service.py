@@ -100,7 +100,8 @@ class _SdkReports(logging.Handler):
         self.outbox_full = 0
 
     def emit(self, record: logging.LogRecord) -> None:
-        if "full" in record.getMessage():
+        text = record.getMessage()
+        if "outbox" in text and "full" in text:
             self.outbox_full += 1
 
 
@@ -212,8 +213,9 @@ class FoxgloveBridge(Service):
             clients = len({c for c, _ in self._subscriptions})
             subscriptions = len(self._subscriptions)
             seen = len(self._clients_seen)
-        return {"port": self.port, "cpu_s": round(time.process_time(), 3), "clients": clients, "subscriptions": subscriptions, "clients_seen": seen,
-                "channels": len(self._channels), "sent": self.sent, "unwatched": self.unwatched,
+        return {"port": self.port, "cpu_s": round(time.process_time(), 3), "clients": clients,
+                "subscriptions": subscriptions, "clients_seen": seen, "channels": len(self._channels),
+                "sent": self.sent, "unwatched": self.unwatched,
                 "inbox_dropped": self.inbox_dropped, "inbox_peak": self.inbox_peak,
                 "client_outbox_full": self._sdk_reports.outbox_full, "map_errors": self.map_errors,
                 "goals_sent": self.goals_sent, "refused_channels": self.refused_channels,

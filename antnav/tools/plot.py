@@ -89,6 +89,9 @@ def plot_recording(path: str, out: str, robot: str | None = None, every_s: float
     if not states and not odoms:
         raise PlotError(f"{path}: no trajectory (neither sim/state nor odom) for robot {robot!r}")
     scenario = scenario_from_run(run)
+    # the goal in force at the end: the last one recorded (a viewer's may have replaced the scenario's)
+    goals = run.get("goal", [])
+    goal = goals[-1][1] if goals else (scenario.goal if scenario is not None else None)
     xs = [s.x for s in states] or [o.x for o in odoms]
     ys = [s.y for s in states] or [o.y for o in odoms]
     wide = (max(xs) - min(xs) + 2.0) > 2.5 * (max(ys) - min(ys) + 2.0)  # corridors: map above, curve below
@@ -116,7 +119,7 @@ def plot_recording(path: str, out: str, robot: str | None = None, every_s: float
                     label="obstacle" if k == ring.min() else None)
         for cx, cy, r in world.static.circles:
             ax.add_patch(CirclePatch((cx, cy), r, color="0.4", zorder=1))
-        g = scenario.goal
+        g = goal
         ax.add_patch(CirclePatch((g.x, g.y), g.tolerance, fill=False, color="tab:green", lw=2, zorder=4))
         ax.plot([g.x], [g.y], marker="*", ms=16, color="tab:green", zorder=5, label="goal")
         ax.plot([scenario.start.x], [scenario.start.y], marker="o", ms=9, color="tab:blue", zorder=5, label="start")
@@ -173,7 +176,7 @@ def plot_recording(path: str, out: str, robot: str | None = None, every_s: float
         ax2.set_xlabel("time (s)")
         ax2.set_ylabel("distance to goal (m)")
         if scenario is not None:
-            ax2.axhline(scenario.goal.tolerance, color="tab:green", ls="--", lw=1, label="goal tolerance")
+            ax2.axhline(goal.tolerance, color="tab:green", ls="--", lw=1, label="goal tolerance")
             ax2.legend(fontsize=8)
     finished = [ev for _t, ev in run.get("event", []) if ev.kind == "run_finished"]
     verdict = ""
