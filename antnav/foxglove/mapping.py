@@ -251,11 +251,10 @@ def _json_property(prop: dict) -> dict:
         note = f"; {NULL_NOTE}" if dtype.kind == "f" else ""
         out["description"] = f"{prop.get('description', '')} (shape {ndim}-d, {dtype.name}{note})"
         return out
-    out = {k: v for k, v in prop.items() if k in ("type", "description", "minimum", "maximum",
-                                                    "additionalProperties", "items")}
+    out = {k: v for k, v in prop.items() if k in ("type", "description", "minimum", "maximum", "items")}
     if out.get("type") == "number":
         out["description"] = f"{out.get('description', '')} ({NULL_NOTE})"
-    if out.get("type") == "object":
+    if out.get("type") == "object":  # a free-form map (Event.data, Health.msgs_in): keys are not known
         out.setdefault("properties", {})
     return out
 

@@ -179,3 +179,16 @@ def test_every_type_as_json_matches_its_schema_and_writes_non_finite_as_null(msg
         assert bad.any()
         assert [obj["ranges"][i] for i in np.flatnonzero(bad)] == [None] * int(bad.sum())
         assert obj["ranges"][1] == float(msg.ranges[1])
+
+
+def test_json_schemas_give_one_type_per_node_for_the_viewer():
+    """Foxglove derives the plottable fields from the JSON Schema and reads one `type` per node."""
+    def walk(node, where):
+        assert isinstance(node.get("type"), str), where
+        for key, sub in node.get("properties", {}).items():
+            walk(sub, f"{where}.{key}")
+        if "items" in node:
+            walk(node["items"], f"{where}[]")
+
+    for name, route in mapping.JSON_ROUTES.items():
+        walk(json.loads(route.schema.data), name)
