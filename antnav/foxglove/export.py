@@ -183,7 +183,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help"):
         print("usage: antnav export foxglove IN.mcap OUT.mcap [--keep-raw] [--robot R] [--compression C]\n\n"
-              + __doc__.split("\n\n")[0])
+              + __doc__.split("\n\n")[0], file=sys.stdout if argv else sys.stderr)
         return 0 if argv else 2
     if argv[0] != "foxglove":
         print(f"antnav export: unknown format {argv[0]!r}; known: foxglove", file=sys.stderr)
