@@ -2,8 +2,8 @@
 
 Runs the real-time `antnav sim` stack (every stage its own process over Zenoh on 127.0.0.1) several
 times, alternating: without the bridge, and with `antnav foxglove` beside it and a viewer subscribed
-to every channel it offers, reading all of it (the simulator waits for the bridge, so the whole run
-is watched). Prints the scan-to-command latency p50 and p99 of each run (from its recording, as
+to the channels of the shipped layout (every channel with --all-channels), reading all of it (the
+simulator waits for the bridge, so the whole run is watched). Prints the scan-to-command latency p50 and p99 of each run (from its recording, as
 `antnav sim` does), then the p50 over every cycle of each kind of run and their ratio against the
 target (the bridge adds at most 10 %), and the median of the runs' p50s. With --stress the watched runs also have a second client that
 subscribes to everything and never reads, and a third that connects and disconnects in a loop.
@@ -30,6 +30,10 @@ from antnav.stack.summary import latencies_ms, read_run, run_summary
 
 RATIO_TARGET = 1.10
 ROBOT = "sim"
+# What the shipped layout (deploy/foxglove/antnav.json) shows: the 3D panel's channels and the frames
+# it needs, the two plots, the log and the health table (tests/unit/test_foxglove_layout.py keeps it so).
+LAYOUT_CHANNELS = ("/scan", "/grid", "/path", "/subgoal", "/goal", "/pose", "/tf", "/antnav/sim/state",
+                   "/antnav/path", "/log", "/health")
 SUBPROTOCOLS = ["foxglove.websocket.v1", "foxglove.sdk.v1"]
 
 
@@ -38,8 +42,8 @@ class Viewer:
     everything; `staller` subscribes to everything and never reads; `churner` connects, subscribes to
     the scan and disconnects, over and over. Counts what it got."""
 
-    def __init__(self, url: str, role: str = "reader"):
-        self.url, self.role = url, role
+    def __init__(self, url: str, role: str = "reader", topics: tuple[str, ...] | None = None):
+        self.url, self.role, self.topics = url, role, topics  # topics None: every channel
         self.messages = self.bytes = self.connections = 0
         self.error = ""
         self._stop = threading.Event()
@@ -69,7 +73,8 @@ class Viewer:
         while not channels:
             frame = await ws.recv()
             if isinstance(frame, str) and json.loads(frame).get("op") == "advertise":
-                channels = [c["id"] for c in json.loads(frame)["channels"]]
+                channels = [c["id"] for c in json.loads(frame)["channels"]
+                            if self.topics is None or c["topic"] in self.topics]
         await ws.send(json.dumps({"op": "subscribe",
                                   "subscriptions": [{"id": i, "channelId": c} for i, c in enumerate(channels)]}))
 
@@ -112,7 +117,8 @@ def bridge_health(port: int) -> dict:
     return {}
 
 
-def one_run(scenario_name: str, watched: bool, stress: bool, seed: int, folder: str, index: int) -> dict:
+def one_run(scenario_name: str, watched: bool, stress: bool, seed: int, folder: str, index: int,
+            topics: tuple[str, ...] | None = LAYOUT_CHANNELS) -> dict:
     from antnav.foxglove.service import profile_entry
 
     scenario = load_scenario(scenario_name)
@@ -129,8 +135,8 @@ def one_run(scenario_name: str, watched: bool, stress: bool, seed: int, folder: 
     with Stack(scenario, "improved_aco", False, seed, record, ROBOT, edit_profile=edit) as stack:
         if watched:
             url = f"ws://127.0.0.1:{ws_port}"
-            viewers = [Viewer(url).start()] + ([Viewer(url, "staller").start(), Viewer(url, "churner").start()]
-                                               if stress else [])
+            viewers = [Viewer(url, topics=topics).start()] + (
+                [Viewer(url, "staller").start(), Viewer(url, "churner").start()] if stress else [])
         with connect(stack.port, ROBOT) as transport:
             watch = RunWatch(transport, ROBOT, None)
             finished = watch.finished.wait(max(180.0, 4.0 * scenario.time_limit_s))
@@ -150,13 +156,15 @@ def one_run(scenario_name: str, watched: bool, stress: bool, seed: int, folder: 
     return out
 
 
-def run(scenario: str = "default", pairs: int = 2, stress: bool = False, seed: int = 0, say=None) -> dict:
+def run(scenario: str = "default", pairs: int = 2, stress: bool = False, seed: int = 0, say=None,
+        all_channels: bool = False) -> dict:
     runs = []
     with tempfile.TemporaryDirectory(prefix="antnav-bench-foxglove-") as folder:
         for i in range(pairs):
             # alternate the order, so that a machine that grows busier favours neither kind
             for watched in ((False, True) if i % 2 == 0 else (True, False)):
-                r = one_run(scenario, watched, stress, seed, folder, len(runs))
+                r = one_run(scenario, watched, stress, seed, folder, len(runs),
+                            topics=None if all_channels else LAYOUT_CHANNELS)
                 runs.append(r)
                 if say:
                     say(render_run(len(runs), r))
@@ -171,7 +179,8 @@ def run(scenario: str = "default", pairs: int = 2, stress: bool = False, seed: i
         r.pop("latencies_ms")
     a, b = figures["p50_ms_without"], figures["p50_ms_with"]
     ratio = b / a if a and b else None
-    return {"scenario": scenario, "pairs": pairs, "stress": stress, "runs": runs, **figures, "ratio": ratio,
+    return {"scenario": scenario, "pairs": pairs, "stress": stress, "all_channels": all_channels, "runs": runs,
+            **figures, "ratio": ratio,
             "target": RATIO_TARGET, "met": ratio is not None and ratio <= RATIO_TARGET}
 
 
@@ -200,6 +209,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenario", default="default")
     parser.add_argument("--pairs", type=int, default=2, help="runs of each kind (default 2)")
     parser.add_argument("--stress", action="store_true", help="add a client that never reads and one that churns")
+    parser.add_argument("--all-channels", action="store_true",
+                        help="the viewer subscribes to every channel (default: those of the shipped layout)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
@@ -218,9 +229,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     say = None if args.json else (lambda text: print(text, flush=True))
     if say:
-        say(f"antnav bench foxglove: scenario {args.scenario}, real time, {args.pairs} run(s) of each kind"
+        say(f"antnav bench foxglove: scenario {args.scenario}, real time, {args.pairs} run(s) of each kind; the "
+            f"viewer watches {'every channel' if args.all_channels else 'the layout: ' + ' '.join(LAYOUT_CHANNELS)}"
             + (", with a stalled and a churning client" if args.stress else ""))
-    result = run(args.scenario, args.pairs, args.stress, args.seed, say)
+    result = run(args.scenario, args.pairs, args.stress, args.seed, say, args.all_channels)
     if args.json:
         print(json.dumps(result, indent=2))
         return 0

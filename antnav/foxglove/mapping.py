@@ -177,18 +177,16 @@ def _entity(msg, entity_id: str, **primitives) -> bytes:
 
 
 def path_scene(path) -> bytes:
-    """Path -> foxglove.SceneUpdate: entity "path", a line strip through the waypoints with a small
-    sphere at each; a path that is not ok replaces it with no primitives (the status in metadata)."""
+    """Path -> foxglove.SceneUpdate: entity "path", a line strip through the waypoints; a path that is not
+    ok replaces it with no primitives (the status in metadata)."""
     xy = path.waypoints.astype(np.float64).tolist()
-    lines, spheres = [], []
+    lines = []
     if xy:
         lines = [fm.LinePrimitive(type=fm.LinePrimitiveLineType.LineStrip, thickness=0.03,
                                   points=[fm.Point3(x=x, y=y, z=_Z) for x, y in xy], color=color(*PATH_COLOR))]
-        spheres = [fm.SpherePrimitive(pose=planar_pose(x, y, z=_Z), size=fm.Vector3(x=0.05, y=0.05, z=0.05),
-                                      color=color(*PATH_COLOR)) for x, y in xy]
     meta = _meta(planner=path.planner, status=path.status, length_m=f"{path.length:.3f}", corners=path.corners,
                  plan_time_us=path.plan_time_us, reason=path.reason)
-    return _entity(path, "path", lines=lines, spheres=spheres, metadata=meta)
+    return _entity(path, "path", lines=lines, metadata=meta)
 
 
 def subgoal_scene(sub) -> bytes:

@@ -125,6 +125,8 @@ class FoxgloveBridge(Service):
         self._subscriptions: set[tuple[int, int]] = set()
         self._clients_seen: set[int] = set()
         self._client_channels: dict[tuple[int, int], str] = {}  # accepted goal channels -> schema name
+        self._outputs: dict[str, tuple] = {}  # antnav topic -> its (route, channel)s, from its first message
+        self._always: set[str] = set()  # topics decoded even when unwatched: the pose and the goal ids
         self._sdk_reports = _SdkReports()
         self.robot_clock = 0  # the newest stamp seen on the robot's topics: the bridge's clock for goals
         self.robot_pose: tuple[float, float, float] | None = None
@@ -266,25 +268,35 @@ class FoxgloveBridge(Service):
             return
         if not is_data_topic(topic):
             return
+        self.msgs_in[topic] = self.msgs_in.get(topic, 0) + 1
+        outputs = self._outputs.get(topic)
+        if outputs is not None and topic not in self._always and not any(ch.has_sinks() for _r, ch in outputs):
+            self.unwatched += len(outputs)  # nobody watches this topic: not even decoded
+            return
         try:
             msg = decode_any(payload)
         except MessageError as exc:
             self.decode_errors += 1
             self.log(logging.WARNING, f"decode:{topic}", f"foxglove: dropped a bad {topic} message: {exc}")
             return
-        self.msgs_in[topic] = self.msgs_in.get(topic, 0) + 1
         if msg.stamp > self.robot_clock:
             self.robot_clock = msg.stamp
         if msg.TYPE == "Odometry":
             self.robot_pose = (msg.x, msg.y, msg.yaw)
-        elif msg.TYPE == "Goal" and msg.goal_id > self.goal_seen:
-            self.goal_seen = msg.goal_id
+            self._always.add(topic)
+        elif msg.TYPE == "Goal":
+            self.goal_seen = max(self.goal_seen, msg.goal_id)
+            self._always.add(topic)
         self.emit(msg, topic)
 
     def emit(self, msg, topic: str) -> None:
         """Log `msg` (of antnav `topic`) on each of its Foxglove channels that a client watches."""
-        for route in routes_for(msg.TYPE):
-            ch = self._channel(route.topic_for(topic), route.schema, route.encoding)
+        outputs = self._outputs.get(topic)
+        if outputs is None:
+            outputs = self._outputs[topic] = tuple(
+                (route, self._channel(route.topic_for(topic), route.schema, route.encoding))
+                for route in routes_for(msg.TYPE))
+        for route, ch in outputs:
             if not ch.has_sinks():
                 self.unwatched += 1
                 continue

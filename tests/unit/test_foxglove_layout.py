@@ -66,3 +66,13 @@ def test_plots_log_and_table_name_existing_fields(channels):
     assert channels[log["topicToRender"]][0] == "foxglove.Log"
     (table,) = panels("Table")
     assert field_of(channels, table["topicPath"])["type"] == "array"
+
+
+def test_the_benchmark_viewer_watches_what_the_layout_shows():
+    from antnav.bench.foxglove import LAYOUT_CHANNELS
+
+    (panel,) = panels("3D")
+    shown = {t for t, cfg in panel["topics"].items() if cfg.get("visible")} | {"/tf"}  # the 3D panel's frames
+    shown |= {p["value"].split(".")[0] for cfg in panels("Plot") for p in cfg["paths"]}
+    shown |= {panels("RosOut")[0]["topicToRender"], panels("Table")[0]["topicPath"].split(".")[0]}
+    assert set(LAYOUT_CHANNELS) == shown

@@ -119,7 +119,7 @@ def test_a_failed_path_clears_the_line_and_says_why(run):
                       status="no_path", cells=np.zeros((0, 2), np.int32), waypoints=np.zeros((0, 2), np.float32),
                       length=0.0, corners=0, plan_time_us=10, reason="boxed in")
     entity = well_known(failed, "/path").entities[0]
-    assert entity.id == "path" and not entity.lines and not entity.spheres
+    assert entity.id == "path" and not entity.lines
     assert {kv.key: kv.value for kv in entity.metadata}["reason"] == "boxed in"
 
 
