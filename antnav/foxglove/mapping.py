@@ -119,6 +119,9 @@ _OTHER_CODE = (255, 0, 255, 255)  # magenta: a code the palette does not know
 _PALETTE = np.array([GRID_PALETTE.get(c - 256 if c > 127 else c, _OTHER_CODE) for c in range(256)], np.uint8)
 GRID_CELL_FIELDS = ("code", "red", "green", "blue", "alpha")
 GRID_CELL_STRIDE = len(GRID_CELL_FIELDS)
+_GRID_FIELDS = [fm.PackedElementField(name=name, offset=i, type=fm.PackedElementFieldNumericType.Int8 if i == 0
+                                      else fm.PackedElementFieldNumericType.Uint8)
+                for i, name in enumerate(GRID_CELL_FIELDS)]
 
 
 def occupancy_grid(grid) -> bytes:
@@ -132,16 +135,12 @@ def occupancy_grid(grid) -> bytes:
     codes = cells.view(np.uint8)
     packed[..., 0] = codes
     packed[..., 1:] = _PALETTE[codes]
-    Numeric = fm.PackedElementFieldNumericType
-    fields = [fm.PackedElementField(name="code", offset=0, type=Numeric.Int8)]
-    fields += [fm.PackedElementField(name=name, offset=i, type=Numeric.Uint8)
-               for i, name in enumerate(GRID_CELL_FIELDS[1:], start=1)]
     return fm.Grid(
         timestamp=timestamp(grid.stamp), frame_id=ODOM_FRAME,
         pose=fm.Pose(position=fm.Vector3(x=grid.origin_x - res / 2.0, y=grid.origin_y - res / 2.0, z=0.0),
                      orientation=IDENTITY),
         column_count=cols, cell_size=fm.Vector2(x=res, y=res), row_stride=cols * GRID_CELL_STRIDE,
-        cell_stride=GRID_CELL_STRIDE, fields=fields, data=packed.tobytes(),
+        cell_stride=GRID_CELL_STRIDE, fields=_GRID_FIELDS, data=packed.tobytes(),
     ).encode()
 
 
