@@ -1,4 +1,5 @@
-"""Test-side readers of what antnav gives Foxglove, written without antnav's code.
+"""Test-side readers of what antnav gives Foxglove, written without antnav's code (antnav's decoder
+reads only the source recordings, the reference the Foxglove messages are compared with).
 
 - `Decoders`: messages decoded from the schema a file or a server hands over: protobuf classes
   built with google.protobuf from the stored FileDescriptorSet, JSON parsed with json.
