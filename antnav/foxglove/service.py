@@ -2,14 +2,19 @@
 
 A thin service shell around foxglove-sdk's WebSocket server (the Foxglove WebSocket protocol):
 
-- one raw subscription to ``antnav/<robot>/**``; the Zenoh callback only appends the sample to a
-  bounded inbox (when it is full the oldest sample is dropped and counted), so a slow viewer or a
-  slow bridge never holds back Zenoh, and through it the robot's stages;
+- channels are advertised from the start for every known topic (`TOPICS`: each message type's
+  topic and the simulator's raw sensor topics);
+- a Zenoh subscription per antnav topic, declared when a client subscribes to one of its channels
+  and let go `UNWATCH_GRACE_S` after the last one leaves (the goal and the odometry, which the goal
+  input needs, always): a topic nobody watches costs neither the bridge nor the stage that
+  publishes it;
+- the Zenoh callback only appends the sample to a bounded inbox (when it is full the oldest sample
+  is dropped and counted), so a slow viewer or a slow bridge never holds back Zenoh, and through it
+  the robot's stages;
 - a mapper thread decodes each sample and, for every Foxglove channel of it that a client has
   subscribed to, converts it with the mapping table (antnav.foxglove.mapping) and logs it to the
   SDK, which keeps a bounded queue per client (`backlog` messages; for a client that stops
   reading it drops the oldest, and reports it in its log, which the bridge counts);
-- channels are advertised from the start for every known topic, and on first sight for others;
 - while a client is subscribed, the services' Health reports are polled once a second and shown
   as a table (``/health``) and as JSON per service (``/antnav/health/<service>``);
 - goals from the viewer: only `GOAL_TOPIC` may be published (antnav.foxglove.goals); each accepted
@@ -37,8 +42,7 @@ import foxglove
 import msgspec
 from foxglove.websocket import Capability, StatusLevel
 
-from antnav.messages import BY_TOPIC, Event, Goal, Health, MessageError, decode_any
-from antnav.messages.keys import is_data_topic, robot_wildcard, split_key
+from antnav.messages import BY_TOPIC, Event, Goal, Health, MessageError, Scan, WheelTicks, decode_any
 from antnav.services.runtime import ConfigError, Service
 from antnav.services.runtime.params import build_params
 
@@ -47,6 +51,12 @@ from .mapping import Route, SchemaSpec, routes_for
 
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"  # the launcher's router on this machine (as `antnav status`)
 GOAL_REPEAT_S = 1.0  # the viewer's goal is repeated this often while it is the newest
+UNWATCH_GRACE_S = 10.0  # a topic's subscription is let go this long after its last viewer left
+# The topics the bridge offers: every message type's own topic (Health is a status reply, polled
+# below, never a topic) and the simulator's raw sensor topics (services/sim/service.py).
+TOPICS: dict[str, type] = {**{t: cls for t, cls in BY_TOPIC.items() if t != "health"},
+                           "sim/scan": Scan, "sim/wheel_ticks": WheelTicks}
+ALWAYS = ("goal", "odom")  # subscribed whether watched or not: the goal ids and the robot's pose
 HEALTH_TOPIC = "/health"
 HEALTH_SCHEMA = SchemaSpec(name="antnav.HealthTable", encoding="jsonschema", data=msgspec.json.encode({
     "$schema": "https://json-schema.org/draft/2020-12/schema",
@@ -125,8 +135,10 @@ class FoxgloveBridge(Service):
         self._subscriptions: set[tuple[int, int]] = set()
         self._clients_seen: set[int] = set()
         self._client_channels: dict[tuple[int, int], str] = {}  # accepted goal channels -> schema name
-        self._outputs: dict[str, tuple] = {}  # antnav topic -> its (route, channel)s, from its first message
-        self._always: set[str] = set()  # topics decoded even when unwatched: the pose and the goal ids
+        self._outputs: dict[str, tuple] = {}  # antnav topic -> its (route, channel)s
+        self._topic_of: dict[int, str] = {}  # Foxglove channel id -> antnav topic
+        self._unwatched_since: dict[str, float] = {}  # antnav topic -> when its last watcher left
+        self._zenoh_subs: dict[str, object] = {}  # antnav topic -> its Zenoh subscription
         self._sdk_reports = _SdkReports()
         self.robot_clock = 0  # the newest stamp seen on the robot's topics: the bridge's clock for goals
         self.robot_pose: tuple[float, float, float] | None = None
@@ -172,10 +184,9 @@ class FoxgloveBridge(Service):
         sdk_log.setLevel(logging.INFO)
         sdk_log.addHandler(self._sdk_reports)
         self._ctx = foxglove.Context()
-        for topic, cls in BY_TOPIC.items():
-            if topic != "health":  # Health is a status reply, polled below, never a topic
-                for route in routes_for(cls.TYPE):
-                    self._channel(route.topic_for(topic), route.schema, route.encoding)
+        for topic, cls in TOPICS.items():
+            for _route, ch in self._outputs_of(topic, cls.TYPE):
+                self._topic_of[ch.id()] = topic
         self._channel(HEALTH_TOPIC, HEALTH_SCHEMA, "json")
         try:
             self.server = foxglove.start_server(
@@ -191,16 +202,20 @@ class FoxgloveBridge(Service):
             thread.start()
             self._threads.append(thread)
         self._status_pattern = f"antnav/{self.config.robot}/status/*"
-        self._subscription = self.transport.subscribe(robot_wildcard(self.config.robot), self._on_sample)
+        for topic in ALWAYS:
+            self._listen(topic)
         self.every(GOAL_REPEAT_S, self._repeat_goal)
+        self.every(1.0, self._let_go_unwatched)
         print(f"antnav foxglove: serving robot {self.config.robot} on ws://{p.host}:{self.port} "
               f"(goals on {GOAL_TOPIC}: {'accepted' if p.accept_goals else 'refused'})", flush=True)
 
     def teardown(self) -> None:
-        try:
-            self._subscription.undeclare()
-        except Exception:
-            pass  # the session may be closing already
+        for sub in self._zenoh_subs.values():
+            try:
+                sub.undeclare()
+            except Exception:
+                pass  # the session may be closing already
+        self._zenoh_subs.clear()
         self._done.set()
         self._wake.set()
         for thread in self._threads:
@@ -217,6 +232,7 @@ class FoxgloveBridge(Service):
             seen = len(self._clients_seen)
         return {"port": self.port, "cpu_s": round(time.process_time(), 3), "clients": clients,
                 "subscriptions": subscriptions, "clients_seen": seen, "channels": len(self._channels),
+                "topics_received": " ".join(sorted(list(self._zenoh_subs))),
                 "sent": self.sent, "unwatched": self.unwatched,
                 "inbox_dropped": self.inbox_dropped, "inbox_peak": self.inbox_peak,
                 "client_outbox_full": self._sdk_reports.outbox_full, "map_errors": self.map_errors,
@@ -235,12 +251,46 @@ class FoxgloveBridge(Service):
                         message_encoding=encoding, context=self._ctx)
         return ch
 
-    def _on_sample(self, key: str, payload: bytes) -> None:
+    # ------------------------------------------------------------------ which topics come in
+    def watch(self, channel_id: int) -> None:
+        """A client subscribed to or left a channel (on the SDK's thread, after the bookkeeping): a
+        watched topic is received (declared once); one nobody watches is let go a while later."""
+        topic = self._topic_of.get(channel_id)
+        if topic is None:
+            return  # the health table and the per-service health: status queries, not topics
+        with self._count_lock:
+            watched = any(self._topic_of.get(ch) == topic for _client, ch in self._subscriptions)
+            if watched:
+                self._unwatched_since.pop(topic, None)
+            else:
+                self._unwatched_since.setdefault(topic, time.monotonic())
+        if watched:
+            self.post(lambda: self._listen(topic))
+
+    def _listen(self, topic: str) -> None:
+        """On the loop thread: receive `topic` from now on."""
+        if topic not in self._zenoh_subs:
+            self._zenoh_subs[topic] = self.transport.subscribe(
+                self.key(topic), lambda payload, topic=topic: self._on_sample(topic, payload), with_key=False)
+
+    def _let_go_unwatched(self) -> None:
+        """On the loop thread: stop receiving topics nobody has watched for UNWATCH_GRACE_S."""
+        now = time.monotonic()
+        with self._count_lock:
+            idle = [t for t, since in self._unwatched_since.items() if now - since >= UNWATCH_GRACE_S]
+            for t in idle:
+                del self._unwatched_since[t]
+        for topic in idle:
+            sub = self._zenoh_subs.pop(topic, None) if topic not in ALWAYS else None
+            if sub is not None:
+                sub.undeclare()
+
+    def _on_sample(self, topic: str, payload: bytes) -> None:
         """On Zenoh's callback thread: append and wake the mapper, nothing else."""
         inbox = self._inbox
         if len(inbox) == inbox.maxlen:
             self.inbox_dropped += 1  # append() below pushes the oldest out
-        inbox.append((key, payload))
+        inbox.append((topic, payload))
         if not self._wake.is_set():
             self._wake.set()
 
@@ -248,7 +298,7 @@ class FoxgloveBridge(Service):
         inbox = self._inbox
         while True:
             try:
-                key, payload = inbox.popleft()
+                topic, payload = inbox.popleft()
             except IndexError:
                 if self._done.is_set():
                     return
@@ -259,19 +309,13 @@ class FoxgloveBridge(Service):
             depth = len(inbox) + 1
             if depth > self.inbox_peak:
                 self.inbox_peak = depth
-            self._forward(key, payload)
+            self._forward(topic, payload)
 
-    def _forward(self, key: str, payload: bytes) -> None:
-        try:
-            _robot, topic = split_key(key)
-        except ValueError:
-            return
-        if not is_data_topic(topic):
-            return
+    def _forward(self, topic: str, payload: bytes) -> None:
         self.msgs_in[topic] = self.msgs_in.get(topic, 0) + 1
         outputs = self._outputs.get(topic)
-        if outputs is not None and topic not in self._always and not any(ch.has_sinks() for _r, ch in outputs):
-            self.unwatched += len(outputs)  # nobody watches this topic: not even decoded
+        if outputs is not None and topic not in ALWAYS and not any(ch.has_sinks() for _r, ch in outputs):
+            self.unwatched += len(outputs)  # its viewers just left: not even decoded
             return
         try:
             msg = decode_any(payload)
@@ -283,20 +327,21 @@ class FoxgloveBridge(Service):
             self.robot_clock = msg.stamp
         if msg.TYPE == "Odometry":
             self.robot_pose = (msg.x, msg.y, msg.yaw)
-            self._always.add(topic)
         elif msg.TYPE == "Goal":
             self.goal_seen = max(self.goal_seen, msg.goal_id)
-            self._always.add(topic)
         self.emit(msg, topic)
 
-    def emit(self, msg, topic: str) -> None:
-        """Log `msg` (of antnav `topic`) on each of its Foxglove channels that a client watches."""
+    def _outputs_of(self, topic: str, type_name: str) -> tuple:
         outputs = self._outputs.get(topic)
         if outputs is None:
             outputs = self._outputs[topic] = tuple(
                 (route, self._channel(route.topic_for(topic), route.schema, route.encoding))
-                for route in routes_for(msg.TYPE))
-        for route, ch in outputs:
+                for route in routes_for(type_name))
+        return outputs
+
+    def emit(self, msg, topic: str) -> None:
+        """Log `msg` (of antnav `topic`) on each of its Foxglove channels that a client watches."""
+        for route, ch in self._outputs_of(topic, msg.TYPE):
             if not ch.has_sinks():
                 self.unwatched += 1
                 continue
@@ -419,11 +464,13 @@ class _Listener:
         with b._count_lock:
             b._subscriptions.add((client.id, channel.id))
             b._clients_seen.add(client.id)
+        b.watch(channel.id)
 
     def on_unsubscribe(self, client, channel) -> None:
         b = self.bridge
         with b._count_lock:
             b._subscriptions.discard((client.id, channel.id))
+        b.watch(channel.id)
 
     def on_client_advertise(self, client, channel) -> None:
         self.bridge.client_advertised(client.id, channel.id, channel.topic, channel.encoding, channel.schema_name)

@@ -82,7 +82,7 @@ def test_subscribed_channels_carry_the_messages_and_unwatched_ones_cost_nothing(
         c = await FoxgloveWsClient(url(svc)).connect()
         await c.wait_channels(["/scan", "/grid"], 20)
         await c.subscribe(["/scan", "/grid"])
-        assert wait_for(lambda: len(svc._subscriptions) == 2, 20)
+        assert wait_for(lambda: {"scan", "grid"} <= set(svc._zenoh_subs), 20)  # now received
         before = svc.unwatched
         msgs = await asyncio.to_thread(publish_examples, bus)
         got = {}
@@ -100,9 +100,31 @@ def test_subscribed_channels_carry_the_messages_and_unwatched_ones_cost_nothing(
     assert np.array_equal(np.isnan(ranges), np.isnan(scan.ranges)) and np.array_equal(np.isinf(ranges), np.isinf(scan.ranges))
     np.testing.assert_array_equal(grid_codes(got["/grid"]), grid.cells)
     assert wait_for(lambda: svc.sent >= 2, 10)
-    # everything else found no subscriber: not converted (JSON of the scan, the tf, the scenes ...)
-    assert svc.unwatched - before >= 10
-    assert svc.msgs_in["scan"] == 1
+    # the scan's and the grid's other channels (their JSON) found no subscriber: not converted
+    assert svc.unwatched - before >= 2
+    # topics nobody watches do not even reach the bridge (but the goal and the odometry, always)
+    assert wait_for(lambda: svc.msgs_in.get("odom") == 1, 10)
+    assert svc.msgs_in["scan"] == svc.msgs_in["grid"] == 1
+    assert "cmd_vel" not in svc.msgs_in and "path" not in svc.msgs_in
+    assert svc.health_extra()["topics_received"] == "goal grid odom scan"
+
+
+def test_a_topic_is_let_go_a_while_after_its_last_viewer_leaves(bridge, monkeypatch):
+    import antnav.foxglove.service as service
+
+    svc, _bus = bridge
+    monkeypatch.setattr(service, "UNWATCH_GRACE_S", 0.0)
+
+    async def session():
+        c = await FoxgloveWsClient(url(svc)).connect()
+        await c.wait_channels(["/path"], 20)
+        await c.subscribe(["/path"])
+        assert wait_for(lambda: "path" in svc._zenoh_subs, 20)
+        await c.close()
+
+    run(session())
+    assert wait_for(lambda: "path" not in svc._zenoh_subs, 20)
+    assert set(svc._zenoh_subs) == {"goal", "odom"}
 
 
 def test_only_goals_may_be_published_and_each_becomes_an_antnav_goal_with_the_next_id(bridge):
@@ -196,21 +218,23 @@ def test_a_view_only_bridge_refuses_every_publication():
         thread.join(timeout=10)
 
 
-def test_bad_payloads_are_counted_and_new_topics_get_a_channel_on_first_sight(bridge):
+def test_bad_payloads_are_counted_and_the_simulator_topics_are_offered(bridge):
     svc, bus = bridge
-    out = bus.transport()
-    out.publish(f"antnav/{ROBOT}/scan", b"\x93not a message")
-    scan = example_messages()[0]
-    out.publish(f"antnav/{ROBOT}/sim/scan", scan.encode())
-    assert wait_for(lambda: svc.decode_errors == 1 and "/sim/scan" in svc._channels, 10)
 
     async def session():
         c = await FoxgloveWsClient(url(svc)).connect()
-        await c.wait_channels(["/sim/scan", "/antnav/sim/scan"], 20)
+        await c.wait_channels(["/sim/scan", "/antnav/sim/scan", "/scan"], 20)
+        await c.subscribe(["/scan"])
+        assert wait_for(lambda: "scan" in svc._zenoh_subs, 20)
+        out = bus.transport()
+        out.publish(f"antnav/{ROBOT}/scan", b"\x93not a message")
+        out.publish(f"antnav/{ROBOT}/scan", example_messages()[0].encode())
+        ch, _t, _data = await c.next_message(20)  # the good one still comes through
         await c.close()
-        return c
+        return c, ch
 
-    c = run(session())
+    c, ch = run(session())
+    assert ch["topic"] == "/scan" and svc.decode_errors == 1
     assert c.channels["/sim/scan"]["schemaName"] == "foxglove.LaserScan"
 
 
