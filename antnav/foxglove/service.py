@@ -215,7 +215,6 @@ class FoxgloveBridge(Service):
                 sub.undeclare()
             except Exception:
                 pass  # the session may be closing already
-        self._zenoh_subs.clear()
         self._done.set()
         self._wake.set()
         for thread in self._threads:

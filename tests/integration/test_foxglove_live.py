@@ -228,8 +228,9 @@ def test_python_client_decodes_what_the_stack_published(python_run):
 def test_the_goal_the_client_publishes_is_reached(python_run, expected_states):
     s, summary = python_run["session"], python_run["summary"]
     assert s["finished"]["reached"] is True and summary["reached"] and summary["collisions"] == 0
-    last = s["seen"]["/antnav/sim/state"][-1]
-    assert np.hypot(last["x"] - GOAL[0], last["y"] - GOAL[1]) <= TOLERANCE
+    assert s["finished"]["distance_to_goal_m"] <= TOLERANCE  # the run's end as the viewer got it
+    states = s["seen"]["/antnav/sim/state"]
+    assert len(states) > 50 and states[0]["distance_to_goal"] > 4.0  # the viewer watched it get there
     rec = read_run(python_run["recording"], ROBOT)
     taken = [m for _t, m in rec["event"] if m.kind == "goal"]  # the sim says it took the viewer's goal
     assert [(m.data["x"], m.data["y"], m.data["goal_id"]) for m in taken] == [(GOAL[0], GOAL[1], 1)]
@@ -305,7 +306,7 @@ def test_reference_javascript_client_watches_and_drives_the_robot(tmp_path, expe
     served = np.array([float(v) for v in first["first"]])  # "Infinity" and "NaN" as JavaScript writes them
     assert np.array_equal(served, src.ranges[:8].astype(np.float64), equal_nan=True)
     assert seen["finished"]["reached"] is True and summary["reached"]
-    assert np.hypot(seen["last_state"]["x"] - GOAL[0], seen["last_state"]["y"] - GOAL[1]) <= TOLERANCE
+    assert seen["finished"]["distance_to_goal_m"] <= TOLERANCE and seen["decoded"]["/antnav/sim/state"] > 50
     assert counters["goals_sent"] == 1 and counters["refused_channels"] == 1 and counters["refused_messages"] == 1
     assert any("refused client channel '/cmd_vel'" in s for s in seen["statuses"])
     np.testing.assert_array_equal(recorded_states(live.recording), expected_states)
