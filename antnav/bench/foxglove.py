@@ -2,8 +2,8 @@
 
 Runs the real-time `antnav sim` stack (every stage its own process over Zenoh on 127.0.0.1) several
 times, alternating: without the bridge, and with `antnav foxglove` beside it and a viewer subscribed
-to the channels of the shipped layout (every channel with --all-channels), reading all of it (the
-simulator waits for the bridge, so the whole run is watched). Prints the scan-to-command latency p50 and p99 of each run (from its recording, as
+to the channels of the shipped layout (--viewer all: every channel; none: no viewer), reading all of
+it (the simulator waits for the bridge, so the whole run is watched). Prints the scan-to-command latency p50 and p99 of each run (from its recording, as
 `antnav sim` does), then the p50 over every cycle of each kind of run and their ratio against the
 target (the bridge adds at most 10 %), and the median of the runs' p50s. With --stress the watched runs also have a second client that
 subscribes to everything and never reads, and a third that connects and disconnects in a loop.
@@ -116,8 +116,11 @@ def bridge_health(port: int) -> dict:
     return {}
 
 
+VIEWERS = {"layout": LAYOUT_CHANNELS, "all": None, "none": ()}  # --viewer: what the viewer subscribes to
+
+
 def one_run(scenario_name: str, watched: bool, stress: bool, seed: int, folder: str, index: int,
-            topics: tuple[str, ...] | None = LAYOUT_CHANNELS) -> dict:
+            viewer: str = "layout") -> dict:
     from antnav.foxglove.service import profile_entry
 
     scenario = load_scenario(scenario_name)
@@ -134,7 +137,8 @@ def one_run(scenario_name: str, watched: bool, stress: bool, seed: int, folder: 
     with Stack(scenario, "improved_aco", False, seed, record, ROBOT, edit_profile=edit) as stack:
         if watched:
             url = f"ws://127.0.0.1:{ws_port}"
-            viewers = [Viewer(url, topics=topics).start()] + (
+            topics = VIEWERS[viewer]
+            viewers = ([Viewer(url, topics=topics).start()] if topics != () else []) + (
                 [Viewer(url, "staller").start(), Viewer(url, "churner").start()] if stress else [])
         with connect(stack.port, ROBOT) as transport:
             watch = RunWatch(transport, ROBOT, None)
@@ -156,14 +160,13 @@ def one_run(scenario_name: str, watched: bool, stress: bool, seed: int, folder: 
 
 
 def run(scenario: str = "default", pairs: int = 2, stress: bool = False, seed: int = 0, say=None,
-        all_channels: bool = False) -> dict:
+        viewer: str = "layout") -> dict:
     runs = []
     with tempfile.TemporaryDirectory(prefix="antnav-bench-foxglove-") as folder:
         for i in range(pairs):
             # alternate the order, so that a machine that grows busier favours neither kind
             for watched in ((False, True) if i % 2 == 0 else (True, False)):
-                r = one_run(scenario, watched, stress, seed, folder, len(runs),
-                            topics=None if all_channels else LAYOUT_CHANNELS)
+                r = one_run(scenario, watched, stress, seed, folder, len(runs), viewer)
                 runs.append(r)
                 if say:
                     say(render_run(len(runs), r))
@@ -178,7 +181,7 @@ def run(scenario: str = "default", pairs: int = 2, stress: bool = False, seed: i
         r.pop("latencies_ms")
     a, b = figures["p50_ms_without"], figures["p50_ms_with"]
     ratio = b / a if a and b else None
-    return {"scenario": scenario, "pairs": pairs, "stress": stress, "all_channels": all_channels, "runs": runs,
+    return {"scenario": scenario, "pairs": pairs, "stress": stress, "viewer": viewer, "runs": runs,
             **figures, "ratio": ratio,
             "target": RATIO_TARGET, "met": ratio is not None and ratio <= RATIO_TARGET}
 
@@ -188,11 +191,12 @@ def render_run(n: int, r: dict) -> str:
     line = (f"run {n}  {kind}: scan->cmd p50 {r['p50_ms']:.2f} ms, p99 {r['p99_ms']:.2f} ms, "
             f"{r['cycles']} cycles, reached {'yes' if r['reached'] else 'no'}")
     if r["watched"]:
-        v = r["viewers"]["reader"]
         cpu = r["bridge"].get("cpu_s")
         if cpu is not None and r["run_wall_s"]:
             line += f"; bridge CPU {cpu:.1f} s (start-up included) over a {r['run_wall_s']:.1f} s run"
-        line += f"; viewer got {v['messages']} messages ({v['bytes'] / 1e6:.1f} MB)"
+        v = r["viewers"].get("reader")
+        if v is not None:
+            line += f"; viewer got {v['messages']} messages ({v['bytes'] / 1e6:.1f} MB)"
         for role in ("staller", "churner"):
             if role in r["viewers"]:
                 line += f", {role} {r['viewers'][role]['connections']} connection(s)"
@@ -208,8 +212,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenario", default="default")
     parser.add_argument("--pairs", type=int, default=2, help="runs of each kind (default 2)")
     parser.add_argument("--stress", action="store_true", help="add a client that never reads and one that churns")
-    parser.add_argument("--all-channels", action="store_true",
-                        help="the viewer subscribes to every channel (default: those of the shipped layout)")
+    parser.add_argument("--viewer", default="layout", choices=sorted(VIEWERS),
+                        help="what the viewer subscribes to: the shipped layout's channels (default), every "
+                             "channel, or no viewer at all (the bridge alone)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
@@ -228,10 +233,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     say = None if args.json else (lambda text: print(text, flush=True))
     if say:
+        watching = {"layout": "the layout: " + " ".join(LAYOUT_CHANNELS), "all": "every channel",
+                    "none": "nothing (no viewer)"}[args.viewer]
         say(f"antnav bench foxglove: scenario {args.scenario}, real time, {args.pairs} run(s) of each kind; the "
-            f"viewer watches {'every channel' if args.all_channels else 'the layout: ' + ' '.join(LAYOUT_CHANNELS)}"
-            + (", with a stalled and a churning client" if args.stress else ""))
-    result = run(args.scenario, args.pairs, args.stress, args.seed, say, args.all_channels)
+            f"viewer watches {watching}" + (", with a stalled and a churning client" if args.stress else ""))
+    result = run(args.scenario, args.pairs, args.stress, args.seed, say, args.viewer)
     if args.json:
         print(json.dumps(result, indent=2))
         return 0

@@ -173,7 +173,7 @@ class FoxgloveBridge(Service):
             values["accept_goals"] = False
         params = build_params(BridgeParams, values, "foxglove")
         if params.nice:
-            os.nice(params.nice)  # a process of its own (the command, the launcher): lower it once, here
+            lower_priority(params.nice)  # a process of its own (the command, the launcher): once, here
         return cls(config, transport, params=params)
 
     # ------------------------------------------------------------------ the shell
@@ -481,6 +481,22 @@ class _Listener:
 
     def on_message_data(self, client, client_channel_id: int, data: bytes) -> None:
         self.bridge.client_message(client.id, client_channel_id, data)
+
+
+def lower_priority(nice: int) -> None:
+    """Raise the niceness of every thread of this process by `nice`. On Linux a thread's niceness is
+    its own (nice() changes the calling thread only) and new threads inherit their creator's, so the
+    threads Zenoh started when the session opened are lowered one by one, and the later ones follow."""
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:  # not Linux: the process's niceness is shared by its threads
+        os.nice(nice)
+        return
+    for tid in tids:
+        try:
+            os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + nice))
+        except OSError:
+            pass  # a thread that has just ended
 
 
 def profile_entry(port: int = 8765) -> dict:
