@@ -24,7 +24,9 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "plot": ("antnav.tools.plot", "main", "draw the map, trajectory and distance-to-goal of a recording"),
     "import": ("antnav.importers.cli", "main", "convert a laser log (CARMEN) to MCAP"),
     "paper": ("antnav.gridworld.paper", "main", "reproduce the paper's Tables 2 and 3 in the grid world"),
-    "bench": ("antnav.cli", "bench_main", "benchmarks: run (every planner on every map), report, cycle, transport, codec, sim, link"),
+    "foxglove": ("antnav.foxglove.service", "main", "serve the robot live to the Foxglove viewer (WebSocket)"),
+    "export": ("antnav.foxglove.export", "main", "convert a recording for a viewer: export foxglove IN OUT"),
+    "bench": ("antnav.cli", "bench_main", "benchmarks: run (every planner on every map), report, cycle, transport, codec, sim, link, foxglove"),
 }
 
 BENCHES: dict[str, tuple[str, str]] = {
@@ -35,6 +37,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     "codec": ("antnav.bench.codec", "one Scan's build, encode, publish, decode and receive path, warm and cold"),
     "sim": ("antnav.bench.sim", "ray-cast time and lockstep world steps per second"),
     "link": ("antnav.bench.link", "robot and laptop in two network namespaces over TLS: start-up, status, cut link"),
+    "foxglove": ("antnav.bench.foxglove", "scan-to-command p50 of a real-time sim with and without the live bridge"),
 }
 
 

@@ -1,13 +1,18 @@
 """The simulator service: the world behind the `sim` backends of the lidar and motor services.
 
 It publishes `sim/scan` (the ray-cast sweep as a `Scan`), `sim/wheel_ticks` (encoder counts),
-`sim/state` (ground truth for plots and scoring), the scenario's `goal` (unless `publish_goal` is
-false: then goals come from `antnav goal`, and the run ends when the robot reaches the scenario's
-goal), and events ("scenario" once at start with the scenario text, "collision", "goal_reached"
-once the robot is at the scenario's goal, "run_finished"). It executes the `WheelCmd` set-points
-the motor service sends on `sim/wheel_cmd`. Its health report tells when the wheels last stopped
-(`wheel_stop_ns`, wall clock, and `wheel_last_move_ns`, the last moving set-point before it), so
-the time a safety stop takes can be read from the world's side.
+`sim/state` (ground truth for plots and scoring), the goal in force on `goal` (unless
+`publish_goal` is false: then goals come only from outside), and events ("scenario" once at
+start with the scenario text, "goal" when it takes a goal from outside, "collision",
+"goal_reached" once the robot is at the goal in force, "run_finished"). It executes the
+`WheelCmd` set-points the motor service sends on `sim/wheel_cmd`. Its health report tells when
+the wheels last stopped (`wheel_stop_ns`, wall clock, and `wheel_last_move_ns`, the last moving
+set-point before it), so the time a safety stop takes can be read from the world's side.
+
+Goals: the run's goal is the scenario's (goal_id 1), until a `Goal` with a higher goal_id arrives on
+`goal` from outside (`antnav goal`, a viewer through `antnav foxglove`, any publisher): the world
+then measures "reached" against that one, and the sim republishes it. With `wait_for_goal` the
+run starts only once such a goal has arrived, and the scenario's goal is never used.
 
 Clocks:
   real time  the world advances with the wall clock (times `speedup`); stamps are wall time.
@@ -34,6 +39,7 @@ import numpy as np
 from antnav.messages import Event, Goal, Scan, SimState, WheelCmd, WheelTicks
 from antnav.services.runtime import Service
 from antnav.services.runtime.params import build_params
+from antnav.services.sim.scenario import Goal as ScenarioGoal
 from antnav.services.sim.scenario import Scenario, load_scenario
 from antnav.services.sim.world import World
 
@@ -54,6 +60,7 @@ class SimParams:
     start_delay_s: float = 0.5  # after they are alive, let their subscriptions settle
     time_limit_s: float = 0.0  # 0: the scenario's
     stop_on_collision: bool = True
+    wait_for_goal: bool = False  # start the run when a goal arrives on `goal`, not with the scenario's
     emulate_devices: bool = False  # host the RPLIDAR and motor-controller emulators (antnav.services.sim.emulators.hosted)
     device_dir: str = ""  # folder of the emulated ports' symlinks
     publish_goal: bool = True  # publish the scenario's goal; false: the goal comes from elsewhere (`antnav goal`)
@@ -93,6 +100,7 @@ class SimCore:
         self.time_limit = params.time_limit_s or scenario.time_limit_s
         self.scan_period = 1.0 / scenario.lidar.rate_hz
         self.events_sent = 0
+        self.goal_id = 0 if params.wait_for_goal else 1  # id of the goal in force; 0: none yet
 
     def sim_stamp(self) -> int:
         return int(round(self.world.time_s * NS))
@@ -138,8 +146,17 @@ class SimCore:
                         movers=np.asarray(movers, np.float32).reshape(-1, 2), step=self.seq)
 
     def goal_msg(self, stamp: int) -> Goal:
-        g = self.scenario.goal
-        return Goal(stamp=stamp, x=g.x, y=g.y, tolerance=g.tolerance, goal_id=1)
+        g = self.world.goal
+        return Goal(stamp=stamp, x=g.x, y=g.y, tolerance=g.tolerance, goal_id=self.goal_id)
+
+    def adopt_goal(self, goal: Goal) -> bool:
+        """Make a newer goal (higher goal_id) the goal in force; False for one already known or
+        older, or one whose tolerance the world cannot use."""
+        if goal.goal_id <= self.goal_id or not goal.tolerance > 0:
+            return False
+        self.world.goal = ScenarioGoal(goal.x, goal.y, goal.tolerance)
+        self.goal_id = goal.goal_id
+        return True
 
     def new_collisions(self) -> list[dict]:
         events = self.world.events[self.events_sent:]
@@ -171,6 +188,7 @@ class SimService(Service):
         self.wheels_moving = False
         self.wheel_stops = self.wheel_stop_ns = self.wheel_last_move_ns = 0
         self.subscribe("sim/wheel_cmd", WheelCmd, self.on_wheel_cmd, check_age=False)
+        self.subscribe("goal", Goal, self.on_goal, check_age=False)
         self._t_ready = None
         # The emulated devices read and drive the world from their own threads.
         self.world_lock = threading.Lock()
@@ -193,6 +211,8 @@ class SimService(Service):
     def tick_start(self) -> None:
         if self.started:
             return
+        if self.core.goal_id == 0:
+            return  # wait_for_goal: no goal has arrived yet
         if self.params.wait_for:
             alive = {k.rsplit("/", 1)[-1] for k in self.transport.alive(f"antnav/{self.config.robot}/alive/*", 0.3)}
             if not set(self.params.wait_for) <= alive:
@@ -224,8 +244,9 @@ class SimService(Service):
             self.core.wheels = (0.0, 0.0)
         if reason == "reached":
             self.publish("event", Event(stamp=self.stamp(), source=self.name, kind="goal_reached", severity="info",
-                                        text="the robot is at the scenario's goal",
-                                        data={"x": self.scenario.goal.x, "y": self.scenario.goal.y}))
+                                        text=f"the robot is at goal {self.core.goal_id}",
+                                        data={"x": self.core.world.goal.x, "y": self.core.world.goal.y,
+                                              "goal_id": self.core.goal_id}))
         self.repeat_finish()
 
     def repeat_finish(self) -> None:
@@ -338,6 +359,20 @@ class SimService(Service):
         if self.params.lockstep and self.awaiting_scan is not None and cmd.scan_stamp == self.awaiting_scan:
             self.lockstep_step()
 
+    def on_goal(self, goal: Goal) -> None:
+        """A goal from outside; the sim's own goal (the same goal_id) comes back here too and is ignored."""
+        if self.finished_reason is not None:
+            return
+        with self.world_lock:
+            adopted = self.core.adopt_goal(goal)
+        if adopted:
+            self.publish("event", Event(stamp=self.stamp(), source=self.name, kind="goal", severity="info",
+                                        text=f"goal {goal.goal_id} from outside: ({goal.x:.2f}, {goal.y:.2f})",
+                                        data={"goal_id": goal.goal_id, "x": goal.x, "y": goal.y,
+                                              "tolerance": goal.tolerance}))
+            if self.started and not self.params.lockstep:
+                self.publish("goal", self.core.goal_msg(self.stamp()))
+
     def on_device_wheels(self, left: float, right: float) -> None:
         """The emulated controller's wheel speeds (called on its thread, with `world_lock` held)."""
         self.commands += 1
@@ -349,8 +384,9 @@ class SimService(Service):
         s = self.core.summary()
         extra = {"sim_time_s": s["sim_time_s"], "collisions": s["collisions"], "started": self.started,
                  "finished": self.finished_reason or "", "lockstep_timeouts": self.lockstep_timeouts,
-                 "commands": self.commands, "wheels_moving": self.wheels_moving, "wheel_stops": self.wheel_stops,
-                 "wheel_stop_ns": self.wheel_stop_ns, "wheel_last_move_ns": self.wheel_last_move_ns}
+                 "commands": self.commands, "goal_id": self.core.goal_id, "wheels_moving": self.wheels_moving,
+                 "wheel_stops": self.wheel_stops, "wheel_stop_ns": self.wheel_stop_ns,
+                 "wheel_last_move_ns": self.wheel_last_move_ns}
         if self.devices is not None:
             extra.update(self.devices.health())
         return extra
