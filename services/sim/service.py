@@ -101,6 +101,7 @@ class SimCore:
         self.scan_period = 1.0 / scenario.lidar.rate_hz
         self.events_sent = 0
         self.goal_id = 0 if params.wait_for_goal else 1  # id of the goal in force; 0: none yet
+        self.cancelled = False  # the goal in force is a cancel: no goal
 
     def sim_stamp(self) -> int:
         return int(round(self.world.time_s * NS))
@@ -147,15 +148,17 @@ class SimCore:
 
     def goal_msg(self, stamp: int) -> Goal:
         g = self.world.goal
-        return Goal(stamp=stamp, x=g.x, y=g.y, tolerance=g.tolerance, goal_id=self.goal_id)
+        return Goal(stamp=stamp, x=g.x, y=g.y, tolerance=g.tolerance, goal_id=self.goal_id, cancel=self.cancelled)
 
     def adopt_goal(self, goal: Goal) -> bool:
         """Make a newer goal (higher goal_id) the goal in force; False for one already known or
-        older, or one whose tolerance the world cannot use."""
-        if goal.goal_id <= self.goal_id or not goal.tolerance > 0:
+        older, or one whose tolerance the world cannot use. A newer cancel is kept in force too (the
+        sim's own goal messages then say cancel), so that republishing never undoes it."""
+        if goal.goal_id <= self.goal_id or not (goal.cancel or goal.tolerance > 0):
             return False
-        self.world.goal = ScenarioGoal(goal.x, goal.y, goal.tolerance)
-        self.goal_id = goal.goal_id
+        self.goal_id, self.cancelled = goal.goal_id, goal.cancel
+        if not goal.cancel:
+            self.world.goal = ScenarioGoal(goal.x, goal.y, goal.tolerance)
         return True
 
     def new_collisions(self) -> list[dict]:
@@ -366,8 +369,9 @@ class SimService(Service):
         with self.world_lock:
             adopted = self.core.adopt_goal(goal)
         if adopted:
+            what = "a cancel" if goal.cancel else f"({goal.x:.2f}, {goal.y:.2f})"
             self.publish("event", Event(stamp=self.stamp(), source=self.name, kind="goal", severity="info",
-                                        text=f"goal {goal.goal_id} from outside: ({goal.x:.2f}, {goal.y:.2f})",
+                                        text=f"goal {goal.goal_id} from outside: {what}",
                                         data={"goal_id": goal.goal_id, "x": goal.x, "y": goal.y,
                                               "tolerance": goal.tolerance}))
             if self.started and not self.params.lockstep:
