@@ -3,27 +3,36 @@
 Keeps the messages whose log time lies in the window (seconds from the start of the file), with
 their channels, schemas and the metadata, as a new indexed MCAP. Clips cut from the start of a
 run keep every output's inputs, so `antnav replay --stage` can check them (recordings/).
+Topics are given as `antnav replay` takes them: full keys, topic names (scan, sim/state) or key
+patterns. A split recording is read as one; what a damaged input loses is said on stderr
+(exit code 1), an input that cannot be read is exit code 2.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
-from antnav.services.runtime.mcapwriter import RecordingWriter, WriterOptions
-from antnav.services.runtime.mcapfile import iter_messages, read_metadata, read_summary
+from antnav.services.runtime.mcapfile import McapFileError, ReadStats, iter_messages, read_metadata
+from antnav.services.runtime.mcapwriter import RecordingError, RecordingWriter, WriterOptions
 
 
 def clip(src: str, dst: str, start_s: float = 0.0, end_s: float | None = None, topics=None,
-         until: tuple[str, int] | None = None) -> int:
+         until: tuple[str, int] | None = None, stats: ReadStats | None = None) -> int:
     """Copy a window of `src` to `dst`; `until` = (topic suffix, n) stops after the n-th message on a
     topic ending with that suffix (e.g. ("cmd_vel", 40): the first 40 cycles of a run)."""
-    summary = read_summary(src)
-    meta = read_metadata(src, summary)
+    from antnav.tools.replay import topic_selected
+
+    if os.path.abspath(src) == os.path.abspath(dst):
+        raise McapFileError("IN and OUT must be different files")
+    meta = read_metadata(src)
     t0 = None
     kept = 0
     seen = 0
     with RecordingWriter(WriterOptions(path=dst), metadata=meta.get("antnav", {})) as out:
-        for channel, message in iter_messages(src, topics):
+        for channel, message in iter_messages(src, stats=stats):
+            if topics and not topic_selected(channel.topic, topics):
+                continue
             t0 = message.log_time if t0 is None else t0
             rel = (message.log_time - t0) / 1e9
             if rel < start_s:
@@ -55,9 +64,20 @@ def main(argv: list[str] | None = None) -> int:
         if not topic or not count.isdigit():
             parser.error("--until: expected TOPIC:N, e.g. cmd_vel:40")
         until = (topic, int(count))
-    n = clip(args.src, args.dst, args.start, args.end, args.topics, until)
+    stats = ReadStats()
+    try:
+        n = clip(args.src, args.dst, args.start, args.end, args.topics, until, stats)
+    except (McapFileError, RecordingError) as exc:
+        print(f"antnav clip: {exc}", file=sys.stderr)
+        return 2
     print(f"{n} messages -> {args.dst}")
-    return 0 if n else 1
+    if stats.damaged:
+        print(f"antnav clip: {args.src}: {stats.problem_line()}", file=sys.stderr)
+        return 1
+    if not n:
+        print("antnav clip: no message in the window and topics asked for", file=sys.stderr)
+        return 1
+    return 0
 
 
 if __name__ == "__main__":

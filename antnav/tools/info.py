@@ -1,10 +1,16 @@
-"""`antnav info FILE [--json]`: what an MCAP recording holds.
+"""`antnav info FILE [--json] [--check]`: what an MCAP recording holds.
 
-Topics (channels), message types (schema names), counts, rates, duration, start and end
-times, metadata and a chunk / compression summary. An indexed file is described from its
-summary and message indexes without decompressing a chunk; a file without a summary (its
-writer was killed) is scanned record by record up to the first damaged one, and the output
-says so and points at `antnav recover`.
+Topics (channels), message types (schema names), counts, rates, duration, start and end times,
+metadata and a chunk / compression summary, over every part of a split recording (FILE, then
+FILE's `.1.mcap`, `.2.mcap` ... parts; docs/recording.md). Every record is read and checked
+(chunk CRCs included), so the counts are what a reader can get out of the file: an unfinished
+part (its writer was killed) is read up to where it ends, and damage is stepped over and
+reported. With --check every payload is also decoded with the message contract, and what does
+not decode is counted per topic.
+
+Exit code: 0 when every part reads in full (an unfinished end is noted, on stderr too), 1 when
+damage was skipped or payloads do not decode (one line on stderr says what), 2 when the file
+cannot be read at all.
 """
 from __future__ import annotations
 
@@ -15,8 +21,8 @@ import os
 import sys
 from typing import Any, Sequence
 
-
-from antnav.services.runtime.mcapfile import Channel, McapFileError, Message, Metadata, Schema, ScanReport, channel_times, read_metadata, read_summary, scan_records
+from antnav.services.runtime.mcapfile import (Channel, McapFileError, Message, Metadata, Schema, ScanReport,
+                                              decode_recorded, parts_of, read_summary, scan_records)
 
 
 def _iso(ns: int | None) -> str | None:
@@ -32,63 +38,84 @@ def _rate(count: int, first: int, last: int) -> float:
     return (count - 1) / ((last - first) / 1e9)
 
 
-def describe(path: str) -> dict[str, Any]:
-    """Everything `antnav info` prints, as one JSON-ready dict."""
-    summary = read_summary(path)
-    out: dict[str, Any] = {"file": path, "size_bytes": os.path.getsize(path), "indexed": summary is not None}
-    channels: list[dict[str, Any]] = []
-    if summary is not None:
-        stats = summary.statistics
-        times = channel_times(path, summary)
-        if times is None:  # no message indexes: fall back to reading the chunks
-            times = _times_by_scan(path)
-        for cid, ch in sorted(summary.channels.items()):
-            schema = summary.schemas.get(ch.schema_id)
-            count, first, last = times.get(cid, (stats.channel_message_counts.get(cid, 0), 0, 0))
-            channels.append(_channel_row(ch, schema, count, first, last))
-        comp: dict[str, int] = {}
-        for ci in summary.chunk_indexes:
-            name = ci.compression or "none"
-            comp[name] = comp.get(name, 0) + 1
-        cbytes = sum(ci.compressed_size for ci in summary.chunk_indexes)
-        ubytes = sum(ci.uncompressed_size for ci in summary.chunk_indexes)
-        out.update(message_count=stats.message_count, start_ns=stats.message_start_time,
-                   end_ns=stats.message_end_time)
-        out["chunks"] = _chunk_row(len(summary.chunk_indexes), comp, cbytes, ubytes)
-        out["metadata"] = read_metadata(path, summary)
-    else:
-        report = ScanReport(path)
+def describe(path: str, check: bool = False) -> dict[str, Any]:
+    """Everything `antnav info` prints, as one JSON-ready dict, over every part of `path`."""
+    if not os.path.exists(path):
+        raise McapFileError(f"cannot open {path!r}: No such file or directory")
+    parts = parts_of(path)
+    rows: dict[tuple[str, str], dict[str, Any]] = {}  # (topic, schema) -> channel row
+    metadata: dict[str, dict[str, str]] = {}
+    comp: dict[str, int] = {}
+    chunk_count = cbytes = ubytes = 0
+    undecodable: dict[str, int] = {}
+    part_rows = []
+    reports = []
+    for part in parts:
+        indexed = read_summary(part) is not None
+        report = ScanReport(part)
         schemas: dict[int, Schema] = {}
-        chans: dict[int, Channel] = {}
-        per: dict[int, list[int]] = {}
-        metadata: dict[str, dict[str, str]] = {}
-        for rec in scan_records(path, report):
+        chans: dict[int, tuple[Channel, dict]] = {}
+        for rec in scan_records(part, report):
             if isinstance(rec, Schema):
-                schemas[rec.id] = rec
+                schemas.setdefault(rec.id, rec)
             elif isinstance(rec, Channel):
-                chans[rec.id] = rec
+                if rec.id not in chans:
+                    schema = schemas.get(rec.schema_id)
+                    name = schema.name if schema is not None else ""
+                    row = rows.setdefault((rec.topic, name), {
+                        "id": rec.id, "topic": rec.topic, "message_encoding": rec.message_encoding,
+                        "schema": name, "schema_encoding": schema.encoding if schema is not None else "",
+                        "count": 0, "first_ns": 0, "last_ns": 0})
+                    chans[rec.id] = (rec, row)
             elif isinstance(rec, Message):
-                entry = per.setdefault(rec.channel_id, [0, rec.log_time, rec.log_time])
-                entry[0] += 1
-                entry[1] = min(entry[1], rec.log_time)
-                entry[2] = max(entry[2], rec.log_time)
+                entry = chans.get(rec.channel_id)
+                if entry is None:
+                    continue
+                channel, row = entry
+                if row["count"] == 0:
+                    row["first_ns"] = row["last_ns"] = rec.log_time
+                row["count"] += 1
+                row["first_ns"] = min(row["first_ns"], rec.log_time)
+                row["last_ns"] = max(row["last_ns"], rec.log_time)
+                if check and row["schema"].startswith("antnav.") and row["schema"] != "antnav.Unknown":
+                    decode_recorded(channel.topic, rec.data, undecodable)
             elif isinstance(rec, Metadata):
-                metadata[rec.name] = dict(rec.metadata)
-        for cid, ch in sorted(chans.items()):
-            count, first, last = per.get(cid, (0, 0, 0))
-            channels.append(_channel_row(ch, schemas.get(ch.schema_id), count, first, last))
-        starts = [v[1] for v in per.values()]
-        ends = [v[2] for v in per.values()]
-        out.update(message_count=sum(v[0] for v in per.values()),
-                   start_ns=min(starts) if starts else 0, end_ns=max(ends) if ends else 0)
-        out["chunks"] = _chunk_row(report.chunks, report.compression, report.compressed_bytes,
-                                   report.uncompressed_bytes)
-        out["metadata"] = metadata
-        out["scan"] = {"complete": report.complete, "stop_reason": report.stop_reason,
-                       "good_bytes": report.good_bytes, "lost_bytes": report.lost_bytes}
-        out["note"] = (f"no summary section (the writer did not finish); figures come from a scan of the "
-                       f"complete records; {report.stop_reason}. Run `antnav recover {path} OUT.mcap` "
-                       f"to write an indexed copy.")
+                metadata.setdefault(rec.name, dict(rec.metadata))
+        reports.append(report)
+        chunk_count += report.chunks
+        cbytes += report.compressed_bytes
+        ubytes += report.uncompressed_bytes
+        for name, n in report.compression.items():
+            comp[name] = comp.get(name, 0) + n
+        part_rows.append({"file": part, "size_bytes": report.size, "indexed": indexed, "complete": report.complete,
+                          "messages": report.messages, "stop_reason": report.stop_reason,
+                          "damage": report.damage_text(), "lost_bytes": report.lost_bytes})
+    channels = sorted(rows.values(), key=lambda r: (r["id"], r["topic"], r["schema"]))
+    for row in channels:
+        row["rate_hz"] = _rate(row["count"], row["first_ns"], row["last_ns"])
+    counted = [r for r in channels if r["count"]]
+    out: dict[str, Any] = {
+        "file": path, "size_bytes": sum(p["size_bytes"] for p in part_rows),
+        "indexed": all(p["indexed"] for p in part_rows), "parts": part_rows,
+        "message_count": sum(r["count"] for r in channels),
+        "start_ns": min((r["first_ns"] for r in counted), default=0),
+        "end_ns": max((r["last_ns"] for r in counted), default=0),
+        "chunks": _chunk_row(chunk_count, comp, cbytes, ubytes), "metadata": metadata,
+    }
+    unfinished = [r for r in reports if not r.complete]
+    if unfinished:
+        first = unfinished[0]
+        out["scan"] = {"complete": False, "stop_reason": first.stop_reason, "good_bytes": first.good_bytes,
+                       "lost_bytes": first.lost_bytes}
+        out["note"] = (f"{len(unfinished)} part(s) without a summary (the writer did not finish), read up to "
+                       f"where they end ({os.path.basename(first.path)}: {first.stop_reason}). Run "
+                       f"`antnav recover {first.path} OUT.mcap` for an indexed copy.")
+    damage = [f"{os.path.basename(r.path)}: {r.damage_text()}" for r in reports if r.damaged]
+    if undecodable:
+        damage.append(f"{sum(undecodable.values())} payload(s) do not decode with the contract "
+                      f"({', '.join(f'{k} x{v}' for k, v in sorted(undecodable.items()))})")
+    out["damage"] = "; ".join(damage)
+    out["undecodable"] = undecodable
     out["duration_s"] = (out["end_ns"] - out["start_ns"]) / 1e9 if out["message_count"] else 0.0
     out["start"] = _iso(out["start_ns"])
     out["end"] = _iso(out["end_ns"])
@@ -98,26 +125,6 @@ def describe(path: str) -> dict[str, Any]:
         types[row["schema"]] = types.get(row["schema"], 0) + row["count"]
     out["types"] = types
     return out
-
-
-def _times_by_scan(path: str) -> dict[int, tuple[int, int, int]]:
-    per: dict[int, list[int]] = {}
-    for rec in scan_records(path):
-        if isinstance(rec, Message):
-            entry = per.setdefault(rec.channel_id, [0, rec.log_time, rec.log_time])
-            entry[0] += 1
-            entry[1] = min(entry[1], rec.log_time)
-            entry[2] = max(entry[2], rec.log_time)
-    return {k: (a, b, c) for k, (a, b, c) in per.items()}
-
-
-def _channel_row(ch: Channel, schema: Schema | None, count: int, first: int, last: int) -> dict[str, Any]:
-    return {
-        "id": ch.id, "topic": ch.topic, "message_encoding": ch.message_encoding,
-        "schema": schema.name if schema is not None else "",
-        "schema_encoding": schema.encoding if schema is not None else "",
-        "count": count, "first_ns": first, "last_ns": last, "rate_hz": _rate(count, first, last),
-    }
 
 
 def _chunk_row(count: int, comp: dict[str, int], cbytes: int, ubytes: int) -> dict[str, Any]:
@@ -130,8 +137,16 @@ def format_text(info: dict[str, Any]) -> str:
         f"file:       {info['file']} ({info['size_bytes']} bytes)",
         f"indexed:    {'yes' if info['indexed'] else 'NO'}",
     ]
+    if len(info["parts"]) > 1:
+        lines.append(f"parts:      {len(info['parts'])}")
+        for p in info["parts"]:
+            state = "indexed" if p["indexed"] else ("complete" if p["complete"] else "unfinished")
+            lines.append(f"  {p['file']}: {p['messages']} msgs, {p['size_bytes']} bytes, {state}"
+                         + (f", damaged: {p['damage']}" if p["damage"] else ""))
     if info.get("note"):
         lines.append(f"note:       {info['note']}")
+    if info.get("damage"):
+        lines.append(f"damage:     {info['damage']}")
     lines += [
         f"messages:   {info['message_count']}",
         f"start:      {info['start'] or '-'}",
@@ -163,16 +178,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="antnav info", description=__doc__.splitlines()[0])
     parser.add_argument("file", metavar="FILE")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--check", action="store_true",
+                        help="also decode every payload with the message contract and count what does not decode")
     args = parser.parse_args(argv)
     try:
-        info = describe(args.file)
-    except (McapFileError, OSError) as exc:
+        info = describe(args.file, check=args.check)
+    except McapFileError as exc:
         print(f"antnav info: {exc}", file=sys.stderr)
         return 2
     if args.json:
         print(json.dumps(info, indent=2, sort_keys=True))
     else:
         print(format_text(info))
+    sys.stdout.flush()
+    if info["damage"]:
+        print(f"antnav info: {args.file} is damaged: {info['damage']}", file=sys.stderr)
+        return 1
+    if info.get("note"):
+        print(f"antnav info: {info['note']}", file=sys.stderr)
     return 0
 
 

@@ -1,9 +1,15 @@
-"""`antnav recover IN OUT`: an indexed copy of everything complete in a damaged or unfinished MCAP file.
+"""`antnav recover IN OUT`: an indexed copy of everything readable in an unfinished or damaged MCAP file.
 
-The input is read front to back (antnav.services.runtime.mcapfile.scan_records): every complete record
-and every intact chunk is kept, and the scan stops cleanly at the first record that is cut
-short or damaged. The output is a valid MCAP file with a summary (schemas, channels, messages
-with their log and publish times and sequence numbers, metadata and attachments).
+The input is read front to back (antnav.services.runtime.mcapfile.scan_records): every intact
+record and chunk is kept; a damaged record is stepped over to the next valid one, and a damaged
+chunk is salvaged record by record, so one bad byte costs only the messages it touches. A message
+taken out of a damaged chunk whose payload no longer decodes as its channel's antnav type is
+dropped (counted): a corrupted payload is not a message. The output is a valid MCAP file with a
+summary (schemas, channels, messages with their log and publish times and sequence numbers,
+metadata and attachments), and the report says what was kept and what was skipped.
+
+Exit code: 0 when nothing but an unfinished end was lost (a killed writer's file), 1 when
+damage was skipped (the output is still written), 2 when the input cannot be read at all.
 """
 from __future__ import annotations
 
@@ -13,10 +19,9 @@ import sys
 from dataclasses import dataclass, field
 from typing import Sequence
 
-
 from antnav.services.runtime.mcapfile import (Attachment, Channel, Header, McapFileError, Message, Metadata, Schema,
-                                      ScanReport, scan_records)
-from antnav.services.runtime.mcapwriter import CompressionType, Writer
+                                              ScanReport, decode_recorded, scan_records)
+from antnav.services.runtime.mcapwriter import UNKNOWN_SCHEMA, CompressionType, Writer
 
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 
@@ -37,27 +42,50 @@ class RecoverResult:
     first_log_ns: int = 0
     last_log_ns: int = 0
     orphans: int = 0  # messages whose channel record was not in the kept part (cannot be placed)
+    bad_payloads: int = 0  # messages of damaged chunks whose payload no longer decodes (dropped)
+
+    @property
+    def damaged(self) -> bool:
+        return self.report.damaged or self.orphans > 0
 
     def lines(self) -> list[str]:
         r = self.report
         out = [f"recovered {self.output} from {self.source}",
-               f"kept:  {self.messages} messages in {r.chunks} complete chunks, {self.metadata} metadata, "
-               f"{self.attachments} attachments; {r.good_bytes} of {r.size} bytes"]
+               f"kept:  {self.messages} messages in {r.chunks} chunks, {self.metadata} metadata, "
+               f"{self.attachments} attachments; {r.size - r.lost_bytes} of {r.size} bytes read"]
         if self.messages:
             out.append(f"       log time span {(self.last_log_ns - self.first_log_ns) / 1e9:.3f} s")
         for topic, count in sorted(self.per_topic.items()):
             out.append(f"       {topic}: {count}")
+        if r.damaged_chunks:
+            out.append(f"salvaged: {r.salvaged} messages out of {r.damaged_chunks} damaged chunk(s)")
+        for skip in r.skipped:
+            out.append(f"skipped: {skip.length} bytes at byte {skip.offset}: {skip.reason}")
+        if r.skipped_regions > len(r.skipped):
+            out.append(f"skipped: {r.skipped_regions - len(r.skipped)} more damaged region(s)")
+        if r.damaged_records:
+            out.append(f"kept:  {r.damaged_records} record(s) whose damaged text was replaced")
         if r.complete:
-            out.append("lost:  nothing (the input was complete)")
+            out.append("lost:  nothing at the end (the input was finished)")
+        elif r.tail_bytes:
+            out.append(f"lost:  {r.tail_bytes} bytes after byte {r.good_bytes}: {r.stop_reason}")
         else:
-            out.append(f"lost:  {r.lost_bytes} bytes after byte {r.good_bytes}: {r.stop_reason}")
+            out.append(f"lost:  nothing at the end ({r.stop_reason})")
         if self.orphans:
             out.append(f"lost:  {self.orphans} messages whose channel record was missing")
+        if self.bad_payloads:
+            out.append(f"lost:  {self.bad_payloads} messages of damaged chunks whose payload no longer decodes")
         return out
+
+    def problem_line(self) -> str:
+        bits = [self.report.damage_text()] if self.report.damaged else []
+        if self.orphans:
+            bits.append(f"{self.orphans} messages without a channel record")
+        return "; ".join(bits)
 
 
 def recover(source: str, output: str, compression: str = "zstd") -> RecoverResult:
-    """Copy every complete record of `source` into a new, indexed `output`."""
+    """Copy every readable record of `source` into a new, indexed `output`."""
     if compression not in _COMPRESSION:
         raise RecoverError(f"compression: {compression!r} is not one of {', '.join(_COMPRESSION)}")
     if os.path.abspath(source) == os.path.abspath(output):
@@ -72,10 +100,16 @@ def recover(source: str, output: str, compression: str = "zstd") -> RecoverResul
         raise RecoverError(str(exc)) from None
     result = RecoverResult(source=source, output=output, report=report)
     schema_ids: dict[int, int] = {}
+    schema_names: dict[int, str] = {}
     channel_ids: dict[int, int] = {}
+    channel_schema: dict[int, str] = {}  # source channel id -> its schema name
     topics: dict[int, str] = {}  # new channel id -> topic
-    with open(output, "wb") as fh:
-        writer = Writer(fh, compression=_COMPRESSION[compression])
+    try:
+        fh = open(output, "wb")
+    except OSError as exc:
+        raise RecoverError(f"cannot write {output!r}: {exc.strerror}") from None
+    with fh:
+        writer = Writer(fh, compression=_COMPRESSION[compression], chunk_size=16 * 1024)
         profile, library = "", "antnav-recover"
         if isinstance(first, Header):
             profile = first.profile
@@ -86,19 +120,24 @@ def recover(source: str, output: str, compression: str = "zstd") -> RecoverResul
             if isinstance(rec, Schema):
                 if rec.id not in schema_ids:
                     schema_ids[rec.id] = writer.register_schema(rec.name, rec.encoding, rec.data)
+                    schema_names[rec.id] = rec.name
             elif isinstance(rec, Channel):
                 if rec.id not in channel_ids:
                     sid = schema_ids.get(rec.schema_id, 0) if rec.schema_id else 0
                     channel_ids[rec.id] = writer.register_channel(rec.topic, rec.message_encoding, sid,
                                                                   dict(rec.metadata))
                     topics[channel_ids[rec.id]] = rec.topic
+                    channel_schema[rec.id] = schema_names.get(rec.schema_id, "")
             elif isinstance(rec, Message):
                 cid = channel_ids.get(rec.channel_id)
                 if cid is None:
                     result.orphans += 1
                     return
-                writer.add_message(cid, rec.log_time, rec.data, rec.publish_time, rec.sequence)
                 topic = topics[cid]
+                if report.salvaging and _payload_damaged(topic, channel_schema[rec.channel_id], rec.data):
+                    result.bad_payloads += 1
+                    return
+                writer.add_message(cid, rec.log_time, rec.data, rec.publish_time, rec.sequence)
                 result.per_topic[topic] = result.per_topic.get(topic, 0) + 1
                 if result.messages == 0:
                     result.first_log_ns = result.last_log_ns = rec.log_time
@@ -120,6 +159,13 @@ def recover(source: str, output: str, compression: str = "zstd") -> RecoverResul
     return result
 
 
+def _payload_damaged(topic: str, schema: str, data: bytes) -> bool:
+    """True when a payload of an antnav channel no longer decodes as the channel's type."""
+    if not schema.startswith("antnav.") or schema == UNKNOWN_SCHEMA:
+        return False  # recorded raw on purpose (or not antnav's): nothing to check it against
+    return decode_recorded(topic, data) is None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="antnav recover", description=__doc__.splitlines()[0])
     parser.add_argument("source", metavar="IN")
@@ -128,10 +174,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         result = recover(args.source, args.output, args.compression)
-    except (RecoverError, OSError) as exc:
+    except (RecoverError, McapFileError) as exc:
         print(f"antnav recover: {exc}", file=sys.stderr)
         return 2
     print("\n".join(result.lines()))
+    if result.damaged:
+        print(f"antnav recover: {args.source} was damaged: {result.problem_line()}; the rest is in {args.output}",
+              file=sys.stderr)
+        return 1
     return 0
 
 

@@ -11,6 +11,8 @@ Layout of a file (docs/recording.md):
 - log time = receive time (ns, wall clock), publish time = the message's ``stamp``
   (the log time when the payload has none), sequence = a per-channel counter from 1;
 - a metadata record ``antnav`` at the start of every file, so it survives a killed writer;
+- a recording split by size or duration (or continued by a restarted recorder) goes on in
+  ``run.1.mcap``, ``run.2.mcap`` ... beside ``run.mcap`` (`antnav.services.runtime.mcapfile.parts_of`);
 - zstd (or lz4) compressed chunks; ``flush()`` closes the chunk in progress and hands the
   bytes to the OS, so a killed process loses at most what arrived since the last flush.
 """
@@ -25,6 +27,8 @@ from mcap.writer import CompressionType, Writer
 
 from antnav.messages import BY_NAME, BY_TOPIC, MessageError
 from antnav.messages.codec import unpack
+
+from .mcapfile import split_path
 
 MESSAGE_ENCODING = "msgpack"
 SCHEMA_ENCODING = "jsonschema"
@@ -51,18 +55,28 @@ class RecordingError(RuntimeError):
 class WriterOptions:
     """Where and how to write.
 
-    path: the output file. With a split, files are named ``<stem>-0001<suffix>``, ``-0002`` ...
+    path: the output file. With a split, the parts after it are ``<stem>.1<suffix>``, ``.2`` ...
+    first_part: the index of the first part written (0: `path` itself; a restarted recorder
+        continues a recording at its next free index).
+    overwrite: replace a file that exists (False: refuse with RecordingError).
     split_size_bytes: start a new file once this many bytes are written (None: no split by size).
     split_duration_s: start a new file once a file spans this many seconds of log time (None: no split).
     compression: "zstd", "lz4" or "none" (per chunk).
-    chunk_size: uncompressed bytes after which a chunk is closed even between flushes.
+    chunk_size: uncompressed bytes after which a chunk is closed even between flushes. Small
+        chunks (16 KB) keep damage local: a flipped byte in a compressed chunk garbles the rest
+        of that chunk, so with 16 KB chunks ten flipped bytes cost about 1-2 % of the messages
+        (`antnav recover`), where 1 MB chunks lose a quarter; the price is files about 30 %
+        larger than with 1 MB chunks. They also reach the disk sooner: a killed writer loses
+        only the chunk in progress, not all since the last flush.
     """
 
     path: str
     split_size_bytes: int | None = None
     split_duration_s: float | None = None
     compression: str = "zstd"
-    chunk_size: int = 1024 * 1024
+    chunk_size: int = 16 * 1024
+    first_part: int = 0
+    overwrite: bool = True
 
     def __post_init__(self):
         if not isinstance(self.path, str) or not self.path:
@@ -75,16 +89,12 @@ class WriterOptions:
             raise ValueError(f"compression: {self.compression!r} is not one of {', '.join(_COMPRESSION)}")
         if not (self.chunk_size >= 1024):
             raise ValueError(f"chunk_size: must be >= 1024 bytes, got {self.chunk_size}")
+        if isinstance(self.first_part, bool) or not isinstance(self.first_part, int) or self.first_part < 0:
+            raise ValueError(f"first_part: must be an integer >= 0, got {self.first_part!r}")
 
     @property
     def splitting(self) -> bool:
         return self.split_size_bytes is not None or self.split_duration_s is not None
-
-
-def split_path(path: str, index: int) -> str:
-    """The name of part `index` (from 1) of a split recording: run.mcap -> run-0001.mcap."""
-    stem, suffix = os.path.splitext(path)
-    return f"{stem}-{index:04d}{suffix or '.mcap'}"
 
 
 def peek_header(payload: bytes) -> tuple[str | None, int | None]:
@@ -160,18 +170,21 @@ class RecordingWriter:
 
     # ------------------------------------------------------------------ files
     def _open_next(self) -> None:
-        index = len(self.paths) + 1
-        path = split_path(self.options.path, index) if self.options.splitting else self.options.path
+        index = self.options.first_part + len(self.paths)
+        path = split_path(self.options.path, index)
         folder = os.path.dirname(os.path.abspath(path))
         try:
             os.makedirs(folder, exist_ok=True)
-            self._stream = open(path, "wb")
+            self._stream = open(path, "wb" if self.options.overwrite else "xb")
+        except FileExistsError:
+            raise RecordingError(f"{path!r} exists; not overwriting it (ask for --overwrite, or pick "
+                                 f"another name)") from None
         except OSError as exc:
             raise RecordingError(f"cannot open {path!r} for writing: {exc.strerror}") from None
         self._writer = Writer(self._stream, chunk_size=self._chunk_bytes, compression=_COMPRESSION[self.options.compression])
         self._writer.start(profile=PROFILE, library="antnav-recorder")
         meta = dict(self.metadata)
-        if self.options.splitting:
+        if index or self.options.splitting:
             meta["part"] = str(index)
         self._writer.add_metadata(METADATA_NAME, meta)
         self._schema_ids.clear()

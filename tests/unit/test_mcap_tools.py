@@ -105,20 +105,23 @@ def test_recover_refuses_non_mcap_and_same_file(tmp_path):
         recover(src, src)
 
 
-def test_scan_stops_at_a_damaged_chunk(tmp_path):
+def test_scan_steps_over_a_damaged_chunk_and_reads_on(tmp_path):
     src = str(tmp_path / "full.mcap")
     write_clip(src)
     data = bytearray(open(src, "rb").read())
     chunks = chunk_contents(src)
-    end_of_second = chunks[1][0]
-    data[end_of_second + 200] ^= 0xFF  # inside the third chunk's compressed data (or its index)
+    start_of_third, end_of_third = chunks[1][0], chunks[2][0]
+    data[(start_of_third + end_of_third) // 2] ^= 0xFF  # inside the third chunk
     bad = str(tmp_path / "bad.mcap")
     open(bad, "wb").write(bytes(data))
     report = ScanReport(bad)
-    n = sum(1 for _ in scan_records(bad, report))
-    assert n > 0
-    assert not report.complete and "damaged" in report.stop_reason
-    assert report.good_bytes <= end_of_second + 200
+    times = [r.log_time for r in scan_records(bad, report) if hasattr(r, "log_time") and hasattr(r, "channel_id")]
+    assert report.complete and report.damaged and report.damaged_chunks == 1
+    later = [t for _end, ts in chunks[3:] for t in ts]
+    assert later and set(later) <= set(times)  # every message after the damage is read
+    total = sum(len(ts) for _end, ts in chunks)
+    assert total - len(chunks[2][1]) <= len(times) <= total
+    assert "damaged chunk" in report.damage_text()
 
 
 # ---------------------------------------------------------------------------------------- replay

@@ -129,19 +129,20 @@ def test_split_by_size(tmp_path):
         for i in range(n):
             w.write("antnav/r/scan", scan(i, T0 + i, rng.random(720, dtype=np.float32) * 8), T0 + i * MS)
     paths = w.paths
-    assert paths == [split_path(base, k) for k in range(1, len(paths) + 1)]
-    assert paths[0].endswith("big-0001.mcap")
+    assert paths == [split_path(base, k) for k in range(len(paths))]
+    assert paths[0] == base and paths[1].endswith("big.1.mcap") and paths[2].endswith("big.2.mcap")
     # 300 scans of ~3.1 KB of random ranges (zstd barely shrinks them): about 14 files of 64 KB
     assert 10 <= len(paths) <= 18
     seqs = []
-    for k, p in enumerate(paths, start=1):
+    for k, p in enumerate(paths):
         size = os.path.getsize(p)
         # at most one chunk (limit / 8) and one message past the limit, plus the summary section
         assert size <= limit + limit // 8 + 4096 + 8 * 1024, (p, size)
-        if k < len(paths):
+        if k < len(paths) - 1:
             assert size >= limit * 0.8, (p, size)
-        info = describe(p)
-        assert info["indexed"] and info["metadata"]["antnav"]["part"] == str(k)
+        with open(p, "rb") as fh:
+            meta = {m.name: m.metadata for m in make_reader(fh).iter_metadata()}
+        assert meta["antnav"]["part"] == str(k)
         seqs += [Scan.decode(m.data).seq for _, _, m in read_all(p)]
     assert seqs == list(range(n))
 
