@@ -40,3 +40,26 @@ def split_params(values: Mapping[str, Any], blocks: tuple[str, ...], where: str)
 def as_plain(obj) -> dict:
     """A params dataclass as a plain mapping (for metadata and the param queryable)."""
     return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
+
+
+def check_field_types(params) -> None:
+    """Every field of a params dataclass holds a value of its default's kind: a number where the
+    default is a number (finite; an integer where it is an integer), true/false where it is a
+    bool, text where it is text. Call it first in __post_init__, so that `deadline_s=abc` is
+    named as such and not met later as a failed comparison."""
+    import math
+
+    for f in dataclasses.fields(params):
+        value, default = getattr(params, f.name), f.default
+        if isinstance(default, bool):
+            ok, kind = isinstance(value, bool), "true or false"
+        elif isinstance(default, (int, float)):
+            ok = (isinstance(value, (int, float)) and not isinstance(value, bool)
+                  and (isinstance(default, float) or isinstance(value, int)) and math.isfinite(value))
+            kind = "a finite number" if isinstance(default, float) else "an integer"
+        elif isinstance(default, str):
+            ok, kind = isinstance(value, str), "a string"
+        else:
+            continue
+        if not ok:
+            raise ValueError(f"{f.name} must be {kind}, got {value!r}")

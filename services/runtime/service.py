@@ -13,15 +13,31 @@ loop thread would add a thread hand-off to every hop. Anything else is queued fo
 messages that arrive while the service is busy, the newest-only inputs (so that a backlog
 collapses to its newest message), posted calls and timers. Zenoh's network threads never run
 service code (the transport delivers on zenoh-python's own callback threads).
+
+Nothing an input carries can stop a service: any exception while decoding or handling one
+message is caught, counted per input and kind (`Health.decode_errors`, and `err:<topic>:<kind>`
+in `Health.extra`), logged at most once per period per input and kind, and the message dropped.
+An input whose handler fails `FAILING_STREAK` times in a row marks the service "degraded" in its
+Health (listed under `failing`) until that handler succeeds again; the process goes on, so it
+is not restarted into the same failure. A configuration error found in setup() ends the process
+with exit code 2 and one line on stderr.
+
+At start (and whenever `announce_params` is called again) a service publishes its effective
+parameters on its `event` topic as an Event of kind "params", so a recording holds them (the
+recorder also asks every service it sees for them). Under a launcher a service may keep a
+checkpoint of its state (`checkpoint`, `restored`), so a restart resumes where it was.
 """
 from __future__ import annotations
 
 import collections
+import hashlib
+import json
 import logging
 import os
 import queue
 import signal
 import sys
+import tempfile
 import threading
 import time
 from dataclasses import dataclass
@@ -36,6 +52,8 @@ from .config import ConfigError, ServiceConfig, parse_service_args
 from .transport import MemoryTransport, Transport, ZenohTransport
 
 log = logging.getLogger("antnav")
+
+FAILING_STREAK = 3  # handler failures in a row on one input that mark the service degraded
 
 
 class RateLimitedLog:
@@ -98,6 +116,10 @@ class Service:
         self.stale_drops = 0
         self.superseded = 0
         self.handler_errors = 0
+        self.errors: dict[str, int] = {}  # "<topic>:<kind>" -> count, decode and handler failures
+        self._streaks: dict[str, int] = {}  # input -> handler failures in a row
+        self.restored: dict | None = None  # the checkpoint this process resumed from (load_checkpoint)
+        self._session: str | None | bool = False  # launch_session(), computed once
         self.last_proc_ms = 0.0
         self.max_proc_ms = 0.0
         self._proc_ms: collections.deque[float] = collections.deque(maxlen=2048)  # recent handler times
@@ -189,15 +211,30 @@ class Service:
         return self._stop.is_set()
 
     # ------------------------------------------------------------------ the shell
+    def failing(self) -> list[str]:
+        """Inputs whose handler failed FAILING_STREAK times in a row and has not succeeded since."""
+        return sorted(t for t, n in self._streaks.items() if n >= FAILING_STREAK)
+
     def health(self) -> Health:
+        failing = self.failing()
+        state = self.state if self.state != "ok" or not failing else "degraded"
+        try:
+            extra = self.health_extra()
+        except Exception as exc:  # a report must not fail because a counter cannot be read
+            extra = {"health_extra_error": repr(exc)}
         return Health(
             stamp=self._wall(), service=self.name, robot=self.config.robot, pid=os.getpid(),
             uptime_s=time.monotonic() - self._started_mono, msgs_in=dict(self.msgs_in),
             msgs_out=dict(self.msgs_out), decode_errors=self.decode_errors, stale_drops=self.stale_drops,
-            last_proc_ms=self.last_proc_ms, max_proc_ms=self.max_proc_ms, state=self.state,
+            last_proc_ms=self.last_proc_ms, max_proc_ms=self.max_proc_ms, state=state,
             extra={"superseded": self.superseded, "handler_errors": self.handler_errors, **self._proc_percentiles(),
-                   **self.health_extra()},
+                   **{f"err:{k}": v for k, v in list(self.errors.items())},
+                   **({"failing": ",".join(failing)} if failing else {}), **extra},
         )
+
+    def _count_error(self, topic: str, kind: str) -> None:
+        key = f"{topic}:{kind}"
+        self.errors[key] = self.errors.get(key, 0) + 1
 
     def _proc_percentiles(self) -> dict:
         if not self._proc_ms:
@@ -209,10 +246,71 @@ class Service:
         robot, name = self.config.robot, self.name
         self.transport.queryable(status_key(robot, name), lambda _k: self.health().encode())
         self.transport.queryable(
-            param_key(robot, name),
-            lambda _k: msgpack.packb({"service": name, "params": _plain(self.config.params)}, use_bin_type=True),
-        )
+            param_key(robot, name), lambda _k: msgpack.packb(self.params_report(), use_bin_type=True))
         self.transport.liveliness_token(alive_key(robot, name))
+
+    # ------------------------------------------------------------------ parameters
+    def params_report(self) -> dict:
+        """The effective parameters: the profile block merged with the --param flags, as this
+        process runs with them, with the seed and clock (what a stage replay needs)."""
+        return {"service": self.name, "params": _plain(self.config.params), "seed": self.config.seed,
+                "clock": self.config.clock, "max_age_s": self.config.max_age_s, "pid": os.getpid(),
+                "profile": self.config.profile or ""}
+
+    def announce_params(self) -> None:
+        """Publish the effective parameters as an Event "params" (at start, and on any change)."""
+        self.publish("event", params_event(self.params_report(), self.now_ns(), self.name))
+
+    # ------------------------------------------------------------------ restarts
+    def launch_session(self) -> str | None:
+        """An id of the launcher run this process belongs to (its pid, start time and profile),
+        so that a restarted process can find what its predecessor left; None outside a launcher."""
+        if self._session is False:
+            self._session = launch_session(self.config)
+        return self._session
+
+    def checkpoint_path(self) -> str | None:
+        session = self.launch_session()
+        if session is None:
+            return None
+        return os.path.join(state_dir(), f"{self.config.robot}.{self.name}.{session}.json")
+
+    def checkpoint(self, state: dict) -> None:
+        """Keep `state` (JSON-able) where a restart of this service in the same launcher run finds
+        it (load_checkpoint). Written to a temporary file and renamed, so a kill never leaves half."""
+        path = self.checkpoint_path()
+        if path is None:
+            return
+        try:
+            os.makedirs(os.path.dirname(path), exist_ok=True)
+            tmp = f"{path}.{os.getpid()}.tmp"
+            with open(tmp, "w", encoding="utf-8") as fh:
+                json.dump(state, fh)
+            os.replace(tmp, path)
+        except OSError as exc:
+            self.log(logging.WARNING, "checkpoint", f"{self.name}: cannot write checkpoint {path}: {exc.strerror}")
+
+    def load_checkpoint(self) -> dict | None:
+        """The state the previous process of this service left in this launcher run, if any."""
+        path = self.checkpoint_path()
+        if path is None or not os.path.isfile(path):
+            return None
+        try:
+            with open(path, "r", encoding="utf-8") as fh:
+                state = json.load(fh)
+        except (OSError, ValueError) as exc:
+            self.logger.warning("%s: ignoring an unreadable checkpoint %s: %r", self.name, path, exc)
+            return None
+        self.restored = state if isinstance(state, dict) else None
+        return self.restored
+
+    def drop_checkpoint(self) -> None:
+        path = self.checkpoint_path()
+        if path is not None:
+            try:
+                os.remove(path)
+            except OSError:
+                pass
 
     def _enqueue(self, item: tuple) -> None:
         self._shell_queue.append(item)
@@ -224,16 +322,21 @@ class Service:
         topic, decode, handler, check_age = inp.topic, inp.msg_type.decode, inp.handler, inp.check_age
         perf = time.perf_counter
 
+        streaks = self._streaks
+
         def dispatch(payload: bytes) -> None:
             try:
                 msg = decode(payload)
-            except MessageError as exc:
+                stamp = msg.stamp
+                if stamp > self._newest_stamp:
+                    self._newest_stamp = stamp
+            except Exception as exc:  # MessageError, or anything else a decoder lets through
                 self.decode_errors += 1
-                self.log(logging.WARNING, f"decode:{topic}", f"{self.name}: dropped a bad {topic} message: {exc}")
+                kind = exc.kind if isinstance(exc, MessageError) else type(exc).__name__
+                self._count_error(topic, kind)
+                self.log(logging.WARNING, f"decode:{topic}:{kind}",
+                         f"{self.name}: dropped a bad {topic} message: {exc!r:.300}")
                 return
-            stamp = msg.stamp
-            if stamp > self._newest_stamp:
-                self._newest_stamp = stamp
             if check_age and self.config.max_age_s > 0 and self._refuse_stale(topic, stamp):
                 return
             t0 = perf()
@@ -241,8 +344,14 @@ class Service:
                 handler(msg)
             except Exception as exc:  # one bad input must not stop the robot's pipeline
                 self.handler_errors += 1
-                self.state = "degraded"
-                self.log(logging.ERROR, f"handler:{topic}", f"{self.name}: {topic} handler failed: {exc!r}")
+                kind = type(exc).__name__
+                self._count_error(topic, f"handler:{kind}")
+                streaks[topic] = streaks.get(topic, 0) + 1
+                self.log(logging.ERROR, f"handler:{topic}:{kind}",
+                         f"{self.name}: {topic} handler failed: {exc!r:.300}")
+            else:
+                if streaks.get(topic):
+                    streaks[topic] = 0
             ms = (perf() - t0) * 1e3
             self.msgs_in[topic] = self.msgs_in.get(topic, 0) + 1
             self.last_proc_ms = ms
@@ -264,16 +373,23 @@ class Service:
         return True
 
     def _handle(self, item: tuple) -> None:
-        """One inbox item: a message, the newest message of a latest-only topic, or a posted call."""
+        """One inbox item: a message, the newest message of a latest-only topic, or a posted call.
+        Nothing raised here leaves it: a failure is counted and logged, and the loop goes on."""
         kind, topic, content = item
-        if kind == "msg":
-            self._inputs[topic].dispatch(content)
-        elif kind == "latest":
-            with self._latest_lock:
-                payload = self._latest.pop(topic)
-            self._inputs[topic].dispatch(payload)
-        elif kind == "call":
-            content()
+        try:
+            if kind == "msg":
+                self._inputs[topic].dispatch(content)
+            elif kind == "latest":
+                with self._latest_lock:
+                    payload = self._latest.pop(topic)
+                self._inputs[topic].dispatch(payload)
+            elif kind == "call":
+                content()
+        except Exception as exc:
+            self.handler_errors += 1
+            name = topic or getattr(content, "__name__", "call")
+            self._count_error(name, f"{kind}:{type(exc).__name__}")
+            self.log(logging.ERROR, f"{kind}:{name}", f"{self.name}: {kind} {name} failed: {exc!r:.300}")
 
 
     def _run_timers(self) -> float:
@@ -287,7 +403,9 @@ class Service:
                     fn()
                 except Exception as exc:
                     self.handler_errors += 1
-                    self.log(logging.ERROR, f"timer:{getattr(fn, '__name__', fn)}", f"{self.name}: timer failed: {exc!r}")
+                    name = getattr(fn, "__name__", "timer")
+                    self._count_error(name, f"timer:{type(exc).__name__}")
+                    self.log(logging.ERROR, f"timer:{name}", f"{self.name}: timer {name} failed: {exc!r:.300}")
                 timer[1] = max(due + period, now)
             wait = min(wait, max(0.0, timer[1] - now))
         return wait
@@ -297,6 +415,7 @@ class Service:
         self.setup()
         self._declare_shell()
         self._watch_parent()
+        self.announce_params()
         deadline = None if duration_s is None else time.monotonic() + duration_s
         self._shell_live = True
         self.running.set()
@@ -383,7 +502,14 @@ class Service:
                             format="%(asctime)s %(name)s %(levelname)s %(message)s", stream=sys.stderr)
         config, args = parse_service_args(cls.name, argv, cls.description, cls.add_arguments)
         tune_interpreter()
-        with ZenohTransport(config) as transport:
+        try:
+            transport = ZenohTransport(config)
+        except Exception as exc:  # an endpoint that cannot be listened on (a port in use), a bad config file
+            text = (str(exc).strip().splitlines() or [type(exc).__name__])[-1]
+            print(f"antnav {cls.name}: cannot open the Zenoh session (listen {', '.join(config.listen) or '-'}, "
+                  f"connect {', '.join(config.connect) or '-'}): {text}", file=sys.stderr)
+            return 2
+        with transport:
             try:
                 svc = cls.from_args(config, args, transport)
             except ConfigError as exc:
@@ -397,6 +523,10 @@ class Service:
             signal.signal(signal.SIGTERM, on_signal)
             try:
                 svc.run()
+            except ConfigError as exc:  # found while setting up: the same start would fail again
+                text = str(exc)
+                print(f"antnav {cls.name}: {text.removeprefix(cls.name + ': ')}", file=sys.stderr)
+                return 2
             except Exception as exc:
                 svc.logger.error("%s stopped on an error: %r", cls.name, exc)
                 return 1
@@ -412,6 +542,40 @@ def tune_interpreter() -> None:
     sys.setswitchinterval(0.0005)
     gc.collect()
     gc.freeze()
+
+
+def state_dir() -> str:
+    """Where checkpoints live: $ANTNAV_STATE_DIR, else a folder in /dev/shm (memory: a checkpoint is
+    written many times a second, and a rename on a disk file system costs milliseconds), else in
+    the temporary folder."""
+    env = os.environ.get("ANTNAV_STATE_DIR")
+    if env:
+        return env
+    base = "/dev/shm" if os.path.isdir("/dev/shm") and os.access("/dev/shm", os.W_OK) else tempfile.gettempdir()
+    return os.path.join(base, "antnav-state")
+
+
+def launch_session(config: ServiceConfig) -> str | None:
+    """The launcher run a process belongs to: the launcher's pid (ANTNAV_PARENT_PID) and start
+    time, the profile and the robot; None when no launcher started this process."""
+    parent = os.environ.get("ANTNAV_PARENT_PID", "")
+    if not parent.isdigit():
+        return None
+    try:
+        with open(f"/proc/{parent}/stat", "rb") as fh:
+            started = fh.read().rsplit(b")", 1)[-1].split()[19].decode()
+    except (OSError, IndexError):
+        started = ""
+    text = f"{parent}:{started}:{os.path.abspath(config.profile) if config.profile else ''}:{config.robot}"
+    return hashlib.sha1(text.encode()).hexdigest()[:12]
+
+
+def params_event(report: dict, stamp: int, source: str) -> Event:
+    """The Event that carries a service's effective parameters (`Service.params_report`) into a
+    recording: kind "params", data {"service", "params" (JSON), "seed", "clock", ...}."""
+    data = {k: (json.dumps(v, sort_keys=True) if isinstance(v, (dict, list)) else v) for k, v in report.items()}
+    return Event(stamp=max(0, int(stamp)), source=source, kind="params", severity="info",
+                 text=f"parameters of {report.get('service', source)}", data=data)
 
 
 def _plain(value):

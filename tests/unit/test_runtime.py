@@ -118,7 +118,9 @@ def test_handler_error_is_counted_and_the_service_goes_on():
     peer.publish("antnav/r/odom", odom(2, x=1.0).encode())
     svc.drain()
     assert svc.handler_errors == 1 and len(svc.seen) == 1
-    assert svc.health().state == "degraded"
+    h = svc.health()
+    assert h.extra["err:odom:handler:RuntimeError"] == 1
+    assert h.state == "ok"  # one failure, then a success: not failing (tests/faults: a handler that keeps failing)
 
 
 def test_liveliness_status_and_param_queryables():
