@@ -4,6 +4,15 @@ It owns the safety stop (DESIGN.md): when no fresh `cmd_vel` arrived within `dea
 (default 0.3 s), the wheels are commanded to zero and an `Event` ("deadline_stop") says so;
 the next fresh command resumes ("deadline_resume"). Commands are clamped to the limits first.
 
+Stop on any silence, at every level:
+  - the first thing the service sends to the controller is zero (reason "start"), so a restarted
+    motor never inherits a set-point;
+  - the set-point in force is sent again every `keepalive_s` (0.1 s), so the controller's own
+    timeout (the simulator's `wheel_timeout_s`, the firmware's auto-stop) can be short and still
+    stop the wheels when this process dies;
+  - `deadline_s` may not exceed MAX_DEADLINE_S (1 s) unless `deadline_override: true` is given,
+    which is logged and announced (Event "deadline_override") at start.
+
 Backends (`backend` parameter):
   sim     the simulator: wheel speeds go out as `WheelCmd` on `sim/wheel_cmd`, encoder counts
           come in as `WheelTicks` on `sim/wheel_ticks` and are republished as `wheel_ticks`.
@@ -13,20 +22,24 @@ Backends (`backend` parameter):
 from __future__ import annotations
 
 import logging
+import time
 from dataclasses import dataclass
 
 from antnav.messages import CmdVel, WheelCmd, WheelTicks
 from antnav.services.motor.safety import Deadman, InvalidCommand, VelocityLimits, clamp_cmd, diff_drive_wheels
 from antnav.services.runtime import Service
-from antnav.services.runtime.params import build_params
+from antnav.services.runtime.params import build_params, check_field_types
 
 BACKENDS = ("sim", "serial")
+MAX_DEADLINE_S = 1.0  # the longest safety deadline without an explicit override
 
 
 @dataclass(frozen=True)
 class MotorParams:
     backend: str = "sim"
     deadline_s: float = 0.3
+    deadline_override: bool = False  # allow deadline_s > MAX_DEADLINE_S (logged)
+    keepalive_s: float = 0.1  # re-send the set-point in force this often
     poll_period_s: float = 0.02
     wheel_radius: float = 0.0625
     wheel_base: float = 0.35
@@ -41,12 +54,19 @@ class MotorParams:
     boot_wait_s: float = 2.0
 
     def __post_init__(self):
+        check_field_types(self)
         if self.backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
         if self.backend == "serial" and not self.port:
             raise ValueError("the serial backend needs a port")
         if not self.deadline_s > 0 or not self.poll_period_s > 0:
             raise ValueError("deadline_s and poll_period_s must be > 0")
+        if self.deadline_s > MAX_DEADLINE_S and not self.deadline_override:
+            raise ValueError(f"deadline_s {self.deadline_s} s is over the safe maximum of {MAX_DEADLINE_S} s "
+                             f"(the wheels would run that long on a silent planner); set deadline_override: "
+                             f"true to allow it")
+        if not 0 < self.keepalive_s <= self.deadline_s:
+            raise ValueError(f"keepalive_s must be in (0, deadline_s], got {self.keepalive_s}")
 
 
 class MotorStage:
@@ -119,7 +139,10 @@ class MotorService(Service):
         self.params = p = build_params(MotorParams, self.config.params, "motor")
         self.stage = MotorStage(p)
         self.cmd_source = self.cmd_scan = 0
-        self.cmd_reason = "follow"
+        self.cmd_reason = "start"
+        self.setpoint = (0.0, 0.0)
+        self._sent_at = 0.0  # monotonic time of the last set-point sent
+        self.keepalives = 0
         if p.backend == "sim":
             self.backend = SimMotorBackend(self)
             self.subscribe("sim/wheel_ticks", WheelTicks, self.on_sim_ticks)
@@ -134,8 +157,20 @@ class MotorService(Service):
         except Exception as exc:  # a port that appears late (USB adapter, emulator): the backend reconnects
             self.state = "degraded"
             self.log(logging.WARNING, "open", f"motor: controller not reachable yet ({exc!r}); retrying")
+        self._drive(0.0, 0.0)  # before anything else: no set-point survives a restart
+        if p.deadline_override and p.deadline_s > MAX_DEADLINE_S:
+            self.logger.warning("motor: deadline_s %.3f s is over the safe maximum of %.1f s (deadline_override)",
+                                p.deadline_s, MAX_DEADLINE_S)
         self.subscribe("cmd_vel", CmdVel, self.on_cmd)
         self.every(p.poll_period_s, self.poll)
+
+    def announce_params(self) -> None:
+        super().announce_params()
+        p = self.params
+        if p.deadline_override and p.deadline_s > MAX_DEADLINE_S:
+            self.event("deadline_override", "warning",
+                       f"safety deadline {p.deadline_s:.3f} s, over the safe maximum of {MAX_DEADLINE_S} s",
+                       deadline_ms=p.deadline_s * 1e3)
 
     def teardown(self) -> None:
         try:
@@ -146,6 +181,8 @@ class MotorService(Service):
         self.backend.close()
 
     def _drive(self, left: float, right: float) -> None:
+        self.setpoint = (left, right)
+        self._sent_at = time.monotonic()
         try:
             self.backend.set_wheel_speeds(left, right)
         except Exception as exc:
@@ -174,6 +211,9 @@ class MotorService(Service):
 
     def poll(self) -> None:
         self.check_deadline()
+        if time.monotonic() - self._sent_at >= self.params.keepalive_s:
+            self.keepalives += 1
+            self._drive(*self.setpoint)  # the controller times out on its own if this stops
         if self.params.backend == "serial":
             try:
                 left, right = self.backend.read_encoders()
@@ -192,7 +232,7 @@ class MotorService(Service):
 
     def health_extra(self) -> dict:
         return {"deadline_stops": self.stage.deadline_stops, "invalid_commands": self.stage.invalid_commands,
-                "stopped": self.stage.stopped, **{f"backend_{k}": v for k, v in self.backend.health.items()}}
+                "stopped": self.stage.stopped, "keepalives": self.keepalives, **{f"backend_{k}": v for k, v in self.backend.health.items()}}
 
 
 if __name__ == "__main__":
