@@ -81,6 +81,18 @@ class DiffDriveOdometry:
         self.resets = 0
         self.glitches = 0
 
+    def snapshot(self) -> dict:
+        """The integration state as plain data: pose, the last counters and their stamp."""
+        return {"x": self.x, "y": self.y, "yaw": self.yaw, "last": None if self._last is None else list(self._last),
+                "stamp": self._stamp}
+
+    def restore(self, state: dict) -> None:
+        """Continue from a `snapshot`: the next sample's counters are taken relative to its."""
+        self.x, self.y, self.yaw = float(state["x"]), float(state["y"]), _wrap_angle(float(state["yaw"]))
+        last = state.get("last")
+        self._last = None if last is None else (int(last[0]), int(last[1]))
+        self._stamp = None if state.get("stamp") is None else int(state["stamp"])
+
     def reset_pose(self, x: float = 0.0, y: float = 0.0, yaw: float = 0.0) -> None:
         """Set the pose; the next sample continues from the current counters."""
         self.x, self.y, self.yaw = float(x), float(y), _wrap_angle(float(yaw))

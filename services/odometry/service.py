@@ -42,12 +42,19 @@ class OdometryService(Service):
 
     def setup(self) -> None:
         self.stage = stage_from_params(self.config.params)
+        state = self.load_checkpoint()  # a restart in the same launcher run goes on from its pose
+        if state is not None:
+            self.stage.odo.restore(state)
         self.subscribe("wheel_ticks", WheelTicks, self.on_ticks)
 
     def on_ticks(self, ticks: WheelTicks) -> None:
         odom = self.stage.add_ticks(ticks)
         if odom is not None:
             self.publish("odom", odom)
+            self.checkpoint(self.stage.odo.snapshot())
+
+    def teardown(self) -> None:
+        self.drop_checkpoint()
 
     def health_extra(self) -> dict:
         return {"rejected": self.stage.rejected, "resets": self.stage.odo.resets,

@@ -12,6 +12,7 @@ Pure module: imports numpy, yaml and the Moving AI reader only.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -21,6 +22,15 @@ import yaml
 from antnav.services.sim.movingai import MapFormatError, MovingAIMap, cell_to_world, read_map, read_scen
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
+
+# Sane limits: a value past them is a typo or a bomb, not a robot (one scan of 2,000,000 beams
+# takes the ray caster seconds; a month-long time limit never ends a run).
+MAX_BEAMS = 20_000
+MAX_LIDAR_RATE_HZ = 100.0
+MAX_RANGE_M = 200.0
+MAX_TIME_LIMIT_S = 24 * 3600.0
+MAX_MOVING_OBSTACLES = 500
+_SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")  # a scenario name goes into file names
 
 
 class ScenarioError(ValueError):
@@ -193,6 +203,8 @@ class LidarParams:
     def __post_init__(self):
         if not isinstance(self.beams, int) or isinstance(self.beams, bool) or self.beams <= 0:
             raise ScenarioError(f"lidar.beams: must be a positive integer, got {self.beams!r}")
+        if self.beams > MAX_BEAMS:
+            raise ScenarioError(f"lidar.beams: {self.beams} is over the limit of {MAX_BEAMS}")
         if not (0.0 < self.fov_deg <= 360.0):
             raise ScenarioError(f"lidar.fov_deg: must be in (0, 360], got {self.fov_deg!r}")
         if not (math.isfinite(self.range_min) and self.range_min >= 0.0):
@@ -203,6 +215,10 @@ class LidarParams:
                 f"lidar.range_max: must exceed range_min ({self.range_min}), got {self.range_max!r}"
             )
         _check_positive("lidar.rate_hz", self.rate_hz)
+        if self.rate_hz > MAX_LIDAR_RATE_HZ:
+            raise ScenarioError(f"lidar.rate_hz: {self.rate_hz} is over the limit of {MAX_LIDAR_RATE_HZ}")
+        if self.range_max > MAX_RANGE_M:
+            raise ScenarioError(f"lidar.range_max: {self.range_max} m is over the limit of {MAX_RANGE_M} m")
         if not (math.isfinite(self.noise_std) and self.noise_std >= 0.0):
             raise ScenarioError(f"lidar.noise_std: must be >= 0, got {self.noise_std!r}")
         if not 0.0 <= self.dropout <= 1.0:
@@ -464,8 +480,9 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None,
     """Validate a parsed scenario mapping; relative file names resolve against ``base_dir``."""
     d = _mapping("scenario", data, TOP_FIELDS, {"name"})
     name = d["name"]
-    if not isinstance(name, str) or not name:
-        raise ScenarioError(f"name: must be a non-empty string, got {name!r}")
+    if not isinstance(name, str) or not _SAFE_NAME.match(name):
+        raise ScenarioError(f"name: {name!r} is not a plain name (letters, digits, '_', '-', '.'; it names "
+                            f"the run's files)")
     description = d.get("description", "")
     if not isinstance(description, str):
         raise ScenarioError(f"description: must be a string, got {description!r}")
@@ -482,6 +499,8 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None,
     raw_mov = d.get("moving_obstacles") or []
     if not isinstance(raw_mov, list):
         raise ScenarioError("moving_obstacles: must be a list")
+    if len(raw_mov) > MAX_MOVING_OBSTACLES:
+        raise ScenarioError(f"moving_obstacles: {len(raw_mov)} is over the limit of {MAX_MOVING_OBSTACLES}")
     moving = tuple(_moving(f"moving_obstacles[{i}]", o) for i, o in enumerate(raw_mov))
 
     # Start and goal: from the scen entry when there is one (YAML may still give yaw / tolerance).
@@ -511,6 +530,8 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None,
     robot = _params(RobotParams, "robot", d.get("robot"))
     lidar = _params(LidarParams, "lidar", d.get("lidar"))
     time_limit = _positive("time_limit_s", d.get("time_limit_s", 120.0))
+    if time_limit > MAX_TIME_LIMIT_S:
+        raise ScenarioError(f"time_limit_s: {time_limit} is over the limit of {MAX_TIME_LIMIT_S:.0f} s")
     stack = d.get("stack") or {}
     if not isinstance(stack, Mapping):
         raise ScenarioError(f"stack: must be a mapping of service name to parameters, got {type(stack).__name__}")

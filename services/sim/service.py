@@ -11,6 +11,17 @@ Clocks:
              last scan has arrived (matched by its `scan_stamp`); stamps are simulation time,
              so a run is deterministic for a seed and as fast as the pipeline.
 
+The simulated motor controller stops on silence, as firmware does: in real time, when no
+`WheelCmd` arrived for `wheel_timeout_s` (0.25 s; the motor service re-sends its set-point
+every 0.1 s), the wheels are set to zero and an Event "wheel_timeout" says so (the emulated
+controller's auto-stop is set to the same time).
+
+Restarts resume (`resume`, on by default): under a launcher, the world is checkpointed after
+every step, and a simulator restarted in the same launcher run continues from its checkpoint
+(pose, time, encoder counts, collisions, the random generator) instead of starting the scenario
+again, so the odometry, which integrates the encoder counts, stays consistent with the world.
+An Event "sim_resumed" marks the restart.
+
 Emulated devices (`emulate_devices`, real time only): the process also hosts an RPLIDAR and a
 ROSArduinoBridge controller on ptys under `device_dir` (`antnav.services.sim.emulators.hosted`), fed by the world,
 for lidar and motor services with their serial backends. The world's scan and encoder counts then
@@ -29,7 +40,7 @@ import numpy as np
 
 from antnav.messages import Event, Goal, Scan, SimState, WheelCmd, WheelTicks
 from antnav.services.runtime import Service
-from antnav.services.runtime.params import build_params
+from antnav.services.runtime.params import build_params, check_field_types
 from antnav.services.sim.scenario import Scenario, load_scenario
 from antnav.services.sim.world import World
 
@@ -52,9 +63,12 @@ class SimParams:
     stop_on_collision: bool = True
     emulate_devices: bool = False  # host the RPLIDAR and motor-controller emulators (antnav.services.sim.emulators.hosted)
     device_dir: str = ""  # folder of the emulated ports' symlinks
+    wheel_timeout_s: float = 0.25  # real time: the controller stops the wheels after this long without a command
+    resume: bool = True  # a restart in the same launcher run continues the world from its checkpoint
 
     def __post_init__(self):
-        for name in ("physics_dt", "ticks_hz", "state_hz", "speedup", "lockstep_timeout_s"):
+        check_field_types(self)
+        for name in ("physics_dt", "ticks_hz", "state_hz", "speedup", "lockstep_timeout_s", "wheel_timeout_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0")
         if self.emulate_devices and self.lockstep:
@@ -141,6 +155,15 @@ class SimCore:
         self.events_sent = len(self.world.events)
         return events
 
+    def snapshot(self) -> dict:
+        return {"world": self.world.snapshot(), "seq": self.seq, "events_sent": self.events_sent}
+
+    def restore(self, state: dict) -> None:
+        self.world.restore(state["world"])
+        self.seq = int(state["seq"])
+        self.events_sent = int(state["events_sent"])
+        self.wheels = (0.0, 0.0)  # no command survives a restart; the motor's next one drives
+
     def summary(self) -> dict:
         w = self.world
         return {"reason": self.finished() or "stopped", "reached": bool(w.reached_goal), "collisions": w.collisions,
@@ -162,8 +185,12 @@ class SimService(Service):
         self.await_since = 0.0
         self.lockstep_timeouts = 0
         self.commands = 0
+        self.wheel_timeouts = 0
+        self._last_cmd_mono: float | None = None  # when the last WheelCmd arrived (monotonic s)
+        self._last_cmd_stamp = 0
         self.subscribe("sim/wheel_cmd", WheelCmd, self.on_wheel_cmd, check_age=False)
         self._t_ready = None
+        self.resumed_from: float | None = None  # simulated time of the checkpoint resumed from
         # The emulated devices read and drive the world from their own threads.
         self.world_lock = threading.Lock()
         self.devices = None
@@ -171,12 +198,52 @@ class SimService(Service):
             from antnav.services.sim.emulators.hosted import SimDevices
 
             self.devices = SimDevices(self.scenario, lambda: self.core.world, self.on_device_wheels,
-                                      self.world_lock, p.device_dir).start()
+                                      self.world_lock, p.device_dir, auto_stop_s=p.wheel_timeout_s).start()
+        state = self.load_checkpoint() if p.resume else None
+        if state is not None and (state.get("scenario"), state.get("seed"), state.get("lockstep")) == (
+                p.scenario, p.seed, p.lockstep):
+            self._resume(state)
         self.every(0.05, self.tick_start)
 
     def teardown(self) -> None:
         if self.devices is not None:
             self.devices.stop()
+        self.drop_checkpoint()  # a clean stop ends the run; only a crash leaves one to resume from
+
+    # ------------------------------------------------------------------ restarts
+    def _save(self) -> None:
+        p = self.params
+        self.checkpoint({"scenario": p.scenario, "seed": p.seed, "lockstep": p.lockstep,
+                         "finished": self.finished_reason, **self.core.snapshot()})
+
+    def _resume(self, state: dict) -> None:
+        """Go on from the checkpoint of the process this one replaces (same launcher run)."""
+        with self.world_lock:
+            self.core.restore(state)
+        self.resumed_from = self.core.world.time_s
+        self.started = True
+        self.finished_reason = state.get("finished")
+        self.logger.warning("sim: resuming the world at %.2f s of simulated time from %s",
+                            self.resumed_from, self.checkpoint_path())
+        self.publish("event", Event(stamp=self.stamp(), source=self.name, kind="sim_resumed", severity="warning",
+                                    text=f"simulator restarted: the world resumes at {self.resumed_from:.2f} s",
+                                    data={"sim_time_s": self.resumed_from, "step": self.core.seq}))
+        self._begin()
+
+    def _begin(self) -> None:
+        """Start stepping (a fresh run at time 0, or a resumed one where its world is)."""
+        if self.params.lockstep:
+            self.every(0.05, self.check_lockstep_timeout)
+            if self.finished_reason is None:
+                self.sense()
+        else:
+            t = self.core.world.time_s
+            self._wall0 = time.monotonic() - t / self.params.speedup
+            self._sim_next_ticks = self._sim_next_scan = self._sim_next_state = t
+            self._last_goal_wall = -1.0
+            self.every(self.params.physics_dt, self.tick_realtime)
+            self.tick_realtime()
+        self.every(0.5, self.repeat_finish)
 
     # ------------------------------------------------------------------ start and finish
     def stamp(self) -> int:
@@ -197,16 +264,7 @@ class SimService(Service):
         self.started = True
         self.publish("event", Event(stamp=self.stamp(), source=self.name, kind="scenario", severity="info",
                                     text=f"scenario {self.scenario.name}", data=scenario_event_data(self.scenario)))
-        if self.params.lockstep:
-            self.every(0.05, self.check_lockstep_timeout)
-            self.sense()
-        else:
-            self._wall0 = time.monotonic()
-            self._sim_next_ticks = self._sim_next_scan = self._sim_next_state = 0.0
-            self._last_goal_wall = -1.0
-            self.every(self.params.physics_dt, self.tick_realtime)
-            self.tick_realtime()
-        self.every(0.5, self.repeat_finish)
+        self._begin()
 
     def finish(self, reason: str) -> None:
         if self.finished_reason is not None:
@@ -214,6 +272,7 @@ class SimService(Service):
         self.finished_reason = reason
         with self.world_lock:
             self.core.wheels = (0.0, 0.0)
+        self._save()
         self.repeat_finish()
 
     def repeat_finish(self) -> None:
@@ -242,6 +301,7 @@ class SimService(Service):
         self.awaiting_scan = scan.stamp
         self.await_since = time.monotonic()
         self.publish("sim/scan", scan)
+        self._save()
 
     def lockstep_step(self) -> None:
         self.awaiting_scan = None
@@ -269,8 +329,27 @@ class SimService(Service):
             return
         with self.world_lock:
             reason = self._step_realtime()
+            self._controller_timeout()
         if reason is not None:
             self.finish(reason)
+        elif self._ticks_due:
+            self._save()  # with every encoder sample: what the odometry saw is what a restart resumes
+
+    def _controller_timeout(self) -> None:
+        """The simulated controller's own stop: wheels to zero after wheel_timeout_s of silence."""
+        if self.core.wheels == (0.0, 0.0) or self._last_cmd_mono is None or self.devices is not None:
+            return  # (the emulated controller has its own auto-stop, set to the same time)
+        silence = time.monotonic() - self._last_cmd_mono
+        if silence <= self.params.wheel_timeout_s:
+            return
+        left, right = self.core.wheels
+        self.core.wheels = (0.0, 0.0)
+        self.wheel_timeouts += 1
+        self.publish("event", Event(
+            stamp=self.stamp(), source=self.name, kind="wheel_timeout", severity="warning",
+            text=f"no wheel command for {silence * 1e3:.0f} ms: the controller stopped the wheels",
+            data={"silence_ms": silence * 1e3, "timeout_ms": self.params.wheel_timeout_s * 1e3,
+                  "last_command_stamp": self._last_cmd_stamp, "left": float(left), "right": float(right)}))
 
     def _step_realtime(self) -> str | None:
         """Advance the world to the wall clock and publish what falls due; the run's end reason, if any."""
@@ -285,6 +364,7 @@ class SimService(Service):
         t = core.world.time_s
         stamp = self.stamp()
         sensors = self.devices is None  # else the emulated devices carry the ticks and the scans
+        self._ticks_due = t >= self._sim_next_ticks
         if t >= self._sim_next_ticks:
             if sensors:
                 self.publish("sim/wheel_ticks", core.ticks_msg(stamp))
@@ -307,6 +387,8 @@ class SimService(Service):
     # ------------------------------------------------------------------ commands
     def on_wheel_cmd(self, cmd: WheelCmd) -> None:
         self.commands += 1
+        self._last_cmd_mono = time.monotonic()
+        self._last_cmd_stamp = cmd.stamp
         if self.finished_reason is not None:
             return
         self.core.wheels = (cmd.left, cmd.right)
@@ -323,7 +405,8 @@ class SimService(Service):
         s = self.core.summary()
         extra = {"sim_time_s": s["sim_time_s"], "collisions": s["collisions"], "started": self.started,
                  "finished": self.finished_reason or "", "lockstep_timeouts": self.lockstep_timeouts,
-                 "commands": self.commands}
+                 "commands": self.commands, "wheel_timeouts": self.wheel_timeouts,
+                 "resumed_from_s": -1.0 if self.resumed_from is None else self.resumed_from}
         if self.devices is not None:
             extra.update(self.devices.health())
         return extra

@@ -21,7 +21,7 @@ from antnav.services.sim.raycast import (
     geometry_from_shapes,
     signed_distance,
 )
-from antnav.services.sim.scenario import Scenario
+from antnav.services.sim.scenario import Scenario, ScenarioError
 
 # The motion of one step is checked for collisions at sub-steps of at most this
 # fraction of the robot radius, so that a fast robot cannot tunnel through a thin wall.
@@ -83,6 +83,28 @@ class World:
         self._beam_angles = rel.astype(np.float64)
 
     # ------------------------------------------------------------------ state
+    def snapshot(self) -> dict:
+        """Everything that evolves, as plain data (JSON-able): a restarted simulator `restore`s it
+        and the run goes on where it was, encoder counts included (docs/stack.md, restarts)."""
+        return {"x": self._x, "y": self._y, "yaw": self._yaw, "time_s": self.time_s,
+                "w": [float(v) for v in self._w], "ticks": [float(v) for v in self._ticks],
+                "v": self._v, "omega": self._omega, "collisions": self.collisions, "events": list(self.events),
+                "in_contact": self._in_contact, "distance_travelled": self.distance_travelled,
+                "rng": self._rng.bit_generator.state}
+
+    def restore(self, state: dict) -> None:
+        """Continue from a `snapshot` of a world of the same scenario."""
+        self._x, self._y, self._yaw = float(state["x"]), float(state["y"]), float(state["yaw"])
+        self.time_s = float(state["time_s"])
+        self._w = np.asarray(state["w"], dtype=float).reshape(2)
+        self._ticks = np.asarray(state["ticks"], dtype=float).reshape(2)
+        self._v, self._omega = float(state["v"]), float(state["omega"])
+        self.collisions = int(state["collisions"])
+        self.events = list(state["events"])
+        self._in_contact = bool(state["in_contact"])
+        self.distance_travelled = float(state["distance_travelled"])
+        self._rng.bit_generator.state = state["rng"]
+
     @property
     def pose(self) -> tuple[float, float, float]:
         """Ground-truth ``(x, y, yaw)`` in the world frame."""
@@ -275,3 +297,22 @@ class World:
         if lidar.dropout > 0.0:
             r = np.where(self._rng.random(r.shape) < lidar.dropout, np.nan, r)
         return r.astype(np.float32)
+
+
+def check_placement(scenario: Scenario) -> None:
+    """The start and the goal must be places the robot can be: inside a map's extent, the
+    robot's disc at the start clear of every obstacle (moving ones at time 0), the goal point
+    not inside an obstacle. Raises ScenarioError naming which."""
+    world = World(scenario)
+    for what, x, y in (("start", scenario.start.x, scenario.start.y), ("goal", scenario.goal.x, scenario.goal.y)):
+        if scenario.map is not None:
+            m = scenario.map
+            half = m.cell_size / 2.0
+            w, h = m.grid.width * m.cell_size - half, m.grid.height * m.cell_size - half
+            if not (-half <= x <= w and -half <= y <= h):
+                raise ScenarioError(f"{what}: ({x:g}, {y:g}) is outside the map ({-half:g}..{w:g}, {-half:g}..{h:g} m)")
+        gap = world.clearance(x, y, 0.0)
+        if what == "start" and gap < 0.0:
+            raise ScenarioError(f"start: the robot at ({x:g}, {y:g}) overlaps an obstacle by {-gap:.3f} m")
+        if what == "goal" and gap + scenario.robot.radius < 0.0:
+            raise ScenarioError(f"goal: ({x:g}, {y:g}) is inside an obstacle")

@@ -76,12 +76,15 @@ class SimDevices:
     """
 
     def __init__(self, scenario: Scenario, world: Callable[[], object], on_wheels: Callable[[float, float], None],
-                 lock: threading.Lock, device_dir: str):
+                 lock: threading.Lock, device_dir: str, auto_stop_s: float = 2.0):
         self.paths = device_paths(device_dir)
         os.makedirs(device_dir, exist_ok=True)
         self._world, self._on_wheels, self._lock = world, on_wheels, lock
         lidar_params = RplidarEmulatorParams(scan_rate_hz=scenario.lidar.rate_hz)
-        motor_params = MotorEmulatorParams(ticks_per_rev=float(scenario.robot.ticks_per_rev), pid_rate_hz=PID_RATE_HZ)
+        # auto_stop_s: the firmware's AUTO_STOP_INTERVAL (2 s by default; the simulator sets its
+        # wheel timeout, so the emulated controller stops the wheels on its own as quickly)
+        motor_params = MotorEmulatorParams(ticks_per_rev=float(scenario.robot.ticks_per_rev), pid_rate_hz=PID_RATE_HZ,
+                                           auto_stop_s=auto_stop_s)
         self.lidar = RplidarEmulator(lidar_params, self._ranges, link=self.paths.lidar)
         self.motor = MotorEmulator(motor_params, wheel_sink=self._wheels, encoder_source=self._ticks,
                                    link=self.paths.motor)
