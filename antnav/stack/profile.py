@@ -74,7 +74,7 @@ def sim_profile(scenario: Scenario, planner: str, lockstep: bool, seed: int, rec
     for name, block in params.items():
         services[name] = {"host": "robot" if name in ("lidar", "motor", "odometry", "sim") else "laptop",
                           "params": block, "args": clock + (["--seed", str(seed)] if name == "planner" else [])}
-    services["recorder"] = {"host": "laptop", "params": {"path": record_path}, "restart": False}
+    services["recorder"] = {"host": "laptop", "params": {"path": record_path}, "restart": True}
     return {"robot": robot_name,
             "zenoh": {"router": f"tcp/127.0.0.1:{port}", "listen": "tcp/127.0.0.1:0", "multicast": False},
             "restart": {"enabled": True, "backoff_s": 0.5, "max_backoff_s": 4.0, "max_restarts": 5},

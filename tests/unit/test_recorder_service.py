@@ -29,7 +29,7 @@ def wait_written(rec: Recorder, n: int, timeout_s: float = 5.0) -> None:
 def test_records_the_robot_prefix_only_and_skips_shell_keys(tmp_path, capsys):
     path = str(tmp_path / "mem.mcap")
     bus = MemoryBus()
-    cfg = ServiceConfig(service="recorder", robot="r1", params={"path": path, "flush_period": 0.1, "note": "x"})
+    cfg = ServiceConfig(service="recorder", robot="r1", params={"path": path, "flush_period": 0.1, "queue": 5000})
     rec, _ = memory_service(Recorder, bus, cfg)
     pub = bus.transport()
     for i in range(50):
@@ -44,15 +44,17 @@ def test_records_the_robot_prefix_only_and_skips_shell_keys(tmp_path, capsys):
     assert health.extra["received"] == 53 and health.extra["skipped"] == 1 and health.extra["dropped"] == 0
     rec.teardown()
     extra = rec.health_extra()
-    assert extra["received"] == 53 and extra["written"] == 52 and extra["unknown"] == 1 and extra["dropped"] == 0
-    assert "received 53, written 52, dropped 0, unknown 1" in capsys.readouterr().out
+    # besides the 52 payloads: the recorder's own parameters, asked for when it came alive
+    assert extra["params_written"] == 1
+    assert extra["received"] == 53 and extra["written"] == 53 and extra["unknown"] == 1 and extra["dropped"] == 0
+    assert "received 53, written 53, dropped 0, unknown 1" in capsys.readouterr().out
     info = describe(path)
     counts = {(c["topic"], c["schema"]): c["count"] for c in info["channels"]}
     assert counts == {("antnav/r1/scan", "antnav.Scan"): 50, ("antnav/r1/sim/lidar", "antnav.Scan"): 1,
-                      ("antnav/r1/event", "antnav.Unknown"): 1}
+                      ("antnav/r1/event", "antnav.Unknown"): 1, ("antnav/r1/event", "antnav.Event"): 1}
     meta = info["metadata"]["antnav"]
     assert meta["robot"] == "r1"
-    assert json.loads(meta["params"])["note"] == "x"
+    assert json.loads(meta["params"])["queue"] == 5000
     for key in ("antnav_version", "python_version", "zenoh_version", "mcap_version", "start_time_ns"):
         assert meta[key]
     with open(path, "rb") as fh:
@@ -73,9 +75,9 @@ def test_overflow_is_counted_never_silent(tmp_path, capsys):
     rec.start_in_memory()  # the writer thread starts and empties the queue
     wait_written(rec, 10)
     rec.teardown()
-    assert rec.written == 10
+    assert rec.written == 10 + rec.params_written  # (its own parameters, asked for when it came alive)
     assert "dropped 5" in capsys.readouterr().out
-    assert describe(path)["message_count"] == 10
+    assert describe(path)["message_count"] == rec.written
 
 
 def test_profile_file_is_stored_in_metadata(tmp_path):
