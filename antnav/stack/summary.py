@@ -3,25 +3,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from antnav.messages import decode_any
-from antnav.messages.codec import MessageError
-from antnav.services.runtime.mcapfile import iter_messages
+from antnav.services.runtime.mcapfile import ReadStats, iter_decoded
 
 
-def read_run(path: str, robot: str) -> dict:
-    """Messages of interest from a recording, decoded, with their log times (ns)."""
-    prefix = f"antnav/{robot}/"
+def read_run(path: str, robot: str, stats: ReadStats | None = None) -> dict:
+    """Messages of interest from a recording (every part of a split one), decoded with the type
+    each topic carries, with their log times (ns); what does not decode is counted in `stats`."""
     wanted = {"scan", "cmd_vel", "sim/state", "event", "path", "subgoal", "grid"}
     out: dict[str, list] = {t: [] for t in wanted}
-    for channel, message in iter_messages(path):
-        topic = channel.topic[len(prefix):] if channel.topic.startswith(prefix) else None
-        if topic not in wanted:
-            continue
-        try:
-            msg = decode_any(message.data)
-        except MessageError:
-            continue
-        out[topic].append((message.log_time, msg))
+    for topic, log_time, msg in iter_decoded(path, robot, wanted, stats):
+        out[topic].append((log_time, msg))
     return out
 
 
@@ -36,7 +27,8 @@ def latencies_ms(run: dict) -> np.ndarray:
 
 
 def run_summary(path: str, robot: str) -> dict:
-    run = read_run(path, robot)
+    stats = ReadStats()
+    run = read_run(path, robot, stats)
     finished = [msg for _t, msg in run["event"] if msg.kind == "run_finished"]
     finished_at = [t for t, msg in run["event"] if msg.kind == "run_finished"]
     collisions = [msg for _t, msg in run["event"] if msg.kind == "collision"]
@@ -46,7 +38,8 @@ def run_summary(path: str, robot: str) -> dict:
     last = states[-1] if states else None
     # the run proper: first scan to the first end-of-run event (start-up excluded)
     run_wall = (finished_at[0] - run["scan"][0][0]) / 1e9 if finished_at and run["scan"] else None
-    sim_time = float(data.get("sim_time_s", (last.stamp / 1e9) if last else 0.0))
+    # without an end-of-run event, the span of the ground truth (real-time stamps are wall time)
+    sim_time = float(data.get("sim_time_s", ((last.stamp - states[0].stamp) / 1e9) if last else 0.0))
     return {
         "run_wall_s": run_wall,
         "speedup": sim_time / run_wall if run_wall else None,
@@ -60,4 +53,6 @@ def run_summary(path: str, robot: str) -> dict:
         "scan_to_cmd_ms_p50": float(np.percentile(lat, 50)) if lat.size else None,
         "scan_to_cmd_ms_p99": float(np.percentile(lat, 99)) if lat.size else None,
         "plan_failures": sum(1 for _t, p in run["path"] if p.status != "ok"),
+        "recording_parts": len(stats.parts),
+        "undecodable": sum(stats.undecodable.values()),
     }

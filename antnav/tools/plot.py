@@ -13,9 +13,7 @@ import tempfile
 
 import numpy as np
 
-from antnav.messages import decode_any
-from antnav.messages.codec import MessageError
-from antnav.services.runtime.mcapfile import iter_messages
+from antnav.services.runtime.mcapfile import McapFileError, ReadStats, iter_decoded, iter_messages
 
 
 class PlotError(ValueError):
@@ -31,22 +29,15 @@ def robots_in(path: str) -> list[str]:
     return sorted(robots)
 
 
-def load_run(path: str, robot: str | None):
+def load_run(path: str, robot: str | None, stats: ReadStats | None = None):
     if robot is None:
         found = robots_in(path)
         if not found:
             raise PlotError(f"{path}: no antnav topics in this recording")
         robot = found[0]
-    prefix = f"antnav/{robot}/"
     run: dict[str, list] = {}
-    for channel, message in iter_messages(path):
-        if not channel.topic.startswith(prefix):
-            continue
-        try:
-            msg = decode_any(message.data)
-        except MessageError:
-            continue
-        run.setdefault(channel.topic[len(prefix):], []).append((message.log_time, msg))
+    for topic, log_time, msg in iter_decoded(path, robot, stats=stats):  # what does not decode is counted
+        run.setdefault(topic, []).append((log_time, msg))
     return robot, run
 
 
@@ -70,20 +61,24 @@ def scenario_from_run(run: dict):
                 return load_scenario(scen_path)
             except Exception:
                 pass
-        if data.get("source") and os.path.isfile(str(data["source"])):
-            return load_scenario(str(data["source"]))
-        return load_scenario(str(data.get("name")))
+        try:
+            if data.get("source") and os.path.isfile(str(data["source"])):
+                return load_scenario(str(data["source"]))
+            return load_scenario(str(data.get("name")))
+        except ValueError:  # a scenario this installation cannot load: draw without the map
+            return None
     return None
 
 
-def plot_recording(path: str, out: str, robot: str | None = None, every_s: float = 2.0) -> str:
+def plot_recording(path: str, out: str, robot: str | None = None, every_s: float = 2.0,
+                   stats: ReadStats | None = None) -> str:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.patches import Circle as CirclePatch
 
-    robot, run = load_run(path, robot)
+    robot, run = load_run(path, robot, stats)
     states = [m for _t, m in run.get("sim/state", [])]
     odoms = [m for _t, m in run.get("odom", [])]
     if not states and not odoms:
@@ -199,13 +194,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--every", type=float, default=2.0, help="seconds between drawn sub-paths")
     args = parser.parse_args(argv)
     out = args.out or os.path.splitext(args.recording)[0] + ".png"
+    stats = ReadStats()
     try:
-        plot_recording(args.recording, out, args.robot, args.every)
+        plot_recording(args.recording, out, args.robot, args.every, stats)
+    except McapFileError as exc:
+        print(f"antnav plot: {exc}", file=sys.stderr)
+        return 2
     except (PlotError, OSError) as exc:
         print(f"antnav plot: {exc}", file=sys.stderr)
         return 1
     print(out)
-    return 0
+    if stats.problem_line():  # drawn from what could be read; say what could not
+        print(f"antnav plot: {args.recording}: {stats.problem_line()}", file=sys.stderr)
+    return 1 if stats.damaged else 0
 
 
 if __name__ == "__main__":

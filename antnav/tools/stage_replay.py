@@ -2,8 +2,9 @@
 
 The stage's algorithm runs in this process on the inputs it received in the recording, matched
 through the source stamps each output carries (a Grid names its Scan and Odometry, a SubGoal its
-Grid, a Path its SubGoal), with the parameters recorded in the file's metadata (the launch
-profile), optionally overridden with --param KEY=VALUE or --profile FILE. Every output is
+Grid, a Path its SubGoal), with the parameters the stage's service announced into the recording
+(an Event "params"; else the launch profile in the file's metadata), optionally overridden with
+--param KEY=VALUE or --profile FILE. Every output is
 compared with the recorded one, field by field; the command prints matches and mismatches (with
 the first difference) and exits 0 only if every output matched.
 """
@@ -18,10 +19,8 @@ from typing import Any, Iterable
 import numpy as np
 import yaml
 
-from antnav.messages import decode_any
-from antnav.messages.codec import MessageError
 from antnav.services.runtime.config import ConfigError, parse_param
-from antnav.services.runtime.mcapfile import iter_messages, read_metadata, read_summary
+from antnav.services.runtime.mcapfile import McapFileError, iter_decoded, read_metadata
 
 STAGES = ("perception", "subgoal", "planner")
 # Fields that measure the machine, not the algorithm.
@@ -56,43 +55,28 @@ def first_difference(a, b, ignore: Iterable[str] = ()) -> str | None:
 
 
 def load_recording(path: str) -> tuple[dict[str, list], dict]:
-    """Decoded messages by topic (robot part stripped), in log-time order, and the antnav metadata."""
-    if read_summary(path) is None:
-        raise ReplayError(f"{path}: no summary (was the writer killed?); run `antnav recover` on it first")
-    meta = read_metadata(path, read_summary(path)).get("antnav", {})
-    robot = meta.get("robot")
+    """Decoded messages by topic (robot part stripped), in log-time order, and the antnav metadata;
+    every part of a split recording, payloads that do not decode with the contract skipped."""
+    meta = read_metadata(path).get("antnav", {})
     by_topic: dict[str, list] = {}
-    for channel, message in iter_messages(path):
-        parts = channel.topic.split("/", 2)
-        if len(parts) < 3 or parts[0] != "antnav" or (robot and parts[1] != robot):
-            continue
-        try:
-            msg = decode_any(message.data)
-        except MessageError:
-            continue
-        by_topic.setdefault(parts[2], []).append((message.log_time, msg))
+    for topic, log_time, msg in iter_decoded(path, meta.get("robot") or None):
+        by_topic.setdefault(topic, []).append((log_time, msg))
     return by_topic, meta
 
 
-def stage_config(meta: dict, stage: str, profile_path: str | None, overrides: list[str]) -> tuple[dict, int]:
-    """The stage's parameter block and seed, from the recorded profile (or another), with overrides."""
-    if profile_path:
-        with open(profile_path, encoding="utf-8") as fh:
-            profile = yaml.safe_load(fh) or {}
-    else:
-        profile = yaml.safe_load(meta.get("profile") or "") or {}
-    entry = ((profile.get("services") or {}).get(stage)) or {}
-    params = dict(entry.get("params") or {})
-    args = [str(a) for a in entry.get("args") or []]
-    seed = int(args[args.index("--seed") + 1]) if "--seed" in args else 0
-    for text in overrides:
-        key, value = parse_param(text)
-        node = params
-        *heads, last = key.split(".")
-        for h in heads:  # dotted keys reach into sub-blocks, e.g. follower.v_max
-            node = node.setdefault(h, {})
-        node[last] = value
-    return params, seed
+def recorded_params(rec: dict, stage: str) -> tuple[dict, int] | None:
+    """The stage's parameter block and seed as its service announced them into the recording
+    (the first Event "params" from it), or None when the recording has none."""
+    for _t, ev in rec.get("event", []):
+        if ev.kind == "params" and ev.source == stage and isinstance(ev.data.get("params"), str):
+            try:
+                params = json.loads(ev.data["params"])
+                seed = int(ev.data.get("seed", 0))
+            except (ValueError, TypeError):
+                continue
+            if isinstance(params, dict):
+                return params, seed
+    return None
 
 
 def by_stamp(items: list) -> dict[int, Any]:
@@ -157,7 +141,7 @@ def run_stage(path: str, stage: str, profile: str | None = None, overrides: list
     if stage not in STAGES:
         raise ReplayError(f"--stage: {stage!r} is not one of {', '.join(STAGES)}")
     rec, meta = load_recording(path)
-    params, seed = stage_config(meta, stage, profile, overrides or [])
+    params, seed = stage_config(meta, stage, profile, overrides or [], recorded_params(rec, stage))
     report = {"stage": stage, "recording": path, "outputs": 0, "matches": 0, "mismatches": 0, "unmatched_inputs": 0,
               "first_mismatch": None, "params": params}
     for recorded, replayed, missing in REPLAYS[stage](rec, params, seed):
@@ -189,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         report = run_stage(args.recording, args.stage, args.profile, args.param)
-    except (ReplayError, ConfigError, OSError) as exc:
+    except (ReplayError, ConfigError, McapFileError, OSError, yaml.YAMLError) as exc:
         print(f"antnav replay: {exc}", file=sys.stderr)
         return 2
     if args.json:
