@@ -25,6 +25,7 @@ from antnav.messages import Health, MessageError
 from antnav.services.runtime.config import ConfigError, ServiceConfig
 from antnav.services.runtime.transport import ZenohTransport
 
+from .check import check_profile
 from .profile import Profile, ServiceEntry, parse_profile
 
 
@@ -202,6 +203,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         profile = parse_profile(args.profile)
+        check_profile(profile, args.host)  # everything checked before anything starts
     except ConfigError as exc:
         print(f"antnav launch: {exc}", file=sys.stderr)
         return 2

@@ -27,6 +27,7 @@ from antnav.services.runtime.config import ServiceConfig
 from antnav.services.runtime.transport import ZenohTransport
 from antnav.services.sim.scenario import ScenarioError, load_scenario
 
+from .check import check_sim_run
 from .profile import sim_profile
 from .summary import run_summary
 
@@ -229,6 +230,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     args.record = args.record or f"antnav-{scenario.name}.mcap"
     args.plot = None if args.no_plot else (args.plot or f"antnav-{scenario.name}.png")
+    if code := check_sim_run(args, scenario):  # everything checked before anything starts
+        return code
     summary = run(args)
     print(json.dumps(summary, default=str) if args.json else render(summary))
     return 0 if summary.get("reached") and summary.get("collisions", 1) == 0 else 1
