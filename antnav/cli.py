@@ -5,6 +5,7 @@ Sub-commands are imported lazily so `antnav status` does not pay for numba or ma
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 
 # sub-command -> (module, function, one-line help)
@@ -70,10 +71,42 @@ def main(argv: list[str] | None = None) -> int:
         print(f"antnav: unknown command {name!r}\n\n{_usage()}", file=sys.stderr)
         return 2
     module, func, _ = COMMANDS[name]
+    return _guarded(name, lambda: _call(module, func, rest))
+
+
+def _guarded(name: str, run) -> int:
+    """Run a command so that an error is one line on stderr and an exit code, never a traceback:
+    a bad argument (argparse's message without its usage block) or bad input (a typed error of
+    the tools: missing, unreadable or damaged file, a configuration that cannot be used) -> 2, a
+    closed pipe (`antnav info F | head`) -> 141 as for SIGPIPE, anything else -> 1 (with
+    ANTNAV_TRACEBACK=1 the traceback is shown)."""
+    import argparse
+
+    def one_line_error(parser, message):
+        parser.exit(2, f"{parser.prog}: error: {message} (see {parser.prog} --help)\n")
+
+    argparse.ArgumentParser.error = one_line_error
     try:
-        return _call(module, func, rest)
+        return run()
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        devnull = os.open(os.devnull, os.O_WRONLY)  # the interpreter's last flush must not fail again
+        os.dup2(devnull, sys.stdout.fileno())
+        print(f"antnav {name}: output closed early (broken pipe)", file=sys.stderr)
+        return 141
+    except (OSError, ValueError, RuntimeError) as exc:  # the tools' typed errors all derive from these
+        if os.environ.get("ANTNAV_TRACEBACK"):
+            raise
+        text = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        print(f"antnav {name}: {text}", file=sys.stderr)
+        return 2
+    except Exception as exc:
+        if os.environ.get("ANTNAV_TRACEBACK"):
+            raise
+        print(f"antnav {name}: internal error: {type(exc).__name__}: {exc} (ANTNAV_TRACEBACK=1 shows where)",
+              file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":
