@@ -11,7 +11,8 @@ on two threads at once. A message of an ordinary input that arrives while the se
 (nothing running, nothing queued) is handled at once on the thread that delivered it: waking the
 loop thread would add a thread hand-off to every hop. Anything else is queued for the loop thread:
 messages that arrive while the service is busy, the newest-only inputs (so that a backlog
-collapses to its newest message), posted calls and timers. Zenoh's network threads never run
+collapses to its newest message; their payloads are decoded on arrival, so that garbage never
+takes the place of a good message), posted calls and timers. Zenoh's network threads never run
 service code (the transport delivers on zenoh-python's own callback threads).
 
 Nothing an input carries can stop a service: any exception while decoding or handling one
@@ -85,6 +86,8 @@ class _Input:
     check_age: bool
     latest_only: bool
     dispatch: Callable[[bytes], None] | None = None  # the work of one arrival (Service._dispatcher)
+    decode: Callable[[bytes], Any] | None = None  # payload -> message, or None (refused and counted)
+    deliver: Callable[[Any], None] | None = None  # the work of one decoded message
 
 
 class Service:
@@ -151,17 +154,23 @@ class Service:
 
         check_age: refuse messages whose stamp is older than --max-age (counted as stale drops).
         latest_only: when inputs queue up, keep only the newest (older ones counted as superseded).
+            Such a payload is decoded on arrival, so that one that does not decode never
+            supersedes a good one (a stranger's garbage must not suppress the robot's inputs).
         """
         inp = self._inputs[topic] = _Input(topic, msg_type, handler, check_age, latest_only)
         inp.dispatch = dispatch = self._dispatcher(inp)
+        decode = inp.decode
         self.msgs_in.setdefault(topic, 0)
         work = self._shell_lock
 
         def on_sample(payload: bytes, topic=topic, latest=latest_only):
             if latest:
+                msg = decode(payload)
+                if msg is None:
+                    return
                 with self._latest_lock:
                     had = topic in self._latest
-                    self._latest[topic] = payload
+                    self._latest[topic] = msg
                 if had:
                     self.superseded += 1  # the token already queued delivers this newer one
                     return
@@ -318,26 +327,29 @@ class Service:
 
     def _dispatcher(self, inp: _Input) -> Callable[[bytes], None]:
         """The work of one arrival of `inp`, with what it needs bound once: decode, refuse if
-        stale, handle; the counting and timing come after the handler, off the message's path."""
+        stale, handle; the counting and timing come after the handler, off the message's path.
+        Also sets inp.decode and inp.deliver, the two halves."""
         topic, decode, handler, check_age = inp.topic, inp.msg_type.decode, inp.handler, inp.check_age
         perf = time.perf_counter
-
         streaks = self._streaks
 
-        def dispatch(payload: bytes) -> None:
+        def decode_one(payload: bytes):
             try:
                 msg = decode(payload)
                 stamp = msg.stamp
                 if stamp > self._newest_stamp:
                     self._newest_stamp = stamp
+                return msg
             except Exception as exc:  # MessageError, or anything else a decoder lets through
                 self.decode_errors += 1
                 kind = exc.kind if isinstance(exc, MessageError) else type(exc).__name__
                 self._count_error(topic, kind)
                 self.log(logging.WARNING, f"decode:{topic}:{kind}",
                          f"{self.name}: dropped a bad {topic} message: {exc!r:.300}")
-                return
-            if check_age and self.config.max_age_s > 0 and self._refuse_stale(topic, stamp):
+                return None
+
+        def deliver(msg) -> None:
+            if check_age and self.config.max_age_s > 0 and self._refuse_stale(topic, msg.stamp):
                 return
             t0 = perf()
             try:
@@ -359,6 +371,12 @@ class Service:
                 self.max_proc_ms = ms
             self._proc_ms.append(ms)
 
+        def dispatch(payload: bytes) -> None:
+            msg = decode_one(payload)
+            if msg is not None:
+                deliver(msg)
+
+        inp.decode, inp.deliver = decode_one, deliver
         return dispatch
 
     def _refuse_stale(self, topic: str, stamp: int) -> bool:
@@ -381,8 +399,8 @@ class Service:
                 self._inputs[topic].dispatch(content)
             elif kind == "latest":
                 with self._latest_lock:
-                    payload = self._latest.pop(topic)
-                self._inputs[topic].dispatch(payload)
+                    msg = self._latest.pop(topic)
+                self._inputs[topic].deliver(msg)
             elif kind == "call":
                 content()
         except Exception as exc:

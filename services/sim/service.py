@@ -191,6 +191,7 @@ class SimService(Service):
         self.subscribe("sim/wheel_cmd", WheelCmd, self.on_wheel_cmd, check_age=False)
         self._t_ready = None
         self.resumed_from: float | None = None  # simulated time of the checkpoint resumed from
+        self._ticks_due = False
         # The emulated devices read and drive the world from their own threads.
         self.world_lock = threading.Lock()
         self.devices = None
@@ -392,7 +393,11 @@ class SimService(Service):
         if self.finished_reason is not None:
             return
         self.core.wheels = (cmd.left, cmd.right)
-        if self.params.lockstep and self.awaiting_scan is not None and cmd.scan_stamp == self.awaiting_scan:
+        # only a command that executes a cmd_vel answers a scan ("follow"): the motor's zero at
+        # start, its deadline stop and its shutdown carry scan stamp 0, which is also the stamp of
+        # the first scan of a lockstep run
+        if (self.params.lockstep and self.awaiting_scan is not None and cmd.scan_stamp == self.awaiting_scan
+                and cmd.reason == "follow"):
             self.lockstep_step()
 
     def on_device_wheels(self, left: float, right: float) -> None:
