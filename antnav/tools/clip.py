@@ -25,7 +25,7 @@ def clip(src: str, dst: str, start_s: float = 0.0, end_s: float | None = None, t
 
     if os.path.abspath(src) == os.path.abspath(dst):
         raise McapFileError("IN and OUT must be different files")
-    meta = read_metadata(src)
+    meta = read_metadata(src, stats=stats)
     t0 = None
     kept = 0
     seen = 0
@@ -71,8 +71,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"antnav clip: {exc}", file=sys.stderr)
         return 2
     print(f"{n} messages -> {args.dst}")
+    if stats.problem_line():  # damage skipped, or an unfinished input read up to where it ends
+        print(f"antnav clip: {stats.problem_line()}", file=sys.stderr)
     if stats.damaged:
-        print(f"antnav clip: {args.src}: {stats.problem_line()}", file=sys.stderr)
         return 1
     if not n:
         print("antnav clip: no message in the window and topics asked for", file=sys.stderr)

@@ -205,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     print(out)
     if stats.problem_line():  # drawn from what could be read; say what could not
-        print(f"antnav plot: {args.recording}: {stats.problem_line()}", file=sys.stderr)
+        print(f"antnav plot: {stats.problem_line()}", file=sys.stderr)
     return 1 if stats.damaged else 0
 
 

@@ -28,7 +28,7 @@ from antnav.messages.keys import PREFIX, alive_key, check_name
 from antnav.services.runtime.config import ConfigError, add_common_args, config_from_args
 from antnav.services.runtime.transport import keyexpr_matches
 
-from antnav.services.runtime.mcapfile import McapFileError, iter_messages, read_summary
+from antnav.services.runtime.mcapfile import McapFileError, ReadStats, iter_messages, read_summary
 
 
 _READ_AHEAD = 10000  # messages read ahead of their deadline at most
@@ -97,7 +97,7 @@ def file_start_ns(path: str) -> int | None:
     return None
 
 
-def schedule(opts: ReplayOptions) -> Iterator[tuple[int, str, bytes]]:
+def schedule(opts: ReplayOptions, stats: ReadStats | None = None) -> Iterator[tuple[int, str, bytes]]:
     """(log time offset from the first replayed message in ns, key to publish on, payload) in order."""
     first = file_start_ns(opts.path)
     if first is None:
@@ -105,7 +105,7 @@ def schedule(opts: ReplayOptions) -> Iterator[tuple[int, str, bytes]]:
     lo = first + int(round(opts.start_s * 1e9))
     hi = None if opts.end_s is None else first + int(round(opts.end_s * 1e9))
     base = None
-    for channel, message in iter_messages(opts.path):
+    for channel, message in iter_messages(opts.path, stats=stats):
         t = message.log_time
         if t < lo or (hi is not None and t > hi):
             continue
@@ -118,7 +118,7 @@ def schedule(opts: ReplayOptions) -> Iterator[tuple[int, str, bytes]]:
 
 def replay(opts: ReplayOptions, publish: Callable[[str, bytes], None],
            stop: threading.Event | None = None, clock: Callable[[], int] = time.monotonic_ns,
-           sleep: Callable[[float], None] = time.sleep) -> dict:
+           sleep: Callable[[float], None] = time.sleep, stats: ReadStats | None = None) -> dict:
     """Publish the selected messages with the original spacing / rate (or as fast as possible).
 
     Returns counts: messages, passes, elapsed_s, max_late_ms (how far behind a deadline a
@@ -130,7 +130,7 @@ def replay(opts: ReplayOptions, publish: Callable[[str, bytes], None],
     t_start = clock()
     t0 = None
     while not stop.is_set():
-        items = schedule(opts)
+        items = schedule(opts, stats)
         ahead: collections.deque = collections.deque()
         exhausted = False
 
@@ -264,6 +264,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if read_summary(args.file) is None:
         print(f"antnav replay: {args.file} has no summary; replaying its complete chunks in file order "
               f"(run antnav recover for an indexed copy)", file=sys.stderr)
+    stats = ReadStats()
     from antnav.services.runtime.service import tune_interpreter
     from antnav.services.runtime.transport import ZenohTransport
 
@@ -285,13 +286,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             # Everything alive now (modules, the session) stays alive: keep it out of the garbage
             # collector's full passes, which otherwise stall a publish by milliseconds.
             gc.freeze()
-            result = replay(opts, publish, stop=stop)
+            result = replay(opts, publish, stop=stop, stats=stats)
         except (ReplayError, McapFileError) as exc:
             print(f"antnav replay: {exc}", file=sys.stderr)
             return 2
     print(f"replayed {result['messages']} messages in {result['elapsed_s']:.3f} s "
           f"({result['passes']} pass{'es' if result['passes'] != 1 else ''}, "
           f"worst lateness {result['max_late_ms']:.2f} ms)", flush=True)
+    if stats.damaged:  # what could be read was replayed; say what could not
+        print(f"antnav replay: {stats.problem_line()}", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -20,7 +20,7 @@ import numpy as np
 import yaml
 
 from antnav.services.runtime.config import ConfigError, parse_param
-from antnav.services.runtime.mcapfile import McapFileError, iter_decoded, read_metadata
+from antnav.services.runtime.mcapfile import McapFileError, ReadStats, iter_decoded, read_metadata
 
 STAGES = ("perception", "subgoal", "planner")
 # Fields that measure the machine, not the algorithm.
@@ -54,12 +54,12 @@ def first_difference(a, b, ignore: Iterable[str] = ()) -> str | None:
     return None
 
 
-def load_recording(path: str) -> tuple[dict[str, list], dict]:
+def load_recording(path: str, stats: ReadStats | None = None) -> tuple[dict[str, list], dict]:
     """Decoded messages by topic (robot part stripped), in log-time order, and the antnav metadata;
     every part of a split recording, payloads that do not decode with the contract skipped."""
-    meta = read_metadata(path).get("antnav", {})
+    meta = read_metadata(path, stats=stats).get("antnav", {})
     by_topic: dict[str, list] = {}
-    for topic, log_time, msg in iter_decoded(path, meta.get("robot") or None):
+    for topic, log_time, msg in iter_decoded(path, meta.get("robot") or None, stats=stats):
         by_topic.setdefault(topic, []).append((log_time, msg))
     return by_topic, meta
 
@@ -77,6 +77,32 @@ def recorded_params(rec: dict, stage: str) -> tuple[dict, int] | None:
             if isinstance(params, dict):
                 return params, seed
     return None
+
+
+def stage_config(meta: dict, stage: str, profile_path: str | None, overrides: list[str],
+                 recorded: tuple[dict, int] | None = None) -> tuple[dict, int]:
+    """The stage's parameter block and seed: from another profile when given, else as the service
+    announced them into the recording (`recorded`), else from the recorded profile; with overrides."""
+    if recorded is not None and not profile_path:
+        params, seed = dict(recorded[0]), recorded[1]
+    else:
+        if profile_path:
+            with open(profile_path, encoding="utf-8") as fh:
+                profile = yaml.safe_load(fh) or {}
+        else:
+            profile = yaml.safe_load(meta.get("profile") or "") or {}
+        entry = ((profile.get("services") or {}).get(stage)) or {}
+        params = dict(entry.get("params") or {})
+        args = [str(a) for a in entry.get("args") or []]
+        seed = int(args[args.index("--seed") + 1]) if "--seed" in args else 0
+    for text in overrides:
+        key, value = parse_param(text)
+        node = params
+        *heads, last = key.split(".")
+        for h in heads:  # dotted keys reach into sub-blocks, e.g. follower.v_max
+            node = node.setdefault(h, {})
+        node[last] = value
+    return params, seed
 
 
 def by_stamp(items: list) -> dict[int, Any]:
@@ -140,10 +166,11 @@ REPLAYS = {"perception": replay_perception, "subgoal": replay_subgoal, "planner"
 def run_stage(path: str, stage: str, profile: str | None = None, overrides: list[str] | None = None) -> dict:
     if stage not in STAGES:
         raise ReplayError(f"--stage: {stage!r} is not one of {', '.join(STAGES)}")
-    rec, meta = load_recording(path)
+    stats = ReadStats()
+    rec, meta = load_recording(path, stats)
     params, seed = stage_config(meta, stage, profile, overrides or [], recorded_params(rec, stage))
     report = {"stage": stage, "recording": path, "outputs": 0, "matches": 0, "mismatches": 0, "unmatched_inputs": 0,
-              "first_mismatch": None, "params": params}
+              "first_mismatch": None, "params": params, "recording_problem": stats.problem_line()}
     for recorded, replayed, missing in REPLAYS[stage](rec, params, seed):
         report["outputs"] += 1
         if missing:
@@ -176,6 +203,8 @@ def main(argv: list[str] | None = None) -> int:
     except (ReplayError, ConfigError, McapFileError, OSError, yaml.YAMLError) as exc:
         print(f"antnav replay: {exc}", file=sys.stderr)
         return 2
+    if report["recording_problem"]:
+        print(f"antnav replay: {report['recording_problem']}", file=sys.stderr)
     if args.json:
         print(json.dumps(report, default=str))
     else:

@@ -595,14 +595,19 @@ def read_summary(path: str) -> Summary | None:
         fh.close()
 
 
-def read_metadata(path: str, summary: Summary | None = None) -> dict[str, dict[str, str]]:
+def read_metadata(path: str, summary: Summary | None = None, stats: "ReadStats | None" = None
+                  ) -> dict[str, dict[str, str]]:
     """Metadata records by name over every part of a recording (the first one of a name wins:
-    the first part describes how the recording was made)."""
+    the first part describes how the recording was made). A record whose text is damaged is kept
+    with replacement characters, and said in `stats`."""
     out: dict[str, dict[str, str]] = {}
     for part in parts_of(path):
-        for rec in scan_records(part, chunks=False):
+        report = ScanReport(part)
+        for rec in scan_records(part, report, chunks=False):
             if isinstance(rec, Metadata) and rec.name not in out:
                 out[rec.name] = dict(rec.metadata)
+        if stats is not None and report.damaged_records:
+            stats.reports.append(report)
     return out
 
 
@@ -655,8 +660,13 @@ class ReadStats:
         return [r.path for r in self.reports if not r.complete]
 
     def problem_line(self) -> str:
-        """One line on what was wrong with the recording ("" when nothing was)."""
-        bits = [f"{r.path}: {r.damage_text()}" for r in self.reports if r.damaged]
+        """One line on what was wrong with the recording ("" when nothing was): damage, payloads
+        that do not decode, parts that are unfinished (their writer was killed)."""
+        bits = [f"{r.path} is damaged: {r.damage_text()}" for r in self.reports if r.damaged]
+        unfinished = [r for r in self.reports if not r.complete and not r.damaged]
+        if unfinished:
+            bits.append(f"{unfinished[0].path} is unfinished ({len(unfinished)} part(s) without a summary, read "
+                        f"up to where they end: {unfinished[0].stop_reason}; `antnav recover` writes an indexed copy)")
         if self.undecodable:
             total = sum(self.undecodable.values())
             worst = max(self.undecodable, key=self.undecodable.get)

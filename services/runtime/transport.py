@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import threading
+import time
 from typing import Callable, Protocol
 
 from .config import ServiceConfig
@@ -19,6 +20,7 @@ QueryHandler = Callable[[str], bytes]
 
 class Transport(Protocol):
     def publish(self, key: str, payload: bytes) -> None: ...
+    def wait_matched(self, key: str, timeout_s: float = 1.0) -> bool: ...
     def subscribe(self, key_expr: str, callback: SampleCallback, with_key: bool = True) -> object: ...
     def queryable(self, key: str, handler: QueryHandler) -> object: ...
     def query(self, selector: str, timeout_s: float = 1.0) -> list[tuple[str, bytes]]: ...
@@ -83,6 +85,11 @@ class MemoryTransport:
         handle = _Handle(undo)
         self._handles.append(handle)
         return handle
+
+    def wait_matched(self, key: str, timeout_s: float = 1.0) -> bool:
+        """True if a subscriber of `key` is on the bus (the in-memory bus delivers at once)."""
+        with self.bus._lock:
+            return any(keyexpr_matches(pat, key) for pat, _cb in self.bus._subs)
 
     def publish(self, key: str, payload: bytes) -> None:
         with self.bus._lock:
@@ -213,7 +220,7 @@ class ZenohTransport:
     def __exit__(self, *exc):
         self.close()
 
-    def publish(self, key: str, payload: bytes) -> None:
+    def _publisher(self, key: str):
         pub = self._publishers.get(key)
         if pub is None:
             with self._lock:
@@ -223,7 +230,21 @@ class ZenohTransport:
                         key, congestion_control=self._zenoh.CongestionControl.BLOCK
                     )
                     self._publishers[key] = pub
-        pub.put(payload)
+        return pub
+
+    def publish(self, key: str, payload: bytes) -> None:
+        self._publisher(key).put(payload)
+
+    def wait_matched(self, key: str, timeout_s: float = 1.0) -> bool:
+        """Wait until some subscriber matches `key` (at most `timeout_s`): a session that has just
+        opened has no routes yet, and what it publishes first would reach nobody."""
+        pub = self._publisher(key)
+        deadline = time.monotonic() + timeout_s
+        while not pub.matching_status.matching:
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.005)
+        return True
 
     def subscribe(self, key_expr: str, callback: SampleCallback, with_key: bool = True):
         """Deliver each sample as callback(key, payload); with_key=False, as callback(payload) (a

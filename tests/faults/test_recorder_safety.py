@@ -1,0 +1,97 @@
+"""Recording safety: no overwrite unless asked, one recorder per path, a restart goes on in a new part.
+
+Recorders are programs (`antnav record`) on loopback; the test's own session publishes numbered
+scans. A second recorder on the first one's path is refused with one line and exit code 2, and the
+first one's file is intact (every scan, in order, indexed).
+"""
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+
+from antnav.messages import Health, Scan
+from antnav.messages.keys import status_key, topic_key
+from antnav.services.recorder.service import RecorderParams, RecordingLock, first_part_for
+from antnav.services.runtime.mcapfile import iter_messages, parts_of, read_summary
+from antnav.services.runtime.mcapwriter import RecordingError
+from antnav.tools.info import describe
+
+from ..netutil import endpoint, free_port, router, spawn, stop, wait_for
+from .cliutil import assert_one_line_error, run_cli
+
+import pytest
+
+
+def record_cmd(out: str, port: int, robot: str, *extra: str) -> list[str]:
+    return ["record", out, "--robot", robot, "--mode", "peer", "--connect", endpoint(port),
+            "--listen", "tcp/127.0.0.1:0", "--multicast", "off", *extra]
+
+
+def scan(seq: int) -> bytes:
+    return Scan(stamp=time.time_ns(), seq=seq, angle_min=0.0, angle_increment=0.01, range_min=0.1, range_max=8.0,
+                ranges=np.full(360, 1.5, np.float32)).encode()
+
+
+def written(net, robot: str) -> int:
+    for _k, payload in net.query(status_key(robot, "recorder"), timeout_s=1.0):
+        return int(Health.decode(payload).extra.get("written", 0))
+    return 0
+
+
+def test_a_second_recorder_on_the_same_path_is_refused_and_the_first_file_is_intact(tmp_path):
+    import sys
+
+    robot, port = f"lock{os.getpid()}", free_port()
+    out = str(tmp_path / "one.mcap")
+    with router(port, robot) as net:
+        first = spawn([sys.executable, "-m", "antnav.cli", *record_cmd(out, port, robot)],
+                      str(tmp_path / "first.log"))
+        try:
+            assert wait_for(lambda: net.alive(f"antnav/{robot}/alive/recorder"), 60), "the first recorder did not start"
+            for i in range(100):
+                net.publish(topic_key(robot, "scan"), scan(i))
+            second = run_cli(*record_cmd(out, port, robot), timeout=120)
+            assert_one_line_error(second.stderr, second.returncode, 2, "another recorder")
+            for i in range(100, 200):
+                net.publish(topic_key(robot, "scan"), scan(i))
+            assert wait_for(lambda: written(net, robot) >= 200, 60)
+        finally:
+            assert stop(first, timeout=30) == 0
+    assert read_summary(out) is not None
+    seqs = [Scan.decode(m.data).seq for ch, m in iter_messages(out) if ch.topic.endswith("/scan")]
+    assert seqs == list(range(200))
+    assert not os.path.exists(out + ".lock")  # let go at a clean stop
+
+
+def test_an_existing_recording_is_not_overwritten_unless_asked(tmp_path):
+    out = tmp_path / "old.mcap"
+    out.write_bytes(b"an earlier recording")
+    (tmp_path / "old.1.mcap").write_bytes(b"and its second part")
+    port = free_port()
+    res = run_cli(*record_cmd(str(out), port, "ow", "--duration", "1"), timeout=120)
+    assert_one_line_error(res.stderr, res.returncode, 2, "exists")
+    assert out.read_bytes() == b"an earlier recording"
+    res = run_cli(*record_cmd(str(out), port, "ow", "--duration", "1", "--overwrite"), timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert describe(str(out))["indexed"] and not (tmp_path / "old.1.mcap").exists()  # replaced, parts too
+
+
+def test_a_recorder_restarted_in_the_same_launcher_run_goes_on_in_the_next_part(tmp_path):
+    path = str(tmp_path / "run.mcap")
+    params = RecorderParams(path=path)
+    first = RecordingLock(path, "run-A")
+    assert first_part_for(params, first, "run-A") == 0
+    open(path, "wb").write(b"part 0, cut short")  # what a killed recorder leaves
+    os.close(first._fd)  # the process dies: the kernel lets go of the lock, the lock file stays
+    again = RecordingLock(path, "run-A")
+    assert again.previous["session"] == "run-A" and first_part_for(params, again, "run-A") == 1
+    with pytest.raises(RecordingError, match="another recorder"):
+        RecordingLock(path, "run-A")  # held by `again`
+    again.release()
+    other = RecordingLock(path, "run-B")  # another launcher run (or a recorder started by hand)
+    with pytest.raises(RecordingError, match="exists"):
+        first_part_for(params, other, "run-B")
+    other.release()
+    assert parts_of(path) == [path]
