@@ -709,14 +709,15 @@ def _iter_one(path: str, wanted: set[str] | None, stats: ReadStats) -> Iterator[
             yield channel, rec
 
 
-def iter_messages(path: str, topics: Iterable[str] | None = None,
-                  stats: ReadStats | None = None) -> Iterator[tuple[Channel, Message]]:
-    """(channel, message) pairs of every part of the recording `path`, part after part: in
-    log-time order from an indexed, intact file; in file order (which for the recorder's files
-    is receive order) from the readable records of an unfinished or damaged one."""
+def iter_messages(path: str, topics: Iterable[str] | None = None, stats: ReadStats | None = None,
+                  single: bool = False) -> Iterator[tuple[Channel, Message]]:
+    """(channel, message) pairs of every part of the recording `path` (only the file itself with
+    single=True), part after part: in log-time order from an indexed, intact file; in file order
+    (which for the recorder's files is receive order) from the readable records of an unfinished
+    or damaged one."""
     wanted = None if topics is None else set(topics)
     stats = stats if stats is not None else ReadStats()
-    stats.parts = parts_of(path)
+    stats.parts = [path] if single else parts_of(path)
     for part in stats.parts:
         yield from _iter_one(part, wanted, stats)
 

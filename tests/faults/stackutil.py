@@ -7,7 +7,7 @@ import threading
 import time
 from contextlib import contextmanager
 
-from antnav.messages import Event, Health, MessageError, WheelCmd
+from antnav.messages import Event, Health, MessageError, SimState, WheelCmd
 from antnav.services.runtime.mcapfile import expected_type
 from antnav.stack.sim import Stack, connect
 from antnav.services.sim.scenario import load_scenario
@@ -28,7 +28,9 @@ class Watch:
         self.wheel_cmds: list[tuple[float, WheelCmd]] = []
         self.alive_log: list[tuple[float, str, bool]] = []
         self.alive: set[str] = set()
+        self.path_length = 0.0  # distance driven so far, from the simulator's ground truth
         net.subscribe(f"antnav/{robot}/event", self._on_event)
+        net.subscribe(f"antnav/{robot}/sim/state", self._on_state)
         net.subscribe(f"antnav/{robot}/sim/wheel_cmd", self._on_wheel_cmd)
         net.watch_alive(f"antnav/{robot}/alive/*", self._on_alive)
 
@@ -43,6 +45,20 @@ class Watch:
             self.result = dict(ev.data)
             self.finished.set()
 
+    def _on_state(self, _key, payload):
+        try:
+            self.path_length = SimState.decode(payload).path_length
+        except Exception:
+            return
+
+    def driving(self) -> bool:
+        """The last wheel command is recent (0.3 s) and not zero."""
+        with self.lock:
+            if not self.wheel_cmds:
+                return False
+            t, cmd = self.wheel_cmds[-1]
+        return time.monotonic() - t < 0.3 and not (cmd.left == 0.0 and cmd.right == 0.0)
+
     def _on_wheel_cmd(self, _key, payload):
         try:
             cmd = WheelCmd.decode(payload)
@@ -56,19 +72,6 @@ class Watch:
         with self.lock:
             self.alive_log.append((time.monotonic(), name, alive))
             (self.alive.add if alive else self.alive.discard)(name)
-
-    def driving_since(self) -> float | None:
-        """Monotonic time since which every wheel command seen was non-zero (None: stopped now)."""
-        with self.lock:
-            cmds = list(self.wheel_cmds)
-        since = None
-        for t, cmd in reversed(cmds):
-            if cmd.left == 0.0 and cmd.right == 0.0:
-                break
-            since = t
-        if since is None or time.monotonic() - cmds[-1][0] > 0.3:
-            return None
-        return since
 
 
 def health(net, robot: str) -> dict[str, Health]:

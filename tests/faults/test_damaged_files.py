@@ -8,6 +8,8 @@ the middle as a killed writer leaves it (read up to the cut, noted on one line: 
 """
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -108,9 +110,6 @@ def test_republishing_a_damaged_file(files, kind, code):
 
 
 def test_a_closed_pipe_is_one_line_not_a_traceback(files):
-    import subprocess
-    import sys
-
     cmd = f"{sys.executable} -m antnav.cli info {files['flipped']} --json | head -1"
     res = subprocess.run(["bash", "-o", "pipefail", "-c", cmd], capture_output=True, text=True, timeout=120)
     assert "Traceback" not in res.stderr and "Exception ignored" not in res.stderr, res.stderr

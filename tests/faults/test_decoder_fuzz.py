@@ -8,7 +8,6 @@ names the type, the family of the input and the exception, with an example.
 from __future__ import annotations
 
 import math
-import struct
 
 import msgpack
 import numpy as np

@@ -14,7 +14,6 @@ import time
 
 import numpy as np
 
-from antnav.messages import Scan
 from antnav.messages.keys import topic_key
 from antnav.stack.inprocess import run_inprocess
 from antnav.stack.summary import read_run, run_summary

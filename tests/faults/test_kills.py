@@ -1,7 +1,7 @@
 """SIGKILL of every service in turn during one real-time run (tests/faults/kills.yaml).
 
 While the robot drives, each service of the stack is killed outright, one after the other once the
-previous one is back and the robot drives again: planner, perception, subgoal, lidar, sim, odometry,
+previous one is back and the robot has driven on: planner, perception, subgoal, lidar, sim, odometry,
 motor, recorder (the simulator before the two whose restarts cost the odometry some accuracy: while
 the odometry, or the motor that relays the encoder counts, is down, the motion of those moments is
 integrated in one step). The properties are read from what was recorded (the recording is split by
@@ -35,7 +35,7 @@ import time
 
 import numpy as np
 
-from antnav.messages import Event, WheelCmd
+from antnav.messages import WheelCmd
 from antnav.services.runtime.mcapfile import iter_decoded, iter_messages, parts_of
 from antnav.stack.sim import Stack, connect
 from antnav.stack.summary import run_summary
@@ -78,10 +78,13 @@ def test_every_service_killed_in_turn(tmp_path):
         with connect(st.port, ROBOT) as net:
             watch = Watch(net, ROBOT)
             ref = Reference(net)
-            assert wait_until(lambda: watch.driving_since(), 300), "the robot never started"
+            assert wait_until(watch.driving, 300), "the robot never started"
             for name in ORDER:
-                ready = wait_until(lambda: set(SERVICES) <= watch.alive and (watch.driving_since() or 1e18)
-                                   <= time.monotonic() - 1.0, 180, 0.02)
+                # every service back, and the robot driving again: 0.2 m on since the last kill (0.4 m
+                # after the simulator's, to compare its pose with the odometry's)
+                on = watch.path_length + (0.4 if kills and kills[-1]["service"] == "sim" else 0.2)
+                ready = wait_until(lambda: set(SERVICES) <= watch.alive and watch.path_length >= on
+                                   and watch.driving(), 240, 0.02)
                 assert ready, f"not driving with every service alive before killing {name}: {watch.alive}"
                 assert not watch.finished.is_set(), f"the run ended before {name} was killed"
                 child = st.child(name)
@@ -101,7 +104,6 @@ def test_every_service_killed_in_turn(tmp_path):
             result = dict(watch.result)
             with ref.lock:
                 seen = list(ref.seen)
-            ref_start, ref_end = seen[0][0], seen[-1][0]
 
     report = {"kills": []}
     # ---------------------------------------------------------------- the goal, no collision
@@ -141,7 +143,15 @@ def test_every_service_killed_in_turn(tmp_path):
     resumed_at = [e.stamp for e in events if e.kind == "sim_resumed"]
     assert len(resumed_at) == 1
     states = {m.stamp: (m.x, m.y) for _topic, _t, m in iter_decoded(record, ROBOT, ["sim/state"])}
-    odoms = {m.stamp: (m.x, m.y) for _topic, _t, m in iter_decoded(record, ROBOT, ["odom"])}
+    odom = sorted((m.stamp, m.x, m.y) for _topic, _t, m in iter_decoded(record, ROBOT, ["odom"]))
+    odom_t = np.array([o[0] for o in odom], dtype=np.int64)
+    odoms = {}  # the odometry at each ground-truth stamp, between the two samples around it (50 Hz)
+    for stamp in states:
+        i = int(np.searchsorted(odom_t, stamp))
+        if 0 < i < len(odom) and odom_t[i] - odom_t[i - 1] <= 50_000_000:
+            (t0, x0, y0), (t1, x1, y1) = odom[i - 1], odom[i]
+            f = (stamp - t0) / (t1 - t0) if t1 > t0 else 0.0
+            odoms[stamp] = (x0 + f * (x1 - x0), y0 + f * (y1 - y0))
     matched = sorted(s for s in states if s in odoms)
 
     def disagreement(lo: int, hi: int) -> float:
@@ -154,7 +164,7 @@ def test_every_service_killed_in_turn(tmp_path):
         for name, lo, hi in zip(("start",) + tuple(f"after {k['service']}" for k in kills), marks, marks[1:])))
     next_kill = kills[ORDER.index("sim") + 1]["kill_ns"]
     after = [s for s in matched if resumed_at[0] <= s < next_kill]
-    assert len(after) > 20
+    assert len(after) >= 10  # (ground truth at 10 Hz)
     error = disagreement(resumed_at[0], next_kill)
     print(f"pose vs odometry after the sim's restart: at most {error * 100:.1f} cm over {len(after)} samples")
     assert error <= AGREE_M
@@ -163,17 +173,19 @@ def test_every_service_killed_in_turn(tmp_path):
     parts = parts_of(record)
     assert len(parts) == 2, parts
     kill = next(k for k in kills if k["service"] == "recorder")
-    first_part = {(m.log_time, ch.topic) for ch, m in iter_messages(parts[0])}
-    last_in_first = max(t for t, _ in first_part)
-    first_in_second = min(m.log_time for _ch, m in iter_messages(parts[1]))
+    first_times = [m.log_time for _ch, m in iter_messages(parts[0], single=True)]
+    first_in_first, last_in_first = min(first_times), max(first_times)
+    first_in_second = min(m.log_time for _ch, m in iter_messages(parts[1], single=True))
     assert kill["kill_ns"] - last_in_first <= LOST_AT_MOST_S * 1e9
     recorded = {(ch.topic, hashlib.blake2b(m.data, digest_size=12).digest()) for ch, m in iter_messages(record)}
+    skew = 50_000_000  # two subscribers may see one message this far apart
+    seen = [x for x in seen if x[0] > first_in_first + skew]  # (from when the first recorder ran)
     missing = [(t, key) for t, key, digest in seen if (key, digest) not in recorded]
     # what the reference saw and the recording lacks lies between the last message kept before the
     # kill and the first one of the new part: lost with the recorder (at most 1 s) or sent while
-    # none ran
-    assert all(last_in_first < t < first_in_second + 50_000_000 for t, _key in missing), \
-        [t for t, _ in missing if not last_in_first < t < first_in_second + 50_000_000][:5]
+    # none ran (give or take the skew)
+    assert all(last_in_first - skew < t < first_in_second + skew for t, _key in missing), \
+        [t for t, _ in missing if not last_in_first - skew < t < first_in_second + skew][:5]
     lost_s = (kill["kill_ns"] - last_in_first) / 1e9
     gap_s = (first_in_second - kill["kill_ns"]) / 1e9
     print(f"recorder kill: {lost_s:.3f} s of received messages lost, {gap_s:.3f} s with no recorder; "
@@ -188,9 +200,8 @@ def test_every_service_killed_in_turn(tmp_path):
     counts: dict[str, int] = {}
     for row in info["channels"]:
         counts[row["topic"]] = counts.get(row["topic"], 0) + row["count"]
-    window = [(t, key) for t, key, _d in seen if ref_start <= t <= ref_end]
     expect: dict[str, int] = {}
-    for t, key in window:
+    for _t, key, _d in seen:
         expect[key] = expect.get(key, 0) + 1
     for t, key in missing:
         expect[key] -= 1

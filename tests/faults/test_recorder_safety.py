@@ -7,21 +7,21 @@ first one's file is intact (every scan, in order, indexed).
 from __future__ import annotations
 
 import os
+import sys
 import time
 
 import numpy as np
+import pytest
 
 from antnav.messages import Health, Scan
 from antnav.messages.keys import status_key, topic_key
 from antnav.services.recorder.service import RecorderParams, RecordingLock, first_part_for
 from antnav.services.runtime.mcapfile import iter_messages, parts_of, read_summary
-from antnav.services.runtime.mcapwriter import RecordingError
+from antnav.services.runtime.mcapwriter import RecordingError, RecordingWriter, WriterOptions
 from antnav.tools.info import describe
 
 from ..netutil import endpoint, free_port, router, spawn, stop, wait_for
 from .cliutil import assert_one_line_error, run_cli
-
-import pytest
 
 
 def record_cmd(out: str, port: int, robot: str, *extra: str) -> list[str]:
@@ -41,8 +41,6 @@ def written(net, robot: str) -> int:
 
 
 def test_a_second_recorder_on_the_same_path_is_refused_and_the_first_file_is_intact(tmp_path):
-    import sys
-
     robot, port = f"lock{os.getpid()}", free_port()
     out = str(tmp_path / "one.mcap")
     with router(port, robot) as net:
@@ -95,3 +93,20 @@ def test_a_recorder_restarted_in_the_same_launcher_run_goes_on_in_the_next_part(
         first_part_for(params, other, "run-B")
     other.release()
     assert parts_of(path) == [path]
+
+
+def test_a_split_recording_reads_as_one(tmp_path):
+    """run.mcap, run.1.mcap, run.2.mcap ...: info, the readers and the replay schedule see one recording."""
+    from antnav.tools.replay import ReplayOptions, schedule
+
+    path = str(tmp_path / "split.mcap")
+    with RecordingWriter(WriterOptions(path, split_size_bytes=4096)) as w:
+        for i in range(150):
+            w.write("antnav/s/scan", scan(i), 1_000_000_000 + i * 10_000_000)
+    assert len(w.paths) >= 3 and parts_of(path) == w.paths
+    assert [Scan.decode(m.data).seq for _ch, m in iter_messages(path)] == list(range(150))
+    info = describe(path)
+    assert info["message_count"] == 150 and len(info["parts"]) == len(w.paths)
+    assert len(list(schedule(ReplayOptions(path, max_speed=True)))) == 150
+    # a part read on its own is just that part
+    assert sum(1 for _ in iter_messages(w.paths[1], single=True)) < 150

@@ -11,10 +11,9 @@ from __future__ import annotations
 import logging
 
 import msgpack
-import numpy as np
 import pytest
 
-from antnav.messages import CmdVel, Goal, Grid, Health, Odometry, Scan, WheelCmd, WheelTicks
+from antnav.messages import Goal, Grid, Health, Odometry
 from antnav.messages.examples import example_messages
 from antnav.messages.keys import status_key, topic_key
 from antnav.services.runtime import MemoryBus, ServiceConfig, memory_service
