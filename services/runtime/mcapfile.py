@@ -376,18 +376,20 @@ def _chunk_records(chunk: Chunk, channels: set[int], report: ScanReport, offset:
     out: list[McapRecord] = []
     pos, n = 0, len(data)
     skip_from = None
+    t0, t1 = chunk.message_start_time, chunk.message_end_time
     while pos + 9 <= n:
         op, length = _RECORD_HEADER.unpack_from(data, pos)
         end = pos + 9 + length
         rec = None
-        if end <= n and op in (Opcode.MESSAGE, Opcode.CHANNEL, Opcode.SCHEMA):
+        if op == Opcode.MESSAGE and end <= n and length >= _MESSAGE_HEAD.size:  # (most records: inline)
+            cid, seq, log_time, pub_time = _MESSAGE_HEAD.unpack_from(data, pos + 9)
+            if not check_times or (cid in channels and t0 <= log_time <= t1):
+                rec = Message(channel_id=cid, sequence=seq, log_time=log_time, publish_time=pub_time,
+                              data=data[pos + 9 + _MESSAGE_HEAD.size:end])
+        elif end <= n and op in (Opcode.CHANNEL, Opcode.SCHEMA):
             try:
                 rec = _parse(op, data, pos + 9, end)
             except _Bad:
-                rec = None
-            if isinstance(rec, Message) and check_times and not (
-                    rec.channel_id in channels
-                    and chunk.message_start_time <= rec.log_time <= chunk.message_end_time):
                 rec = None
         elif end <= n and intact:
             pos = end  # a record type that chunks may hold but readers do not need
@@ -677,15 +679,19 @@ class ReadStats:
 
 def _iter_one(path: str, wanted: set[str] | None, stats: ReadStats) -> Iterator[tuple[Channel, Message]]:
     summary = read_summary(path)
-    yielded: set[tuple[str, int, int]] = set()
+    # what the index gave before a damaged chunk stopped it: everything before `last` (it reads in
+    # log-time order, and opens a chunk only when its first time comes), and these at `last`
+    last, at_last = None, set()
     if summary is not None:
         fh = _open(path)
         try:
             fh.seek(0)
             try:
-                for _schema, channel, message in SeekingReader(fh).iter_messages(
+                for _schema, channel, message in SeekingReader(fh, validate_crcs=True).iter_messages(
                         topics=None if wanted is None else sorted(wanted), log_time_order=True):
-                    yielded.add((channel.topic, message.sequence, message.log_time))
+                    if message.log_time != last:
+                        last, at_last = message.log_time, set()
+                    at_last.add((channel.topic, message.sequence))
                     yield channel, message
                 return
             except Exception:  # a damaged chunk behind an intact index: read the rest by scanning
@@ -704,8 +710,9 @@ def _iter_one(path: str, wanted: set[str] | None, stats: ReadStats) -> Iterator[
                 continue  # a message whose channel record was lost: nothing to say where it goes
             if wanted is not None and channel.topic not in wanted:
                 continue
-            if yielded and (channel.topic, rec.sequence, rec.log_time) in yielded:
-                continue
+            if last is not None and (rec.log_time < last or (rec.log_time == last
+                                                              and (channel.topic, rec.sequence) in at_last)):
+                continue  # given by the index already
             yield channel, rec
 
 

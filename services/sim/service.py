@@ -192,6 +192,7 @@ class SimService(Service):
         self._t_ready = None
         self.resumed_from: float | None = None  # simulated time of the checkpoint resumed from
         self._ticks_due = False
+        self._epoch_ns: int | None = None  # real time: wall clock (ns) of world time 0
         # The emulated devices read and drive the world from their own threads.
         self.world_lock = threading.Lock()
         self.devices = None
@@ -240,6 +241,7 @@ class SimService(Service):
         else:
             t = self.core.world.time_s
             self._wall0 = time.monotonic() - t / self.params.speedup
+            self._epoch_ns = time.time_ns() - int(round(t / self.params.speedup * 1e9))
             self._sim_next_ticks = self._sim_next_scan = self._sim_next_state = t
             self._last_goal_wall = -1.0
             self.every(self.params.physics_dt, self.tick_realtime)
@@ -248,7 +250,15 @@ class SimService(Service):
 
     # ------------------------------------------------------------------ start and finish
     def stamp(self) -> int:
-        return self.core.sim_stamp() if self.params.lockstep else time.time_ns()
+        """Simulation time in lockstep; in real time, the wall clock's time of the world's present.
+        After a stall of the host the world catches up in steps of up to 0.5 s: stamps that followed
+        the wall clock would then give the odometry a burst of motion in a few milliseconds, which
+        it refuses as implausible (and loses)."""
+        if self.params.lockstep:
+            return self.core.sim_stamp()
+        if self._epoch_ns is None:  # before the run starts
+            return time.time_ns()
+        return self._epoch_ns + int(round(self.core.world.time_s / self.params.speedup * 1e9))
 
     def tick_start(self) -> None:
         if self.started:
@@ -336,6 +346,12 @@ class SimService(Service):
         elif self._ticks_due:
             self._save()  # with every encoder sample: what the odometry saw is what a restart resumes
 
+    def _controller_stop_time(self) -> float | None:
+        """World time at which the simulated controller stops the wheels if no command comes."""
+        if self.core.wheels == (0.0, 0.0) or self._last_cmd_mono is None or self.devices is not None:
+            return None  # (the emulated controller has its own auto-stop, set to the same time)
+        return (self._last_cmd_mono + self.params.wheel_timeout_s - self._wall0) * self.params.speedup
+
     def _controller_timeout(self) -> None:
         """The simulated controller's own stop: wheels to zero after wheel_timeout_s of silence."""
         if self.core.wheels == (0.0, 0.0) or self._last_cmd_mono is None or self.devices is not None:
@@ -359,9 +375,18 @@ class SimService(Service):
         behind = target - core.world.time_s
         if behind > 0.5:  # the host stalled: do not try to catch up more than half a second
             behind = 0.5
+        stop_at = self._controller_stop_time()
+        if stop_at is not None and stop_at < core.world.time_s + behind:
+            # the controller's own stop falls in this step (this process was held up): the world
+            # moves with the old set-point only until then
+            head = max(0.0, stop_at - core.world.time_s)
+            if head >= p.physics_dt:
+                core.advance(math.floor(head / p.physics_dt) * p.physics_dt)
+                behind -= math.floor(head / p.physics_dt) * p.physics_dt
+            self._controller_timeout()
         if behind >= p.physics_dt:
             core.advance(math.floor(behind / p.physics_dt) * p.physics_dt)
-            self._publish_collisions()
+        self._publish_collisions()
         t = core.world.time_s
         stamp = self.stamp()
         sensors = self.devices is None  # else the emulated devices carry the ticks and the scans

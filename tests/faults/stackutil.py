@@ -85,16 +85,6 @@ def health(net, robot: str) -> dict[str, Health]:
     return out
 
 
-def wait_until(predicate, timeout_s: float, period_s: float = 0.05):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(period_s)
-    return predicate()
-
-
 @contextmanager
 def stack(scenario: str, record: str, robot: str, lockstep: bool, seed: int = 0, planner: str = "improved_aco"):
     """The stack running, with the test's session and a Watch; stopped on exit."""

@@ -19,7 +19,8 @@ from antnav.stack.inprocess import run_inprocess
 from antnav.stack.summary import read_run, run_summary
 
 from .garbage import TOPICS, garbage_for
-from .stackutil import SERVICES, health, stack, wait_until
+from ..netutil import wait_for
+from .stackutil import SERVICES, health, stack
 
 ROBOT = "garbage"
 RATE_HZ = 50.0
@@ -32,7 +33,7 @@ def test_garbage_on_every_topic_changes_nothing(tmp_path):
     with stack("default", record, ROBOT, lockstep=True) as (st, net, watch):
         scans = []
         net.subscribe(topic_key(ROBOT, "scan"), lambda _k, p: scans.append(1))
-        assert wait_until(lambda: scans, 240), "the run did not start"
+        assert wait_for(lambda: scans, 240), "the run did not start"
         stop = threading.Event()
 
         def stranger():
@@ -53,7 +54,7 @@ def test_garbage_on_every_topic_changes_nothing(tmp_path):
         finally:
             stop.set()
             thread.join(5)
-        assert wait_until(lambda: set(SERVICES) <= watch.alive, 10), watch.alive
+        assert wait_for(lambda: set(SERVICES) <= watch.alive, 10), watch.alive
         reports = health(net, ROBOT)
         result = watch.result
         restarts = {c.entry.name: (c.restarts, list(c.exit_codes)) for c in st.launcher.children}

@@ -2,9 +2,7 @@
 
 While the robot drives, each service of the stack is killed outright, one after the other once the
 previous one is back and the robot has driven on: planner, perception, subgoal, lidar, sim, odometry,
-motor, recorder (the simulator before the two whose restarts cost the odometry some accuracy: while
-the odometry, or the motor that relays the encoder counts, is down, the motion of those moments is
-integrated in one step). The properties are read from what was recorded (the recording is split by
+motor, recorder. The properties are read from what was recorded (the recording is split by
 the recorder's restart and read as one), not from wall-clock windows in the test:
 
 - the wheels are at zero within 350 ms of the last command in force (for the motor, the last wheel
@@ -15,7 +13,7 @@ the recorder's restart and read as one), not from wall-clock windows in the test
   back on the network (its liveliness token); how long that takes is the process's own start-up
   (Python, numpy, Zenoh, numba's cached kernels), which the test prints: on a quiet host about a
   second, on a busy 2-core host several;
-- the goal is reached with no collision; after the simulator's restart (until the next kill) its
+- the goal is reached with no collision; after the simulator's restart (to the end of the run) its
   true pose and the odometry agree within 5 cm;
 - the recorder's kill loses at most 1 s of what it had received, the recording goes on in a new
   part, and `antnav info` over the parts counts every message a reference subscriber saw, except
@@ -41,7 +39,8 @@ from antnav.stack.sim import Stack, connect
 from antnav.stack.summary import run_summary
 from antnav.services.sim.scenario import load_scenario
 
-from .stackutil import SERVICES, Watch, scenario_path, wait_until
+from ..netutil import wait_for
+from .stackutil import SERVICES, Watch, scenario_path
 
 ROBOT = "kills"
 ORDER = ("planner", "perception", "subgoal", "lidar", "sim", "odometry", "motor", "recorder")
@@ -78,12 +77,11 @@ def test_every_service_killed_in_turn(tmp_path):
         with connect(st.port, ROBOT) as net:
             watch = Watch(net, ROBOT)
             ref = Reference(net)
-            assert wait_until(watch.driving, 300), "the robot never started"
+            assert wait_for(watch.driving, 300), "the robot never started"
             for name in ORDER:
-                # every service back, and the robot driving again: 0.2 m on since the last kill (0.4 m
-                # after the simulator's, to compare its pose with the odometry's)
-                on = watch.path_length + (0.4 if kills and kills[-1]["service"] == "sim" else 0.2)
-                ready = wait_until(lambda: set(SERVICES) <= watch.alive and watch.path_length >= on
+                # every service back, and the robot driving again: 0.2 m on since the last kill
+                on = watch.path_length + 0.2
+                ready = wait_for(lambda: set(SERVICES) <= watch.alive and watch.path_length >= on
                                    and watch.driving(), 240, 0.02)
                 assert ready, f"not driving with every service alive before killing {name}: {watch.alive}"
                 assert not watch.finished.is_set(), f"the run ended before {name} was killed"
@@ -91,12 +89,12 @@ def test_every_service_killed_in_turn(tmp_path):
                 pid, restarts = child.proc.pid, child.restarts
                 kill_ns, kill_mono = time.time_ns(), time.monotonic()
                 os.kill(pid, signal.SIGKILL)
-                back = wait_until(lambda: next((t for t, n, a in list(watch.alive_log)
+                back = wait_for(lambda: next((t for t, n, a in list(watch.alive_log)
                                                 if n == name and a and t > kill_mono), None), 60, 0.01)
                 kills.append({"service": name, "pid": pid, "kill_ns": kill_ns, "kill_mono": kill_mono,
                               "back_s": None if back is None else back - kill_mono})
                 assert back is not None, f"{name} did not come back"
-                assert wait_until(lambda: child.restarts == restarts + 1 and child.proc is not None
+                assert wait_for(lambda: child.restarts == restarts + 1 and child.proc is not None
                                   and child.proc.pid != pid, 10), f"the launcher did not restart {name}"
                 assert -signal.SIGKILL in child.exit_codes
                 kills[-1]["respawn_s"] = child.started - kill_mono  # the launcher's monotonic clock
@@ -162,10 +160,9 @@ def test_every_service_killed_in_turn(tmp_path):
     print("pose vs odometry, most per stretch: " + ", ".join(
         f"{name} {disagreement(lo, hi) * 100:.1f} cm"
         for name, lo, hi in zip(("start",) + tuple(f"after {k['service']}" for k in kills), marks, marks[1:])))
-    next_kill = kills[ORDER.index("sim") + 1]["kill_ns"]
-    after = [s for s in matched if resumed_at[0] <= s < next_kill]
-    assert len(after) >= 10  # (ground truth at 10 Hz)
-    error = disagreement(resumed_at[0], next_kill)
+    after = [s for s in matched if s >= resumed_at[0]]
+    assert len(after) >= 50  # (ground truth at 10 Hz, to the end of the run)
+    error = disagreement(resumed_at[0], after[-1] + 1)
     print(f"pose vs odometry after the sim's restart: at most {error * 100:.1f} cm over {len(after)} samples")
     assert error <= AGREE_M
 
