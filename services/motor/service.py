@@ -157,8 +157,9 @@ class MotorService(Service):
         except Exception as exc:  # a port that appears late (USB adapter, emulator): the backend reconnects
             self.state = "degraded"
             self.log(logging.WARNING, "open", f"motor: controller not reachable yet ({exc!r}); retrying")
-        if p.backend == "sim":  # a fresh session has no routes yet: let the zero reach the controller
-            self.transport.wait_matched(self.key("sim/wheel_cmd"), 1.0)
+        wait = getattr(self.transport, "wait_matched", None)
+        if p.backend == "sim" and wait is not None:  # a fresh session has no routes yet: let the zero reach it
+            wait(self.key("sim/wheel_cmd"), 1.0)
         self._drive(0.0, 0.0)  # before anything else: no set-point survives a restart
         if p.deadline_override and p.deadline_s > MAX_DEADLINE_S:
             self.logger.warning("motor: deadline_s %.3f s is over the safe maximum of %.1f s (deadline_override)",

@@ -430,6 +430,11 @@ class Service:
 
     def run(self, duration_s: float | None = None) -> None:
         """Set up, then process inputs until stop() (or for `duration_s`), then tear down."""
+        # a new session reaches the other services one by one: what it publishes before that (the
+        # motor's first zero, the simulator's "resumed") would be lost for some of them
+        wait = getattr(self.transport, "wait_connected", None)
+        if wait is not None:
+            wait(f"antnav/{self.config.robot}/alive/*", 1.5)
         self.setup()
         self._declare_shell()
         self._watch_parent()

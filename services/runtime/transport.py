@@ -21,6 +21,7 @@ QueryHandler = Callable[[str], bytes]
 class Transport(Protocol):
     def publish(self, key: str, payload: bytes) -> None: ...
     def wait_matched(self, key: str, timeout_s: float = 1.0) -> bool: ...
+    def wait_connected(self, alive_expr: str, timeout_s: float = 1.0) -> bool: ...
     def subscribe(self, key_expr: str, callback: SampleCallback, with_key: bool = True) -> object: ...
     def queryable(self, key: str, handler: QueryHandler) -> object: ...
     def query(self, selector: str, timeout_s: float = 1.0) -> list[tuple[str, bytes]]: ...
@@ -85,6 +86,10 @@ class MemoryTransport:
         handle = _Handle(undo)
         self._handles.append(handle)
         return handle
+
+    def wait_connected(self, alive_expr: str, timeout_s: float = 1.0) -> bool:
+        """The in-memory bus is connected from the start."""
+        return True
 
     def wait_matched(self, key: str, timeout_s: float = 1.0) -> bool:
         """True if a subscriber of `key` is on the bus (the in-memory bus delivers at once)."""
@@ -234,6 +239,18 @@ class ZenohTransport:
 
     def publish(self, key: str, payload: bytes) -> None:
         self._publisher(key).put(payload)
+
+    def wait_connected(self, alive_expr: str, timeout_s: float = 1.0) -> bool:
+        """Wait (at most `timeout_s`) until this session is linked to as many peers as there are
+        other services alive (liveliness tokens under `alive_expr`): a session that has just opened
+        reaches only some of them at first, and what it publishes then is lost for the others."""
+        deadline = time.monotonic() + timeout_s
+        others = len(self.alive(alive_expr, timeout_s=min(0.5, timeout_s)))
+        while len(list(self.session.info.peers_zid())) < others:
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.01)
+        return True
 
     def wait_matched(self, key: str, timeout_s: float = 1.0) -> bool:
         """Wait until some subscriber matches `key` (at most `timeout_s`): a session that has just

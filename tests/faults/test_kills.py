@@ -181,8 +181,9 @@ def test_every_service_killed_in_turn(tmp_path):
     # what the reference saw and the recording lacks lies between the last message kept before the
     # kill and the first one of the new part: lost with the recorder (at most 1 s) or sent while
     # none ran (give or take the skew)
-    assert all(last_in_first - skew < t < first_in_second + skew for t, _key in missing), \
-        [t for t, _ in missing if not last_in_first - skew < t < first_in_second + skew][:5]
+    outside = [(round((t - kill["kill_ns"]) / 1e9, 3), key) for t, key in missing
+               if not last_in_first - skew < t < first_in_second + skew]
+    assert not outside, f"missing away from the recorder's kill (s from it, key): {outside[:10]}"
     lost_s = (kill["kill_ns"] - last_in_first) / 1e9
     gap_s = (first_in_second - kill["kill_ns"]) / 1e9
     print(f"recorder kill: {lost_s:.3f} s of received messages lost, {gap_s:.3f} s with no recorder; "
