@@ -2,15 +2,15 @@
 including the length and shape bombs of tests/faults' issue. The only exception a decoder may raise
 is MessageError (with one of its kinds); a payload that decodes must give a message of its type.
 
-The inputs are generated from a seed (numpy's generator), so a failure is reproducible: the report
+The inputs are generated from a seed, so a failure is reproducible: the report
 names the type, the family of the input and the exception, with an example.
 """
 from __future__ import annotations
 
 import math
+import random
 
 import msgpack
-import numpy as np
 import pytest
 
 from antnav.messages import ALL_TYPES, MAX_PAYLOAD_BYTES, MessageError, decode_any
@@ -88,30 +88,30 @@ def _bombs(wire: dict) -> list[tuple[str, bytes]]:
     return out
 
 
-def _random_object(rng: np.random.Generator, depth: int = 0):
-    k = int(rng.integers(0, 10 if depth < 3 else 7))
+def _random_object(rng: random.Random, depth: int = 0):
+    k = rng.randrange(10 if depth < 3 else 7)
     if k == 0:
-        return int(rng.integers(-2 ** 63, 2 ** 63 - 1))
+        return rng.randrange(-2 ** 63, 2 ** 63)
     if k == 1:
-        return float(rng.choice([rng.normal() * 1e6, math.nan, math.inf, -math.inf, 0.0]))
+        return rng.choice([rng.gauss(0.0, 1e6), math.nan, math.inf, -math.inf, 0.0])
     if k == 2:
-        return bytes(rng.integers(0, 256, int(rng.integers(0, 40)), dtype=np.uint8))
+        return rng.randbytes(rng.randrange(40))
     if k == 3:
-        return "".join(chr(int(c)) for c in rng.integers(32, 0x2FF, int(rng.integers(0, 12))))
+        return "".join(chr(rng.randrange(32, 0x2FF)) for _ in range(rng.randrange(12)))
     if k == 4:
-        return bool(rng.integers(0, 2))
+        return rng.random() < 0.5
     if k == 5:
         return None
     if k == 6:
-        return int(rng.integers(0, 2 ** 31)) * int(rng.choice([1, -1, 2 ** 32]))
+        return rng.randrange(2 ** 31) * rng.choice([1, -1, 2 ** 32])
     if k == 7:
-        return [_random_object(rng, depth + 1) for _ in range(int(rng.integers(0, 4)))]
-    return {str(_random_object(rng, depth + 1))[:8]: _random_object(rng, depth + 1) for _ in range(int(rng.integers(0, 4)))}
+        return [_random_object(rng, depth + 1) for _ in range(rng.randrange(4))]
+    return {str(_random_object(rng, depth + 1))[:8]: _random_object(rng, depth + 1) for _ in range(rng.randrange(4))}
 
 
 def inputs(cls, count: int, seed: int):
     """(family, payload) pairs: the bombs, then mutations of a valid payload until `count`."""
-    rng = np.random.default_rng(seed)
+    rng = random.Random(seed)
     example = EXAMPLES[cls]
     wire = _wire(example)
     valid = msgpack.packb(wire)
@@ -119,45 +119,42 @@ def inputs(cls, count: int, seed: int):
     cases = _bombs(wire)
     names = list(wire)
     others = [_wire(m) for m in EXAMPLES.values() if type(m) is not cls]
+    arrays = _array_fields(wire)
     families = ("random bytes", "flipped bytes", "truncated", "field removed", "field of another kind",
                 "field added", "wrong tag", "random map", "other type's fields", "array reshaped",
                 "fixed layout flipped")
     while len(cases) < count:
-        family = families[int(rng.integers(0, len(families)))]
+        family = rng.choice(families)
         if family == "random bytes":
-            payload = bytes(rng.integers(0, 256, int(rng.integers(0, 300)), dtype=np.uint8))
+            payload = rng.randbytes(rng.randrange(300))
         elif family in ("flipped bytes", "fixed layout flipped"):
             buf = bytearray(valid if family == "flipped bytes" else fast)
-            for _ in range(int(rng.integers(1, 4))):
-                buf[int(rng.integers(0, len(buf)))] ^= int(rng.integers(1, 256))
+            for _ in range(rng.randrange(1, 4)):
+                buf[rng.randrange(len(buf))] ^= rng.randrange(1, 256)
             payload = bytes(buf)
         elif family == "truncated":
-            payload = (valid if rng.integers(0, 2) else fast)[: int(rng.integers(0, len(valid)))]
+            payload = (valid if rng.random() < 0.5 else fast)[: rng.randrange(len(valid))]
         elif family == "field removed":
-            drop = names[int(rng.integers(0, len(names)))]
+            drop = rng.choice(names)
             payload = msgpack.packb({k: v for k, v in wire.items() if k != drop})
         elif family == "field of another kind":
-            name = names[int(rng.integers(0, len(names)))]
-            payload = msgpack.packb(dict(wire, **{name: _random_object(rng)}))
+            payload = msgpack.packb(dict(wire, **{rng.choice(names): _random_object(rng)}))
         elif family == "field added":
-            payload = msgpack.packb(dict(wire, **{f"x{int(rng.integers(0, 99))}": _random_object(rng)}))
+            payload = msgpack.packb(dict(wire, **{f"x{rng.randrange(99)}": _random_object(rng)}))
         elif family == "wrong tag":
-            payload = msgpack.packb(dict(wire, _type=_random_object(rng) if rng.integers(0, 2) else
-                                         others[int(rng.integers(0, len(others)))]["_type"],
-                                         _v=int(rng.integers(-2, 4))))
+            tag = _random_object(rng) if rng.random() < 0.5 else rng.choice(others)["_type"]
+            payload = msgpack.packb(dict(wire, _type=tag, _v=rng.randrange(-2, 4)))
         elif family == "random map":
             payload = msgpack.packb(_random_object(rng))
         elif family == "other type's fields":
-            other = others[int(rng.integers(0, len(others)))]
-            payload = msgpack.packb(dict(other, _type=wire["_type"]))
+            payload = msgpack.packb(dict(rng.choice(others), _type=wire["_type"]))
         else:  # array reshaped: sizes consistent with the data or not
-            fields = _array_fields(wire)
-            if not fields:
+            if not arrays:
                 continue
-            field = fields[int(rng.integers(0, len(fields)))]
+            field = rng.choice(arrays)
             arr = wire[field]
-            shape = [int(s) for s in rng.integers(0, 40, len(arr["shape"]))]
-            data = arr["data"][: int(rng.integers(0, len(arr["data"]) + 1))]
+            shape = [rng.randrange(40) for _ in arr["shape"]]
+            data = arr["data"][: rng.randrange(len(arr["data"]) + 1)]
             payload = msgpack.packb(dict(wire, **{field: dict(arr, shape=shape, data=data)}))
         cases.append((family, payload))
     return cases

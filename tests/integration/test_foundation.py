@@ -90,13 +90,10 @@ def test_launcher_restarts_a_killed_service_and_ctrl_c_leaves_nothing(tmp_path):
     launcher = subprocess.Popen([sys.executable, "-m", "antnav.cli", "launch", profile, "--table-period", "0.5",
                                  "--log-dir", str(tmp_path / "logs")],
                                 stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    from antnav.services.runtime.config import ServiceConfig
-    from antnav.services.runtime.transport import ZenohTransport
+    from antnav.stack.sim import connect
     pids_seen = set()
     try:
-        time.sleep(1.0)
-        with ZenohTransport(ServiceConfig(service="probe", robot=ROBOT, mode="client", connect=(endpoint(port),),
-                                          multicast=False)) as net:
+        with connect(port, ROBOT, timeout_s=60) as net:  # (retried while the launcher checks and starts)
             def pids():
                 rows = collect(net, ROBOT, 0.5)
                 found = {r["service"]: r["health"].pid for r in rows if r["health"] is not None}
@@ -126,12 +123,9 @@ def test_services_stop_by_themselves_when_the_launcher_is_killed(tmp_path):
     launcher = subprocess.Popen([sys.executable, "-m", "antnav.cli", "launch", profile, "--table-period", "0",
                                  "--log-dir", str(tmp_path / "logs")], stdin=subprocess.DEVNULL,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    from antnav.services.runtime.config import ServiceConfig
-    from antnav.services.runtime.transport import ZenohTransport
+    from antnav.stack.sim import connect
     try:
-        time.sleep(1.0)
-        with ZenohTransport(ServiceConfig(service="probe", robot=ROBOT, mode="client", connect=(endpoint(port),),
-                                          multicast=False)) as net:
+        with connect(port, ROBOT, timeout_s=60) as net:  # (retried while the launcher checks and starts)
             def both():
                 pids = {r["health"].pid for r in collect(net, ROBOT, 0.5) if r["health"]}
                 return pids if len(pids) == 2 else None  # the two services may come up one after the other

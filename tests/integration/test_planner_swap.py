@@ -24,7 +24,12 @@ def test_replacing_the_planner_mid_run(tmp_path):
     with Stack(scenario, "improved_aco", False, 0, record, robot="swap", edit_profile=no_restart) as stack:
         with connect(stack.port, "swap") as net:
             watch = RunWatch(net, "swap", None)
-            time.sleep(8.0)  # the robot is under way (start-up takes a few seconds)
+            paths = []
+            net.subscribe("antnav/swap/path", lambda _k, p: paths.append(p))
+            deadline = time.monotonic() + 240  # the robot is under way (start-up takes a few seconds)
+            while len(paths) < 20 and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert len(paths) >= 20, "the first planner did not plan"
             old = stack.child("planner").proc
             old.send_signal(signal.SIGTERM)
             old.wait(timeout=10)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -85,7 +86,9 @@ def test_10000_messages_at_1khz_recorded_without_loss(tmp_path):
         assert rec.returncode == 0, r_err[-2000:]
     finally:
         stop(send, rec)
-    assert "received 10000, written 10000, dropped 0" in r_out
+    # the scans, and the services' parameters (Events "params": the sender's own and the recorder's)
+    counts = [int(n) for n in re.findall(r"received (\d+), written (\d+), dropped (\d+)", r_out)[0]]
+    assert counts[0] >= 10000 and counts[1] >= counts[0] and counts[2] == 0, r_out
     rows = scans_in(out)
     assert [seq for seq, _s, _t in rows] == list(range(10000))  # every number once, in order
     assert all(b[2] >= a[2] for a, b in zip(rows, rows[1:]))  # log time never goes back
@@ -94,11 +97,11 @@ def test_10000_messages_at_1khz_recorded_without_loss(tmp_path):
                           capture_output=True, text=True, timeout=30)
     assert info.returncode == 0, info.stderr
     d = json.loads(info.stdout)
-    assert d["indexed"] and d["message_count"] == 10000
-    (ch,) = d["channels"]
-    assert ch["topic"].endswith("/scan") and ch["schema"] == "antnav.Scan" and ch["count"] == 10000
+    (ch,) = [c for c in d["channels"] if c["topic"].endswith("/scan")]
+    assert d["indexed"] and d["message_count"] == 10000 + sum(c["count"] for c in d["channels"] if c is not ch)
+    assert ch["schema"] == "antnav.Scan" and ch["count"] == 10000
     assert ch["rate_hz"] == pytest.approx(1000.0, rel=0.05)
-    assert d["duration_s"] == pytest.approx(10.0, rel=0.05)
+    assert (ch["last_ns"] - ch["first_ns"]) / 1e9 == pytest.approx(10.0, rel=0.05)
     assert d["metadata"]["antnav"]["robot"] == f"zl{os.getpid()}"
 
 
@@ -136,6 +139,7 @@ def test_sigkill_leaves_a_file_recover_gets_everything_older_than_the_flush_peri
     info = subprocess.run([sys.executable, "-m", "antnav.tools.info", fixed, "--json"], cwd=ROOT,
                           capture_output=True, text=True, timeout=30)
     d = json.loads(info.stdout)
-    assert d["indexed"] and d["message_count"] == len(rows)
-    assert d["channels"][0]["rate_hz"] == pytest.approx(500.0, rel=0.05)
+    (ch,) = [c for c in d["channels"] if c["topic"].endswith("/scan")]
+    assert d["indexed"] and ch["count"] == len(rows)
+    assert ch["rate_hz"] == pytest.approx(500.0, rel=0.05)
     assert d["metadata"]["antnav"]["robot"] == f"kl{os.getpid()}"

@@ -80,7 +80,7 @@ def test_replay_rate_1_rerecorded_keeps_order_payloads_and_spacing(tmp_path):
                 p.kill()
                 p.communicate(timeout=10)
     original = read(clip)
-    copy = read(again)
+    copy = [m for m in read(again) if not m[0].endswith("/event")]  # (the recorder's own parameters)
     assert len(copy) == len(original) == 150
     assert [d for _t, _l, d in copy] == [d for _t, _l, d in original]  # same payloads, same order
     assert [t for t, _l, _d in copy] == [t.replace("antnav/orig/", f"antnav/{robot}/") for t, _l, _d in original]
