@@ -189,7 +189,6 @@ def _sim(config: ServiceConfig, _args) -> None:
 def _recorder(config: ServiceConfig, args) -> None:
     from antnav.services.recorder.service import RecorderParams, RecordingLock
     from antnav.services.runtime.mcapfile import parts_of
-    from antnav.services.runtime.mcapwriter import RecordingError
 
     p = RecorderParams.from_sources(config, args)
     folder = os.path.dirname(os.path.abspath(p.path))
@@ -200,12 +199,10 @@ def _recorder(config: ServiceConfig, args) -> None:
     if not p.overwrite and any(os.path.exists(part) for part in parts_of(p.path)):
         raise ConfigError(f"recorder: {p.path!r} exists; the recorder does not overwrite it (set overwrite: true, "
                           f"or pick another path)")
-    lock_path = os.path.abspath(p.path) + ".lock"
-    if os.path.exists(lock_path):
-        try:
-            RecordingLock(p.path, None).release()  # free unless a live recorder holds it
-        except RecordingError as exc:
-            raise ConfigError(f"recorder: {exc}") from None
+    holder = RecordingLock.holder(p.path)
+    if holder is not None:
+        raise ConfigError(f"recorder: {p.path!r} is being recorded by another recorder (pid {holder.get('pid', '?')} "
+                          f"on {holder.get('host', '?')})")
 
 
 CHECKS: dict[str, Callable[[ServiceConfig, argparse.Namespace], None]] = {

@@ -172,6 +172,29 @@ class RecordingLock:
         os.ftruncate(self._fd, 0)
         os.pwrite(self._fd, json.dumps(info).encode(), 0)
 
+    @staticmethod
+    def holder(path: str) -> dict | None:
+        """Who holds the lock on `path` now (pid, host, ...), or None: a look that changes nothing."""
+        lock_path = os.path.abspath(path) + ".lock"
+        try:
+            fd = os.open(lock_path, os.O_RDONLY)
+        except OSError:
+            return None
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                raw = os.pread(fd, 4096, 0)
+                try:
+                    info = json.loads(raw.decode()) if raw.strip() else {}
+                except ValueError:
+                    info = {}
+                return info if isinstance(info, dict) else {}
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            return None
+        finally:
+            os.close(fd)
+
     def _read(self) -> dict:
         try:
             raw = os.pread(self._fd, 4096, 0)

@@ -21,7 +21,7 @@ from antnav.services.runtime.mcapwriter import RecordingError, RecordingWriter, 
 from antnav.tools.info import describe
 
 from ..netutil import endpoint, free_port, router, spawn, stop, wait_for
-from .cliutil import assert_one_line_error, run_cli
+from .cliutil import assert_one_line_error, call_cli, run_cli
 
 
 def record_cmd(out: str, port: int, robot: str, *extra: str) -> list[str]:
@@ -52,6 +52,12 @@ def test_a_second_recorder_on_the_same_path_is_refused_and_the_first_file_is_int
                 net.publish(topic_key(robot, "scan"), scan(i))
             second = run_cli(*record_cmd(out, port, robot), timeout=120)
             assert_one_line_error(second.stderr, second.returncode, 2, "another recorder")
+            # and a launch whose recorder would write there is refused before it starts
+            profile = tmp_path / "p.yaml"
+            profile.write_text(f"robot: {robot}\nzenoh: {{router: tcp/127.0.0.1:{free_port()}}}\n"
+                               f"services:\n  recorder: {{params: {{path: {out}, overwrite: true}}}}\n")
+            code, _out, err = call_cli("launch", str(profile))
+            assert_one_line_error(err, code, 2, "another recorder")
             for i in range(100, 200):
                 net.publish(topic_key(robot, "scan"), scan(i))
             assert wait_for(lambda: written(net, robot) >= 200, 60)
