@@ -426,9 +426,7 @@ def _next_record(buf, start: int, end: int) -> int | None:
             continue
         try:
             _parse(op, buf, pos + 9, stop)
-        except _Bad:
-            continue
-        except Exception:
+        except Exception:  # _Bad, or text that is not UTF-8 in a candidate that is no record
             continue
         return pos
     return None

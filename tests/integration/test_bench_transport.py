@@ -27,7 +27,8 @@ def test_quick_bench_reports_latencies_ratio_and_recorder_steps():
     (step,) = r["recorder"]["steps"]
     assert step["offered_hz"] == 400 and step["sent"] == 200
     assert step["written"] == step["sent"] and step["lost"] == 0  # 400 scans/s is far below the limit
-    assert r["recorder"]["dropped"] == 0 and r["recorder"]["written"] == 200
+    # (the recorder also writes the services' parameters, Events "params")
+    assert r["recorder"]["dropped"] == 0 and r["recorder"]["written"] >= 200
     assert step["sustained"] and r["recorder"]["max_sustained_hz"] == 400
     assert r["targets"]["ratio_p50_met"] == (r["ratio_p50"] <= r["targets"]["ratio_p50_max"])
     assert r["targets"]["recorder_met"] is False  # 400 < 2000: only the full steps can meet it
