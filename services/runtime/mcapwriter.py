@@ -64,9 +64,9 @@ class WriterOptions:
     compression: "zstd", "lz4" or "none" (per chunk).
     chunk_size: uncompressed bytes after which a chunk is closed even between flushes. Small
         chunks (16 KB) keep damage local: a flipped byte in a compressed chunk garbles the rest
-        of that chunk, so with 16 KB chunks ten flipped bytes cost about 1-2 % of the messages
-        (`antnav recover`), where 1 MB chunks lose a quarter; the price is files about 30 %
-        larger than with 1 MB chunks. They also reach the disk sooner: a killed writer loses
+        of that chunk, so with 16 KB chunks ten flipped bytes cost 0.2-1.4 % of a run's messages
+        (`antnav recover`), where 1 MB chunks lost a fifth on average and up to 40 %; the price
+        is files about a third larger than with 1 MB chunks. They also reach the disk sooner: a killed writer loses
         only the chunk in progress, not all since the last flush.
     """
 
