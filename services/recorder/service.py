@@ -220,12 +220,12 @@ def first_part_for(params: "RecorderParams", lock: RecordingLock, session: str |
     parts = [p for p in parts_of(params.path) if os.path.exists(p)]
     if not parts:
         return 0
+    if session is not None and lock.previous.get("session") == session:
+        return len(parts)  # a restart: continue the recording in its next part (overwrite or not)
     if params.overwrite:
         for p in parts:
             os.remove(p)
         return 0
-    if session is not None and lock.previous.get("session") == session:
-        return len(parts)  # a restart: continue the recording in its next part
     left = " (left by a recorder that did not finish: `antnav recover` can index it)" if lock.previous else ""
     raise RecordingError(f"{params.path!r} exists{left}; not overwriting it (ask for --overwrite, or pick another "
                          f"name)")
@@ -345,8 +345,11 @@ class Recorder(Service):
                     continue
                 if not isinstance(report, dict):
                     continue
-                event = params_event(report, self._wall(), str(report.get("service", name)))
-                self._queue.append((key, event.encode(), self._wall()))
+                try:
+                    payload = params_event(report, self._wall(), str(report.get("service", name))).encode()
+                except Exception:  # an answer that is no parameter report
+                    continue
+                self._queue.append((key, payload, self._wall()))
                 self.params_written += 1
                 self._wakeup.set()
 

@@ -91,6 +91,9 @@ def test_a_recorder_restarted_in_the_same_launcher_run_goes_on_in_the_next_part(
     os.close(first._fd)  # the process dies: the kernel lets go of the lock, the lock file stays
     again = RecordingLock(path, "run-A")
     assert again.previous["session"] == "run-A" and first_part_for(params, again, "run-A") == 1
+    # a restart goes on even where the recording was to be overwritten at its start
+    assert first_part_for(RecorderParams(path=path, overwrite=True), again, "run-A") == 1
+    assert os.path.exists(path)
     with pytest.raises(RecordingError, match="another recorder"):
         RecordingLock(path, "run-A")  # held by `again`
     again.release()
