@@ -53,6 +53,11 @@ def check_sim_args(args, scenario: Scenario) -> None:
         check_port_free("127.0.0.1", args.port, "--port")
     if args.wall_limit is not None and not args.wall_limit > 0:
         raise ConfigError(f"--wall-limit: must be > 0 s, got {args.wall_limit}")
+    from antnav.services.runtime.mcapfile import parts_of
+
+    if any(os.path.exists(p) for p in parts_of(args.record)):
+        raise ConfigError(f"--record: {args.record} exists; a recording is never overwritten (give another "
+                          f"--record, or move the old one away)")
     check_stack_block(scenario)
     check_placement(scenario)
     emulate = bool(getattr(args, "emulate_devices", False))
