@@ -85,7 +85,7 @@ def _guarded(name: str, run) -> int:
     def one_line_error(parser, message):
         parser.exit(2, f"{parser.prog}: error: {message} (see {parser.prog} --help)\n")
 
-    argparse.ArgumentParser.error = one_line_error
+    plain_error, argparse.ArgumentParser.error = argparse.ArgumentParser.error, one_line_error
     try:
         return run()
     except KeyboardInterrupt:
@@ -107,6 +107,8 @@ def _guarded(name: str, run) -> int:
         print(f"antnav {name}: internal error: {type(exc).__name__}: {exc} (ANTNAV_TRACEBACK=1 shows where)",
               file=sys.stderr)
         return 1
+    finally:
+        argparse.ArgumentParser.error = plain_error
 
 
 if __name__ == "__main__":

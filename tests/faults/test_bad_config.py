@@ -129,16 +129,23 @@ def test_antnav_launch_refuses_a_router_port_in_use(tmp_path, busy_port):
     assert_one_line_error(err, code, 2, "in use")
 
 
+@pytest.mark.parametrize("argv,word", [
+    (["run", "odometry", "--connect", "garbage"], "garbage"),
+    (["run", "perception", "--robot", "bad/name"], "bad/name"),
+    (["run", "nope"], "nope"),
+])
+def test_antnav_run_refuses_bad_flags(argv, word):
+    code, _out, err = call_cli(*argv)  # (refused while the flags are parsed: nothing is opened)
+    assert_one_line_error(err, code, 2, word)
+
+
 def test_programs_fail_at_once_and_leave_no_process(tmp_path, busy_port):
     cases = [
         (["sim", "--planner", "nope", "--no-plot"], "--planner"),
         (["launch", profile_file(tmp_path, services={"nope": {}}), "--table-period", "0"], "services.nope"),
         (["run", "motor", "--param", "deadline_s=abc", "--multicast", "off", "--listen", "tcp/127.0.0.1:0"],
          "deadline_s"),
-        (["run", "odometry", "--connect", "garbage"], "garbage"),
-        (["run", "perception", "--robot", "bad/name"], "bad/name"),
         (["run", "odometry", "--multicast", "off", "--listen", f"tcp/127.0.0.1:{busy_port}"], "in use"),
-        (["run", "nope"], "nope"),
     ]
     for argv, word in cases:
         marker = new_marker()
