@@ -38,6 +38,7 @@ from antnav.messages.keys import status_key
 from antnav.services.runtime.config import ConfigError, ServiceConfig
 from antnav.services.runtime.transport import ZenohTransport
 
+from .check import check_profile
 from .network import LinkError, check_reachable, check_secure, diagnose_tls, plaintext, router_settings, zenoh_conf
 from .profile import Profile, ServiceEntry, dump_profile, parse_profile
 from .status import delivery_problems
@@ -334,6 +335,7 @@ def main(argv: list[str] | None = None) -> int:
             problems = missing_ports(profile, args.host)
             if problems:
                 raise ConfigError(problems[0])
+            check_profile(profile, args.host)  # everything else checked before anything starts
         except ConfigError as exc:
             if not args.dry_run:
                 raise

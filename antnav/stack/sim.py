@@ -32,6 +32,7 @@ from antnav.services.runtime.transport import ZenohTransport
 from antnav.services.planner.registry import DEFAULT_PLANNER, planner_names
 from antnav.services.sim.scenario import ScenarioError, list_scenarios, load_scenario
 
+from .check import check_sim_run
 from .profile import sim_profile
 from .summary import run_summary
 
@@ -261,6 +262,8 @@ def main(argv: list[str] | None = None) -> int:
     # default names carry the scenario, the planner and the time, so that runs never overwrite each other
     args.record = args.record or f"antnav-{scenario.name}-{args.planner}-{time.strftime('%Y%m%d-%H%M%S')}.mcap"
     args.plot = None if args.no_plot else (args.plot or os.path.splitext(args.record)[0] + ".png")
+    if code := check_sim_run(args, scenario):  # everything checked before anything starts
+        return code
     summary = run(args)
     print(json.dumps(summary, default=str) if args.json else render(summary))
     return 0 if summary.get("reached") and summary.get("collisions", 1) == 0 else 1

@@ -73,8 +73,14 @@ def run_offline(path: str, stages: list[str], out: str, goal: tuple[float, float
                     key=lambda item: (item[0], item[1]))
     if not inputs:
         raise ReplayError(f"{path} holds nothing the stages read ({', '.join(sorted(fed))})")
-    rows = [(t, k, topic, msg) for topic, items in rec.items() if topic not in produced
-            for k, (t, msg) in enumerate(items) if not (goal is not None and topic == "goal")]
+    # what the run replaces is not copied: the stages' outputs, the goals when one is given, and the
+    # parameter reports of the stages it runs (its own are in the metadata's profile)
+    def replaced(topic, msg) -> bool:
+        return (topic in produced or (goal is not None and topic == "goal")
+                or (topic == "event" and msg.kind == "params" and msg.source in stages))
+
+    rows = [(t, k, topic, msg) for topic, items in rec.items() for k, (t, msg) in enumerate(items)
+            if not replaced(topic, msg)]
     if goal is not None:
         first_t, _k, _topic, first = inputs[0]
         g = Goal(stamp=first.stamp, x=float(goal[0]), y=float(goal[1]), goal_id=1)

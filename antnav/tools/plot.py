@@ -16,9 +16,7 @@ import tempfile
 
 import numpy as np
 
-from antnav.messages import decode_any
-from antnav.messages.codec import MessageError
-from antnav.services.runtime.mcapfile import iter_messages
+from antnav.services.runtime.mcapfile import McapFileError, ReadStats, iter_decoded, iter_messages
 
 
 class PlotError(ValueError):
@@ -34,22 +32,15 @@ def robots_in(path: str) -> list[str]:
     return sorted(robots)
 
 
-def load_run(path: str, robot: str | None):
+def load_run(path: str, robot: str | None, stats: ReadStats | None = None):
     if robot is None:
         found = robots_in(path)
         if not found:
             raise PlotError(f"{path}: no antnav topics in this recording")
         robot = found[0]
-    prefix = f"antnav/{robot}/"
     run: dict[str, list] = {}
-    for channel, message in iter_messages(path):
-        if not channel.topic.startswith(prefix):
-            continue
-        try:
-            msg = decode_any(message.data)
-        except MessageError:
-            continue
-        run.setdefault(channel.topic[len(prefix):], []).append((message.log_time, msg))
+    for topic, log_time, msg in iter_decoded(path, robot, stats=stats):  # what does not decode is counted
+        run.setdefault(topic, []).append((log_time, msg))
     return robot, run
 
 
@@ -73,9 +64,12 @@ def scenario_from_run(run: dict):
                 return load_scenario(scen_path)
             except Exception:
                 pass
-        if data.get("source") and os.path.isfile(str(data["source"])):
-            return load_scenario(str(data["source"]))
-        return load_scenario(str(data.get("name")))
+        try:
+            if data.get("source") and os.path.isfile(str(data["source"])):
+                return load_scenario(str(data["source"]))
+            return load_scenario(str(data.get("name")))
+        except ValueError:  # a scenario this installation cannot load: draw without the map
+            return None
     return None
 
 
@@ -179,7 +173,8 @@ def distance_series(run: dict, goals: list) -> tuple[np.ndarray, np.ndarray, str
     return (np.array(t), np.array(d), "odometry") if t else None
 
 
-def plot_recording(path: str, out: str, robot: str | None = None, every_s: float = 2.0) -> str:
+def plot_recording(path: str, out: str, robot: str | None = None, every_s: float = 2.0,
+                   stats: ReadStats | None = None) -> str:
     """The whole recording: the world (simulated, or the point map of its scans), the latest grid,
     goals, sub-goals and sub-paths, the trajectories; and, where there is a goal, the distance to it
     over time (the paper's Fig. 5b / 11). Panels with nothing to show are left out."""
@@ -188,7 +183,7 @@ def plot_recording(path: str, out: str, robot: str | None = None, every_s: float
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    robot, run = load_run(path, robot)
+    robot, run = load_run(path, robot, stats)
     states = [m for _t, m in run.get("sim/state", [])]
     odoms = [m for _t, m in run.get("odom", [])]
     if not states and not odoms:
@@ -294,7 +289,7 @@ def plot_recording(path: str, out: str, robot: str | None = None, every_s: float
     return out
 
 
-def plot_moment(path: str, out: str, at_s: float, robot: str | None = None) -> str:
+def plot_moment(path: str, out: str, at_s: float, robot: str | None = None, stats: ReadStats | None = None) -> str:
     """One moment, `at_s` seconds after the recording's first message: the scan nearest it at its
     pose, the grid built from it, its sub-goal and sub-path, the robot's pose, as a close-up."""
     import matplotlib
@@ -302,7 +297,7 @@ def plot_moment(path: str, out: str, at_s: float, robot: str | None = None) -> s
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    robot, run = load_run(path, robot)
+    robot, run = load_run(path, robot, stats)
     scans = run.get("scan", [])
     if not scans:
         raise PlotError(f"{path}: no scan for robot {robot!r}")
@@ -375,16 +370,22 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     suffix = f"-at{args.at:g}s" if args.at is not None else ""
     out = args.out or os.path.splitext(args.recording)[0] + suffix + ".png"
+    stats = ReadStats()
     try:
         if args.at is not None:
-            plot_moment(args.recording, out, args.at, args.robot)
+            plot_moment(args.recording, out, args.at, args.robot, stats)
         else:
-            plot_recording(args.recording, out, args.robot, args.every)
+            plot_recording(args.recording, out, args.robot, args.every, stats)
+    except McapFileError as exc:
+        print(f"antnav plot: {exc}", file=sys.stderr)
+        return 2
     except (PlotError, OSError) as exc:
         print(f"antnav plot: {exc}", file=sys.stderr)
         return 1
     print(out)
-    return 0
+    if stats.problem_line():  # drawn from what could be read; say what could not
+        print(f"antnav plot: {stats.problem_line()}", file=sys.stderr)
+    return 1 if stats.damaged else 0
 
 
 if __name__ == "__main__":

@@ -41,7 +41,7 @@ from antnav.messages.keys import PREFIX, alive_key, check_name
 from antnav.services.runtime.config import ConfigError, add_common_args, config_from_args
 from antnav.services.runtime.transport import keyexpr_matches
 
-from antnav.services.runtime.mcapfile import McapFileError, iter_messages, read_metadata, read_summary
+from antnav.services.runtime.mcapfile import McapFileError, ReadStats, iter_messages, read_metadata, read_summary
 
 
 _READ_AHEAD = 10000  # messages read ahead of their deadline at most
@@ -110,7 +110,7 @@ def file_start_ns(path: str) -> int | None:
     return None
 
 
-def schedule(opts: ReplayOptions) -> Iterator[tuple[int, str, bytes]]:
+def schedule(opts: ReplayOptions, stats: ReadStats | None = None) -> Iterator[tuple[int, str, bytes]]:
     """(log time offset from the first replayed message in ns, key to publish on, payload) in order."""
     first = file_start_ns(opts.path)
     if first is None:
@@ -118,7 +118,7 @@ def schedule(opts: ReplayOptions) -> Iterator[tuple[int, str, bytes]]:
     lo = first + int(round(opts.start_s * 1e9))
     hi = None if opts.end_s is None else first + int(round(opts.end_s * 1e9))
     base = None
-    for channel, message in iter_messages(opts.path):
+    for channel, message in iter_messages(opts.path, stats=stats):
         t = message.log_time
         if t < lo or (hi is not None and t > hi):
             continue
@@ -131,7 +131,7 @@ def schedule(opts: ReplayOptions) -> Iterator[tuple[int, str, bytes]]:
 
 def replay(opts: ReplayOptions, publish: Callable[[str, bytes], None],
            stop: threading.Event | None = None, clock: Callable[[], int] = time.monotonic_ns,
-           sleep: Callable[[float], None] = time.sleep) -> dict:
+           sleep: Callable[[float], None] = time.sleep, stats: ReadStats | None = None) -> dict:
     """Publish the selected messages with the original spacing / rate (or as fast as possible).
 
     Returns counts: messages, passes, elapsed_s, max_late_ms (how far behind a deadline a
@@ -143,7 +143,7 @@ def replay(opts: ReplayOptions, publish: Callable[[str, bytes], None],
     t_start = clock()
     t0 = None
     while not stop.is_set():
-        items = schedule(opts)
+        items = schedule(opts, stats)
         ahead: collections.deque = collections.deque()
         exhausted = False
 
@@ -328,6 +328,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if restamp:
         print(f"antnav replay: stamps shifted to now (time base {time_base}, first stamp "
               f"{'not current' if stale else 'current'}; --restamp off keeps them)", file=sys.stderr)
+    stats = ReadStats()
     from antnav.services.runtime.service import tune_interpreter
     from antnav.services.runtime.transport import ZenohTransport
 
@@ -351,13 +352,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             # Everything alive now (modules, the session) stays alive: keep it out of the garbage
             # collector's full passes, which otherwise stall a publish by milliseconds.
             gc.freeze()
-            result = replay(opts, publish, stop=stop)
+            result = replay(opts, publish, stop=stop, stats=stats)
         except (ReplayError, McapFileError) as exc:
             print(f"antnav replay: {exc}", file=sys.stderr)
             return 2
     print(f"replayed {result['messages']} messages in {result['elapsed_s']:.3f} s "
           f"({result['passes']} pass{'es' if result['passes'] != 1 else ''}, "
           f"worst lateness {result['max_late_ms']:.2f} ms)", flush=True)
+    if stats.damaged:  # what could be read was replayed; say what could not
+        print(f"antnav replay: {stats.problem_line()}", file=sys.stderr)
+        return 1
     return 0
 
 

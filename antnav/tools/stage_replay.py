@@ -2,8 +2,9 @@
 
 The stage's algorithm runs in this process on the inputs it received in the recording, matched
 through the source stamps each output carries (a Grid names its Scan and Odometry, a SubGoal its
-Grid, a Path its SubGoal), with the parameters recorded in the file's metadata (the launch
-profile), optionally overridden with --param KEY=VALUE or --profile FILE. Every output is
+Grid, a Path its SubGoal), with the parameters the stage's service announced into the recording
+(an Event "params"; else the launch profile in the file's metadata), optionally overridden with
+--param KEY=VALUE or --profile FILE. Every output is
 compared with the recorded one, field by field; the command prints matches and mismatches (with
 the first difference) and exits 0 only if every output matched.
 """
@@ -18,10 +19,8 @@ import msgspec
 import numpy as np
 import yaml
 
-from antnav.messages import decode_any
-from antnav.messages.codec import MessageError
 from antnav.services.runtime.config import ConfigError, parse_param
-from antnav.services.runtime.mcapfile import iter_messages, read_metadata, read_summary
+from antnav.services.runtime.mcapfile import McapFileError, ReadStats, iter_decoded, read_metadata
 from antnav.stages import STAGES as ALL_STAGES
 
 # The stages whose outputs a recording holds with the stamps of their inputs (odometry's output
@@ -58,36 +57,47 @@ def first_difference(a, b, ignore: Iterable[str] = ()) -> str | None:
     return None
 
 
-def load_recording(path: str) -> tuple[dict[str, list], dict]:
-    """Decoded messages by topic (robot part stripped), in log-time order, and the antnav metadata."""
-    if read_summary(path) is None:
-        raise ReplayError(f"{path}: no summary (was the writer killed?); run `antnav recover` on it first")
-    meta = read_metadata(path, read_summary(path)).get("antnav", {})
-    robot = meta.get("robot")
+def load_recording(path: str, stats: ReadStats | None = None) -> tuple[dict[str, list], dict]:
+    """Decoded messages by topic (robot part stripped), in log-time order, and the antnav metadata;
+    every part of a split recording, payloads that do not decode with the contract skipped."""
+    meta = read_metadata(path, stats=stats).get("antnav", {})
     by_topic: dict[str, list] = {}
-    for channel, message in iter_messages(path):
-        parts = channel.topic.split("/", 2)
-        if len(parts) < 3 or parts[0] != "antnav" or (robot and parts[1] != robot):
-            continue
-        try:
-            msg = decode_any(message.data)
-        except MessageError:
-            continue
-        by_topic.setdefault(parts[2], []).append((message.log_time, msg))
+    for topic, log_time, msg in iter_decoded(path, meta.get("robot") or None, stats=stats):
+        by_topic.setdefault(topic, []).append((log_time, msg))
     return by_topic, meta
 
 
-def stage_config(meta: dict, stage: str, profile_path: str | None, overrides: list[str]) -> tuple[dict, int]:
-    """The stage's parameter block and seed, from the recorded profile (or another), with overrides."""
-    if profile_path:
-        with open(profile_path, encoding="utf-8") as fh:
-            profile = yaml.safe_load(fh) or {}
+def recorded_params(rec: dict, stage: str) -> tuple[dict, int] | None:
+    """The stage's parameter block and seed as its service announced them into the recording
+    (the first Event "params" from it), or None when the recording has none."""
+    for _t, ev in rec.get("event", []):
+        if ev.kind == "params" and ev.source == stage and isinstance(ev.data.get("params"), str):
+            try:
+                params = json.loads(ev.data["params"])
+                seed = int(ev.data.get("seed", 0))
+            except (ValueError, TypeError):
+                continue
+            if isinstance(params, dict):
+                return params, seed
+    return None
+
+
+def stage_config(meta: dict, stage: str, profile_path: str | None, overrides: list[str],
+                 recorded: tuple[dict, int] | None = None) -> tuple[dict, int]:
+    """The stage's parameter block and seed: from another profile when given, else as the service
+    announced them into the recording (`recorded`), else from the recorded profile; with overrides."""
+    if recorded is not None and not profile_path:
+        params, seed = dict(recorded[0]), recorded[1]
     else:
-        profile = yaml.safe_load(meta.get("profile") or "") or {}
-    entry = ((profile.get("services") or {}).get(stage)) or {}
-    params = dict(entry.get("params") or {})
-    args = [str(a) for a in entry.get("args") or []]
-    seed = int(args[args.index("--seed") + 1]) if "--seed" in args else 0
+        if profile_path:
+            with open(profile_path, encoding="utf-8") as fh:
+                profile = yaml.safe_load(fh) or {}
+        else:
+            profile = yaml.safe_load(meta.get("profile") or "") or {}
+        entry = ((profile.get("services") or {}).get(stage)) or {}
+        params = dict(entry.get("params") or {})
+        args = [str(a) for a in entry.get("args") or []]
+        seed = int(args[args.index("--seed") + 1]) if "--seed" in args else 0
     for text in overrides:
         key, value = parse_param(text)
         node = params
@@ -101,15 +111,16 @@ def stage_config(meta: dict, stage: str, profile_path: str | None, overrides: li
 def run_stage(path: str, stage: str, profile: str | None = None, overrides: list[str] | None = None) -> dict:
     if stage not in STAGES:
         raise ReplayError(f"--stage: {stage!r} is not one of {', '.join(STAGES)}")
-    rec, meta = load_recording(path)
-    params, seed = stage_config(meta, stage, profile, overrides or [])
+    stats = ReadStats()
+    rec, meta = load_recording(path, stats)
+    params, seed = stage_config(meta, stage, profile, overrides or [], recorded_params(rec, stage))
     spec = ALL_STAGES[stage]
     if not any(rec.get(topic) for topic in spec.output_topics):
         raise ReplayError(f"{path} holds no {' or '.join(spec.output_topics)} of the {stage} stage to compare with; "
                           f"to run it over the recording instead: antnav replay {path} --run {stage} -o OUT.mcap")
     built = spec.build(params, seed)
     report = {"stage": stage, "recording": path, "outputs": 0, "matches": 0, "mismatches": 0, "unmatched_inputs": 0,
-              "first_mismatch": None, "params": params}
+              "first_mismatch": None, "params": params, "recording_problem": stats.problem_line()}
     for recorded, replayed, missing in spec.replay(built, rec):
         report["outputs"] += 1
         if missing:
@@ -139,9 +150,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         report = run_stage(args.recording, args.stage, args.profile, args.param)
-    except (ReplayError, ConfigError, OSError) as exc:
+    except (ReplayError, ConfigError, McapFileError, OSError, yaml.YAMLError) as exc:
         print(f"antnav replay: {exc}", file=sys.stderr)
         return 2
+    if report["recording_problem"]:
+        print(f"antnav replay: {report['recording_problem']}", file=sys.stderr)
     if args.json:
         print(json.dumps(report, default=str))
     else:

@@ -30,6 +30,13 @@ class OdometryStage:
     def health(self) -> dict:
         return {"rejected": self.rejected, "resets": self.odo.resets, "glitches": self.odo.glitches}
 
+    def snapshot(self) -> dict:
+        """The pose and counters: a restarted odometry service goes on from them (StageService)."""
+        return self.odo.snapshot()
+
+    def restore(self, state: dict) -> None:
+        self.odo.restore(state)
+
 
 def stage_from_params(values: dict, _seed: int = 0, where: str = "odometry") -> OdometryStage:
     values = dict(values or {})

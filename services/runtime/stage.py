@@ -76,8 +76,10 @@ class StageSpec:
 class StageService(Service):
     """The service of a declared stage. A subclass only names its spec: `spec = PERCEPTION`.
 
-    The stage may offer `warmup()` (compile kernels before the first input) and `health()`
-    (its counters for the Health report).
+    The stage may offer `warmup()` (compile kernels before the first input), `health()` (its
+    counters for the Health report), and `snapshot()` / `restore(state)`: then its state is
+    checkpointed after every input that produced an output, and a restart of the service in the
+    same launcher run goes on from it (Service.checkpoint).
     """
 
     spec: ClassVar[StageSpec]
@@ -88,6 +90,11 @@ class StageService(Service):
 
     def setup(self) -> None:
         self.stage = self.spec.build(self.config.params, self.config.seed)
+        self._keeps_state = callable(getattr(self.stage, "snapshot", None))
+        if self._keeps_state:
+            state = self.load_checkpoint()
+            if state is not None:
+                self.stage.restore(state)
         warmup = getattr(self.stage, "warmup", None)
         if callable(warmup):
             warmup()
@@ -97,10 +104,17 @@ class StageService(Service):
 
     def _handler(self, method: Callable) -> Callable[[Any], None]:
         def handle(msg) -> None:
-            for out in method(msg, self.now_ns()):
+            outputs = method(msg, self.now_ns())
+            for out in outputs:
                 self.publish(out.TOPIC, out)
+            if outputs and self._keeps_state:
+                self.checkpoint(self.stage.snapshot())
 
         return handle
+
+    def teardown(self) -> None:
+        if self._keeps_state:
+            self.drop_checkpoint()  # a clean stop ends the run; only a crash leaves one to resume from
 
     def health_extra(self) -> dict:
         health = getattr(self.stage, "health", None)

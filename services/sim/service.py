@@ -20,6 +20,17 @@ Clocks:
              last scan has arrived (matched by its `scan_stamp`); stamps are simulation time,
              so a run is deterministic for a seed and as fast as the pipeline.
 
+The simulated motor controller stops on silence, as firmware does: in real time, when no
+`WheelCmd` arrived for `wheel_timeout_s` (0.25 s; the motor service re-sends its set-point
+every 0.1 s), the wheels are set to zero and an Event "wheel_timeout" says so (the emulated
+controller's auto-stop is set to the same time).
+
+Restarts resume (`resume`, on by default): under a launcher, the world is checkpointed after
+every step, and a simulator restarted in the same launcher run continues from its checkpoint
+(pose, time, encoder counts, collisions, the random generator) instead of starting the scenario
+again, so the odometry, which integrates the encoder counts, stays consistent with the world.
+An Event "sim_resumed" marks the restart.
+
 Emulated devices (`emulate_devices`, real time only): the process also hosts an RPLIDAR and a
 ROSArduinoBridge controller on ptys under `device_dir` (`antnav.services.sim.emulators.hosted`), fed by the world,
 for lidar and motor services with their serial backends. The world's scan and encoder counts then
@@ -38,7 +49,7 @@ import numpy as np
 
 from antnav.messages import Event, Goal, Scan, SimState, WheelCmd, WheelTicks
 from antnav.services.runtime import Service
-from antnav.services.runtime.params import build_params
+from antnav.services.runtime.params import build_params, check_field_types
 from antnav.services.sim.scenario import Goal as ScenarioGoal
 from antnav.services.sim.scenario import Scenario, load_scenario
 from antnav.services.sim.world import World
@@ -64,9 +75,12 @@ class SimParams:
     emulate_devices: bool = False  # host the RPLIDAR and motor-controller emulators (antnav.services.sim.emulators.hosted)
     device_dir: str = ""  # folder of the emulated ports' symlinks
     publish_goal: bool = True  # publish the scenario's goal; false: the goal comes from elsewhere (`antnav goal`)
+    wheel_timeout_s: float = 0.25  # real time: the controller stops the wheels after this long without a command
+    resume: bool = True  # a restart in the same launcher run continues the world from its checkpoint
 
     def __post_init__(self):
-        for name in ("physics_dt", "ticks_hz", "state_hz", "speedup", "lockstep_timeout_s"):
+        check_field_types(self)
+        for name in ("physics_dt", "ticks_hz", "state_hz", "speedup", "lockstep_timeout_s", "wheel_timeout_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0")
         if self.emulate_devices and self.lockstep:
@@ -166,6 +180,20 @@ class SimCore:
         self.events_sent = len(self.world.events)
         return events
 
+    def snapshot(self) -> dict:
+        g = self.world.goal
+        return {"world": self.world.snapshot(), "seq": self.seq, "events_sent": self.events_sent,
+                "goal": [g.x, g.y, g.tolerance], "goal_id": self.goal_id, "cancelled": self.cancelled}
+
+    def restore(self, state: dict) -> None:
+        self.world.restore(state["world"])
+        self.seq = int(state["seq"])
+        self.events_sent = int(state["events_sent"])
+        if "goal" in state:  # the goal in force when it stopped (one from outside, or a cancel)
+            self.world.goal = ScenarioGoal(*(float(v) for v in state["goal"]))
+            self.goal_id, self.cancelled = int(state["goal_id"]), bool(state["cancelled"])
+        self.wheels = (0.0, 0.0)  # no command survives a restart; the motor's next one drives
+
     def summary(self) -> dict:
         w = self.world
         return {"reason": self.finished() or "stopped", "reached": bool(w.reached_goal), "collisions": w.collisions,
@@ -190,9 +218,15 @@ class SimService(Service):
         self.commands = 0
         self.wheels_moving = False
         self.wheel_stops = self.wheel_stop_ns = self.wheel_last_move_ns = 0
+        self.wheel_timeouts = 0
+        self._last_cmd_mono: float | None = None  # when the last WheelCmd arrived (monotonic s)
+        self._last_cmd_stamp = 0
         self.subscribe("sim/wheel_cmd", WheelCmd, self.on_wheel_cmd, check_age=False)
         self.subscribe("goal", Goal, self.on_goal, check_age=False)
         self._t_ready = None
+        self.resumed_from: float | None = None  # simulated time of the checkpoint resumed from
+        self._ticks_due = False
+        self._epoch_ns: int | None = None  # real time: wall clock (ns) of world time 0
         # The emulated devices read and drive the world from their own threads.
         self.world_lock = threading.Lock()
         self.devices = None
@@ -200,16 +234,65 @@ class SimService(Service):
             from antnav.services.sim.emulators.hosted import SimDevices
 
             self.devices = SimDevices(self.scenario, lambda: self.core.world, self.on_device_wheels,
-                                      self.world_lock, p.device_dir).start()
+                                      self.world_lock, p.device_dir, auto_stop_s=p.wheel_timeout_s).start()
+        state = self.load_checkpoint() if p.resume else None
+        if state is not None and (state.get("scenario"), state.get("seed"), state.get("lockstep")) == (
+                p.scenario, p.seed, p.lockstep):
+            self._resume(state)
         self.every(0.05, self.tick_start)
 
     def teardown(self) -> None:
         if self.devices is not None:
             self.devices.stop()
+        self.drop_checkpoint()  # a clean stop ends the run; only a crash leaves one to resume from
+
+    # ------------------------------------------------------------------ restarts
+    def _save(self) -> None:
+        p = self.params
+        self.checkpoint({"scenario": p.scenario, "seed": p.seed, "lockstep": p.lockstep,
+                         "finished": self.finished_reason, **self.core.snapshot()})
+
+    def _resume(self, state: dict) -> None:
+        """Go on from the checkpoint of the process this one replaces (same launcher run)."""
+        with self.world_lock:
+            self.core.restore(state)
+        self.resumed_from = self.core.world.time_s
+        self.started = True
+        self.finished_reason = state.get("finished")
+        self.logger.warning("sim: resuming the world at %.2f s of simulated time from %s",
+                            self.resumed_from, self.checkpoint_path())
+        self.publish("event", Event(stamp=self.stamp(), source=self.name, kind="sim_resumed", severity="warning",
+                                    text=f"simulator restarted: the world resumes at {self.resumed_from:.2f} s",
+                                    data={"sim_time_s": self.resumed_from, "step": self.core.seq}))
+        self._begin()
+
+    def _begin(self) -> None:
+        """Start stepping (a fresh run at time 0, or a resumed one where its world is)."""
+        if self.params.lockstep:
+            self.every(0.05, self.check_lockstep_timeout)
+            if self.finished_reason is None:
+                self.sense()
+        else:
+            t = self.core.world.time_s
+            self._wall0 = time.monotonic() - t / self.params.speedup
+            self._epoch_ns = time.time_ns() - int(round(t / self.params.speedup * 1e9))
+            self._sim_next_ticks = self._sim_next_scan = self._sim_next_state = t
+            self._last_goal_wall = -1.0
+            self.every(self.params.physics_dt, self.tick_realtime)
+            self.tick_realtime()
+        self.every(0.5, self.repeat_finish)
 
     # ------------------------------------------------------------------ start and finish
     def stamp(self) -> int:
-        return self.core.sim_stamp() if self.params.lockstep else time.time_ns()
+        """Simulation time in lockstep; in real time, the wall clock's time of the world's present.
+        After a stall of the host the world catches up in steps of up to 0.5 s: stamps that followed
+        the wall clock would then give the odometry a burst of motion in a few milliseconds, which
+        it refuses as implausible (and loses)."""
+        if self.params.lockstep:
+            return self.core.sim_stamp()
+        if self._epoch_ns is None:  # before the run starts
+            return time.time_ns()
+        return self._epoch_ns + int(round(self.core.world.time_s / self.params.speedup * 1e9))
 
     def tick_start(self) -> None:
         if self.started:
@@ -228,16 +311,7 @@ class SimService(Service):
         self.started = True
         self.publish("event", Event(stamp=self.stamp(), source=self.name, kind="scenario", severity="info",
                                     text=f"scenario {self.scenario.name}", data=scenario_event_data(self.scenario)))
-        if self.params.lockstep:
-            self.every(0.05, self.check_lockstep_timeout)
-            self.sense()
-        else:
-            self._wall0 = time.monotonic()
-            self._sim_next_ticks = self._sim_next_scan = self._sim_next_state = 0.0
-            self._last_goal_wall = -1.0
-            self.every(self.params.physics_dt, self.tick_realtime)
-            self.tick_realtime()
-        self.every(0.5, self.repeat_finish)
+        self._begin()
 
     def finish(self, reason: str) -> None:
         if self.finished_reason is not None:
@@ -250,6 +324,7 @@ class SimService(Service):
                                         text=f"the robot is at goal {self.core.goal_id}",
                                         data={"x": self.core.world.goal.x, "y": self.core.world.goal.y,
                                               "goal_id": self.core.goal_id}))
+        self._save()
         self.repeat_finish()
 
     def repeat_finish(self) -> None:
@@ -279,6 +354,7 @@ class SimService(Service):
         self.awaiting_scan = scan.stamp
         self.await_since = time.monotonic()
         self.publish("sim/scan", scan)
+        self._save()
 
     def lockstep_step(self) -> None:
         self.awaiting_scan = None
@@ -306,8 +382,33 @@ class SimService(Service):
             return
         with self.world_lock:
             reason = self._step_realtime()
+            self._controller_timeout()
         if reason is not None:
             self.finish(reason)
+        elif self._ticks_due:
+            self._save()  # with every encoder sample: what the odometry saw is what a restart resumes
+
+    def _controller_stop_time(self) -> float | None:
+        """World time at which the simulated controller stops the wheels if no command comes."""
+        if self.core.wheels == (0.0, 0.0) or self._last_cmd_mono is None or self.devices is not None:
+            return None  # (the emulated controller has its own auto-stop, set to the same time)
+        return (self._last_cmd_mono + self.params.wheel_timeout_s - self._wall0) * self.params.speedup
+
+    def _controller_timeout(self) -> None:
+        """The simulated controller's own stop: wheels to zero after wheel_timeout_s of silence."""
+        if self.core.wheels == (0.0, 0.0) or self._last_cmd_mono is None or self.devices is not None:
+            return  # (the emulated controller has its own auto-stop, set to the same time)
+        silence = time.monotonic() - self._last_cmd_mono
+        if silence <= self.params.wheel_timeout_s:
+            return
+        left, right = self.core.wheels
+        self.core.wheels = (0.0, 0.0)
+        self.wheel_timeouts += 1
+        self.publish("event", Event(
+            stamp=self.stamp(), source=self.name, kind="wheel_timeout", severity="warning",
+            text=f"no wheel command for {silence * 1e3:.0f} ms: the controller stopped the wheels",
+            data={"silence_ms": silence * 1e3, "timeout_ms": self.params.wheel_timeout_s * 1e3,
+                  "last_command_stamp": self._last_cmd_stamp, "left": float(left), "right": float(right)}))
 
     def _step_realtime(self) -> str | None:
         """Advance the world to the wall clock and publish what falls due; the run's end reason, if any."""
@@ -316,12 +417,22 @@ class SimService(Service):
         behind = target - core.world.time_s
         if behind > 0.5:  # the host stalled: do not try to catch up more than half a second
             behind = 0.5
+        stop_at = self._controller_stop_time()
+        if stop_at is not None and stop_at < core.world.time_s + behind:
+            # the controller's own stop falls in this step (this process was held up): the world
+            # moves with the old set-point only until then
+            head = max(0.0, stop_at - core.world.time_s)
+            if head >= p.physics_dt:
+                core.advance(math.floor(head / p.physics_dt) * p.physics_dt)
+                behind -= math.floor(head / p.physics_dt) * p.physics_dt
+            self._controller_timeout()
         if behind >= p.physics_dt:
             core.advance(math.floor(behind / p.physics_dt) * p.physics_dt)
-            self._publish_collisions()
+        self._publish_collisions()
         t = core.world.time_s
         stamp = self.stamp()
         sensors = self.devices is None  # else the emulated devices carry the ticks and the scans
+        self._ticks_due = t >= self._sim_next_ticks
         if t >= self._sim_next_ticks:
             if sensors:
                 self.publish("sim/wheel_ticks", core.ticks_msg(stamp))
@@ -355,11 +466,17 @@ class SimService(Service):
 
     def on_wheel_cmd(self, cmd: WheelCmd) -> None:
         self.commands += 1
+        self._last_cmd_mono = time.monotonic()
+        self._last_cmd_stamp = cmd.stamp
         if self.finished_reason is not None:
             return
         self._track_wheels(cmd.left, cmd.right)
         self.core.wheels = (cmd.left, cmd.right)
-        if self.params.lockstep and self.awaiting_scan is not None and cmd.scan_stamp == self.awaiting_scan:
+        # only a command that executes a cmd_vel answers a scan ("follow"): the motor's zero at
+        # start, its deadline stop and its shutdown carry scan stamp 0, which is also the stamp of
+        # the first scan of a lockstep run
+        if (self.params.lockstep and self.awaiting_scan is not None and cmd.scan_stamp == self.awaiting_scan
+                and cmd.reason == "follow"):
             self.lockstep_step()
 
     def on_goal(self, goal: Goal) -> None:
@@ -390,7 +507,8 @@ class SimService(Service):
                  "finished": self.finished_reason or "", "lockstep_timeouts": self.lockstep_timeouts,
                  "commands": self.commands, "goal_id": self.core.goal_id, "wheels_moving": self.wheels_moving,
                  "wheel_stops": self.wheel_stops, "wheel_stop_ns": self.wheel_stop_ns,
-                 "wheel_last_move_ns": self.wheel_last_move_ns}
+                 "wheel_last_move_ns": self.wheel_last_move_ns, "wheel_timeouts": self.wheel_timeouts,
+                 "resumed_from_s": -1.0 if self.resumed_from is None else self.resumed_from}
         if self.devices is not None:
             extra.update(self.devices.health())
         return extra
