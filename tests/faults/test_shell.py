@@ -36,7 +36,7 @@ SERVICES = {
 def shape_bomb() -> bytes:
     """The payload of the issue: a Grid whose empty cells array claims a dimension of 2^63."""
     grid = next(m for m in example_messages() if isinstance(m, Grid))
-    wire = msgpack.unpackb(grid.encode_map())
+    wire = msgpack.unpackb(grid.encode())
     wire["cells"] = {"dtype": "|i1", "shape": [0, 2 ** 63], "data": b""}
     return msgpack.packb(wire)
 
