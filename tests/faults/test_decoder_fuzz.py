@@ -21,7 +21,7 @@ EXAMPLES = {type(m): m for m in example_messages()}
 
 
 def _wire(msg) -> dict:
-    return msgpack.unpackb(msg.encode())
+    return msgpack.unpackb(msg.encode_map())
 
 
 def _array_fields(wire: dict) -> list[str]:
@@ -115,18 +115,20 @@ def inputs(cls, count: int, seed: int):
     example = EXAMPLES[cls]
     wire = _wire(example)
     valid = msgpack.packb(wire)
+    fast = example.encode()
     cases = _bombs(wire)
     names = list(wire)
     others = [_wire(m) for m in EXAMPLES.values() if type(m) is not cls]
     arrays = _array_fields(wire)
     families = ("random bytes", "flipped bytes", "truncated", "field removed", "field of another kind",
-                "field added", "wrong tag", "random map", "other type's fields", "array reshaped")
+                "field added", "wrong tag", "random map", "other type's fields", "array reshaped",
+                "encoded flipped")
     while len(cases) < count:
         family = rng.choice(families)
         if family == "random bytes":
             payload = rng.randbytes(rng.randrange(300))
-        elif family == "flipped bytes":
-            buf = bytearray(valid)
+        elif family in ("flipped bytes", "encoded flipped"):
+            buf = bytearray(valid if family == "flipped bytes" else fast)
             for _ in range(rng.randrange(1, 4)):
                 buf[rng.randrange(len(buf))] ^= rng.randrange(1, 256)
             payload = bytes(buf)
