@@ -21,7 +21,7 @@ EXAMPLES = {type(m): m for m in example_messages()}
 
 
 def _wire(msg) -> dict:
-    return msgpack.unpackb(msg.encode_map())
+    return msgpack.unpackb(msg.encode())
 
 
 def _array_fields(wire: dict) -> list[str]:
