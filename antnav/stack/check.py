@@ -24,25 +24,25 @@ STACK_BLOCKS = ("follower", "motor", "perception", "planners", "subgoal")
 
 
 def check_stack_block(scenario: Scenario) -> None:
-    from antnav.services.planner.registry import PLANNER_NAMES
+    from antnav.services.planner.registry import planner_names
 
     stack = dict(scenario.stack or {})
     for key in stack:
         if key not in STACK_BLOCKS:
             raise ScenarioError(f"stack.{key}: unknown block (the stack reads {', '.join(STACK_BLOCKS)})")
     for name in dict(stack.get("planners") or {}):
-        if name not in PLANNER_NAMES:
-            raise ScenarioError(f"stack.planners.{name}: no such planner (known: {', '.join(PLANNER_NAMES)})")
+        if name not in planner_names():
+            raise ScenarioError(f"stack.planners.{name}: no such planner (known: {', '.join(planner_names())})")
 
 
 def check_sim_args(args, scenario: Scenario) -> None:
     """ConfigError / ScenarioError (one line) for the first problem of an `antnav sim` run."""
-    from antnav.services.planner.registry import PLANNER_NAMES
+    from antnav.services.planner.registry import planner_names
     from antnav.services.sim.world import check_placement
     from antnav.stack.profile import sim_profile
 
-    if args.planner not in PLANNER_NAMES:
-        raise ConfigError(f"--planner: {args.planner!r} is not a planner (one of {', '.join(PLANNER_NAMES)})")
+    if args.planner not in planner_names():
+        raise ConfigError(f"--planner: {args.planner!r} is not a planner (one of {', '.join(planner_names())})")
     try:
         check_name(args.robot, "robot")
     except ValueError as exc:

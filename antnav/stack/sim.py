@@ -227,7 +227,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="antnav sim", description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", default="default",
                         help=f"a shipped scenario ({', '.join(list_scenarios())}) or a YAML file")
-    parser.add_argument("--planner", default=DEFAULT_PLANNER, choices=planner_names(), metavar="NAME",
+    parser.add_argument("--planner", default=DEFAULT_PLANNER, metavar="NAME",
                         help=f"a registered planner: {', '.join(planner_names())}")
     parser.add_argument("--lockstep", action="store_true", help="deterministic: step the world per answered scan")
     parser.add_argument("--seed", type=int, default=0)

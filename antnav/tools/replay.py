@@ -326,8 +326,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     stale = first is not None and abs(time.time_ns() - first) > 60e9
     restamp = args.restamp == "on" or (args.restamp == "auto" and (time_base != "wall" or stale))
     if restamp:
-        print(f"antnav replay: stamps shifted to now (time base {time_base}, first stamp "
-              f"{'not current' if stale else 'current'}; --restamp off keeps them)", file=sys.stderr)
+        print(f"stamps shifted to now (time base {time_base}, first stamp "
+              f"{'not current' if stale else 'current'}; --restamp off keeps them)", flush=True)
     stats = ReadStats()
     from antnav.services.runtime.service import tune_interpreter
     from antnav.services.runtime.transport import ZenohTransport

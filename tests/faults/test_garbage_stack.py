@@ -60,6 +60,7 @@ def test_garbage_on_every_topic_changes_nothing(tmp_path):
         restarts = {c.entry.name: (c.restarts, list(c.exit_codes)) for c in st.launcher.children}
     assert min(sent.values()) > 50
     assert all(r == (0, []) for r in restarts.values()), restarts  # nobody died
+    reports = {name: h for name, h in reports.items() if not name.startswith("launch-")}  # the launcher's own
     assert set(reports) == set(SERVICES)
     for name, h in reports.items():
         assert h.state == "ok", (name, h.state, h.extra)
