@@ -20,12 +20,13 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "clip": ("antnav.tools.clip", "main", "cut a time window out of a recording (for golden clips)"),
     "plot": ("antnav.tools.plot", "main", "draw the map, trajectory and distance-to-goal of a recording"),
     "import": ("antnav.importers.cli", "main", "convert a laser log (CARMEN) to MCAP"),
-    "paper": ("antnav.gridworld.paper", "main", "reproduce the paper's Tables 2 and 3 in the grid world"),
-    "bench": ("antnav.cli", "bench_main", "benchmarks: run (every planner on every map), report, cycle, transport, codec, sim"),
+    "paper": ("antnav.gridworld.paper", "main", "the paper's Tables 2 and 3 and its claims, beside ours (a bench run preset)"),
+    "bench": ("antnav.cli", "bench_main",
+              "benchmarks: run (every planner on every map), report, cycle, transport, codec, sim"),
 }
 
 BENCHES: dict[str, tuple[str, str]] = {
-    "run": ("antnav.bench.run", "every planner on every map or scenario, side by side: results.json, report.md, figures"),
+    "run": ("antnav.bench.run", "every planner on every map or scenario: results.json, report.md, figures"),
     "report": ("antnav.bench.report", "write report.md and the figures again from a run's results.json"),
     "cycle": ("antnav.bench.cycle", "one perception + sub-goal + improved-ACO cycle, p50/p99"),
     "transport": ("antnav.bench.transport", "one-hop Scan latency vs raw zenoh, recorder throughput"),

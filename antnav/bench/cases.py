@@ -28,8 +28,8 @@ import numpy as np
 import yaml
 
 from antnav.services.sim.movingai import read_map, read_scen
-from antnav.services.sim.scenario import (SCENARIO_DIR, Box, Circle, Polygon, Scenario, ScenarioError, Wall,
-                                          list_scenarios, scenario_from_dict)
+from antnav.services.sim.scenario import (Box, Circle, Polygon, Scenario, ScenarioError, Wall, load_scenario,
+                                          scenario_from_dict)
 
 TRIVIAL_LIDAR_RADIUS = 4  # cells: the grid world's scanned square (the paper's four cells)
 
@@ -63,30 +63,15 @@ class Case:
 
 
 def scenario_case(name_or_path: str) -> Case:
-    """A shipped scenario by name, or a scenario YAML file."""
-    text = str(name_or_path)
-    is_name = "/" not in text and "\\" not in text and not text.endswith((".yaml", ".yml"))
-    path = SCENARIO_DIR / f"{text}.yaml" if is_name else Path(text)
-    if not path.is_file():
-        if is_name:
-            raise ScenarioError(f"scenario {text!r}: no such shipped scenario (have: {', '.join(list_scenarios())})")
-        raise ScenarioError(f"scenario file not found: {path}")
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"{path}: not valid YAML: {exc}") from None
-    if not isinstance(data, dict):
-        raise ScenarioError(f"{path}: the top level must be a mapping")
-    base = path.resolve().parent
-    scenario = scenario_from_dict(data, base_dir=base)  # validated now, not in a worker
-    grid = None
-    if scenario.map is not None and not scenario.obstacles and scenario.map.grid is not None:
-        grid = _grid_from_scenario(scenario)
-    return Case(id=scenario.name, group=scenario.name, source={"scenario": text}, scenario=data,
-                base_dir=str(base), grid=grid, default_mode="stack")
+    """A shipped scenario by name, or a scenario YAML file (validated now, not in a worker)."""
+    scenario = load_scenario(name_or_path)
+    data = yaml.safe_load(Path(scenario.source).read_text(encoding="utf-8"))
+    grid = _grid_from_scenario(scenario) if scenario.map is not None and not scenario.obstacles else None
+    return Case(id=scenario.name, group=scenario.name, source={"scenario": str(name_or_path)}, scenario=data,
+                base_dir=str(Path(scenario.source).parent), grid=grid, default_mode="stack")
 
 
-def _grid_from_scenario(sc: Scenario) -> GridCase | None:
+def _grid_from_scenario(sc: Scenario) -> GridCase:
     """The grid-world form of a map-only scenario: start and goal snapped to the map's cells."""
     m = sc.map
     s = m.cell_size

@@ -95,7 +95,8 @@ def _cell(text) -> str:
 
 
 def failures_table(runs: list[dict]) -> str:
-    rows = ["| case | mode | planner | setting | seed | reason | detail | replay alone |", "|---|---|---|---|---|---|---|---|"]
+    rows = ["| case | mode | planner | setting | seed | reason | detail | replay alone |",
+            "|---|---|---|---|---|---|---|---|"]
     for r in runs:
         if not r["reached"]:
             detail = str(r.get("detail") or "")
@@ -119,6 +120,8 @@ def report_markdown(doc: dict, figures: list[tuple[str, str]]) -> str:
               f"- wall time: {_f(doc.get('wall_s'), 1, ' s')}; load average (1, 5, 15 min) at start "
               f"{'/'.join(_f(v, 2) for v in load0) if load0 else '-'}, at end "
               f"{'/'.join(_f(v, 2) for v in load1) if load1 else '-'} on {doc.get('host', {}).get('cpus', '?')} CPUs"]
+    for note in doc.get("skipped") or []:
+        lines.append(f"- skipped: {note} (docs/benchmarks.md, Moving AI rows)")
     if doc.get("common_settings"):
         lines.append("- set for every run: " + ", ".join(f"`{k}={v}`" for k, v in doc["common_settings"].items()))
     lines += ["", f"**Reached: {reached} of {len(runs)} runs.**", ""]

@@ -254,6 +254,7 @@ def _worker(tasks, results) -> None:
 
 def run_tasks(tasks: list[Task], jobs: int, on_record) -> None:
     """Execute ``tasks`` (in this process for one job, else in ``jobs`` spawned workers)."""
+    jobs = min(jobs, len(tasks))
     if jobs <= 1:
         for task in tasks:
             on_record(execute(task))
@@ -360,6 +361,7 @@ def _optimum(case: Case, mode: str, planner: str, settings) -> float | None:
 def build_tasks(args) -> tuple[list[Task], dict, list[str]]:
     """Tasks, the cases' pictures and the planners; raises on any bad argument."""
     common = tuple(parse_setting(t) for t in args.set or [])
+    skipped: list[str] = []
     if args.preset:
         cases, pairs = importlib.import_module(PRESETS[args.preset]).preset(args.mode or "gridworld")
         if args.variant:
@@ -375,10 +377,12 @@ def build_tasks(args) -> tuple[list[Task], dict, list[str]]:
         for map_path, scen_path in args.movingai or []:
             rows = args.rows if args.rows else select_rows(scen_path, args.count)
             if not rows:
-                raise ScenarioError(f"{scen_path}: no non-trivial row to run")
+                skipped.append(f"{Path(scen_path).name}: every row is trivial")
             cases += [movingai_case(map_path, scen_path, r, args.cell) for r in rows]
-        if not cases:
+        if not args.scenarios and not args.movingai:
             cases = [scenario_case(name) for name in list_scenarios()]
+        if not cases:
+            raise ScenarioError("nothing to run: " + "; ".join(skipped))
         planners = list(dict.fromkeys(args.planners or registry.PLANNER_NAMES))
         for p in planners:
             registry.planner_classes(p)  # UnknownPlannerError names the known ones
@@ -418,7 +422,7 @@ def build_tasks(args) -> tuple[list[Task], dict, list[str]]:
         "preset": args.preset, "modes": sorted(set(modes.values())), "planners": planners,
         "variants": [{"label": v.label, "settings": v.as_dict()} for v in variants],
         "common_settings": {s.key: s.value for s in common}, "seeds": seeds, "planned_runs": len(tasks),
-        "cases": pictures,
+        "skipped": skipped, "cases": pictures,
     }
     return tasks, header, planners
 
@@ -464,6 +468,8 @@ def execute_plan(args, argv: list[str], prog: str = "antnav bench run") -> tuple
 
     from .report import write_report
 
+    for note in header["skipped"]:
+        print(f"{prog}: skipped {note}", file=sys.stderr)
     out = Path(args.out)
     header.update(command=shlex.join(prog.split() + argv), jobs=args.jobs,
                   started_at=datetime.now(timezone.utc).isoformat(timespec="seconds"), finished_at=None,

@@ -137,3 +137,17 @@ def test_bad_arguments_are_one_line_and_exit_2(tmp_path, shared_data, capsys, ar
 def test_gridworld_needs_a_grid_map(tmp_path, capsys):
     assert run.main(["--scenarios", "default", "--mode", "gridworld", "--out", str(tmp_path)]) == 2
     assert "gridworld mode runs on a grid map" in capsys.readouterr().err
+
+
+def test_a_scen_file_of_trivial_rows_is_skipped_and_said(tmp_path, shared_data, capsys):
+    root = shared_data / "movingai"
+    empty = [str(root / "empty-16-16.map"), str(root / "empty-16-16-random-1.scen")]
+    assert run.main(["--movingai", *empty, "--out", str(tmp_path / "a")]) == 2
+    assert "nothing to run: empty-16-16-random-1.scen: every row is trivial" in capsys.readouterr().err
+    map_path, scen = _room(shared_data)
+    assert run.main(["--movingai", *empty, "--movingai", map_path, scen, "--count", "1", "--planners", "astar",
+                     "--out", str(tmp_path / "b")]) == 0
+    doc = _doc(tmp_path / "b")
+    assert [r["map"] for r in doc["runs"]] == ["room-32-32-4.map"]
+    assert doc["skipped"] == ["empty-16-16-random-1.scen: every row is trivial"]
+    assert "skipped: empty-16-16-random-1.scen" in (tmp_path / "b" / "report.md").read_text()
