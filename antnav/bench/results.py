@@ -2,7 +2,7 @@
 
 Each finished run is appended to ``results.jsonl`` (one JSON object per line, flushed at once,
 after a first line holding the header). ``results.json`` (the header plus ``runs``, the
-records) is rewritten at most every few seconds and at the end, always as a temporary file
+records) is rewritten at most every few seconds (less often for a large file) and at the end, always as a temporary file
 renamed over the old one, so that it is never half written. A run stopped by Ctrl-C writes it
 once more before it exits; a run killed outright leaves the log complete and ``results.json``
 at most a few seconds behind, and ``load_results`` takes the log's records then (and rewrites
@@ -65,7 +65,8 @@ class ResultsWriter:
         self.runs.append(record)
         self._log.write(json.dumps(record, allow_nan=False, separators=(",", ":")) + "\n")
         self._log.flush()
-        if time.monotonic() - self._last >= self.period_s:
+        # At most every period_s, and never more than 5 % of the time for a large file.
+        if time.monotonic() - self._last >= max(self.period_s, 20.0 * self._cost):
             self._write()
 
     def close(self, **final) -> None:
@@ -74,8 +75,10 @@ class ResultsWriter:
         self._log.close()
 
     def _write(self) -> None:
+        t0 = time.monotonic()
         write_json_atomic(self.folder / RESULTS, {**self.header, "runs": self.runs})
         self._last = time.monotonic()
+        self._cost = self._last - t0
 
 
 def _read_log(path: Path) -> dict | None:

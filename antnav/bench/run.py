@@ -238,11 +238,14 @@ def _stop_once(_signum, _frame):
     raise KeyboardInterrupt
 
 
-def _worker(tasks, results) -> None:
+def _worker(tasks, results, parent: int) -> None:
     signal.signal(signal.SIGINT, _stop_once)
     try:
-        while True:
-            task = tasks.get()
+        while os.getppid() == parent:  # a parent killed outright leaves no one to report to: stop
+            try:
+                task = tasks.get(timeout=1.0)
+            except queue.Empty:
+                continue
             if task is None:
                 break
             results.put(("done", execute(task)))
@@ -263,7 +266,7 @@ def run_tasks(tasks: list[Task], jobs: int, on_record) -> None:
     todo, done = ctx.Queue(), ctx.Queue()
     for task in tasks:
         todo.put(task)
-    workers = [ctx.Process(target=_worker, args=(todo, done), daemon=True) for _ in range(jobs)]
+    workers = [ctx.Process(target=_worker, args=(todo, done, os.getpid()), daemon=True) for _ in range(jobs)]
     for w in workers:
         todo.put(None)
         w.start()

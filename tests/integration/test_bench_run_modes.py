@@ -65,3 +65,53 @@ def test_an_interrupted_run_keeps_a_valid_results_file(tmp_path):
     text = (out / "report.md").read_text()
     assert re.search(rf"\*\*Reached: {len(doc['runs'])} of {len(doc['runs'])} runs\.\*\*", text)
     assert "interrupted" in text
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    fields = f.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] != "Z":
+                out.append(int(entry))
+    return out
+
+
+def test_a_killed_run_leaves_its_log_and_no_worker_behind(tmp_path):
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "antnav.cli", "bench", "run", "--scenarios", "default", "--planners", "astar",
+           "--seeds", "8", "--mode", "stack", "--jobs", "2", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 300
+        log = out / "results.jsonl"
+        while time.monotonic() < deadline and not (log.is_file() and len(log.read_text().splitlines()) >= 2):
+            assert proc.poll() is None
+            time.sleep(0.05)
+        workers = _children(proc.pid)
+        assert workers, "no worker process found"
+    finally:
+        proc.kill()
+        proc.wait(timeout=60)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.2)  # each worker finishes its run in flight, then sees that its parent is gone
+    assert not any(_alive(w) for w in workers)
+    logged = len((out / "results.jsonl").read_text().splitlines()) - 1
+    again = subprocess.run([sys.executable, "-m", "antnav.cli", "bench", "report", str(out)],
+                           capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    doc = json.loads((out / "results.json").read_text())
+    assert len(doc["runs"]) >= logged >= 1 and doc["interrupted"] is True
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
