@@ -7,6 +7,7 @@ it (the simulator waits for the bridge, so the whole run is watched). Prints the
 `antnav sim` does), then the p50 over every cycle of each kind of run and their ratio against the
 target (the bridge adds at most 10 %), and the median of the runs' p50s. With --stress the watched runs also have a second client that
 subscribes to everything and never reads, and a third that connects and disconnects in a loop.
+Each viewer is a process of its own at niceness 10, standing for the app on the laptop.
 
 Needs the `websockets` package for the viewer (installed with antnav's test extras).
 """
@@ -17,6 +18,7 @@ import asyncio
 import json
 import os
 import statistics
+import subprocess
 import sys
 import tempfile
 import threading
@@ -36,25 +38,46 @@ LAYOUT_CHANNELS = ("/scan", "/grid", "/path", "/subgoal", "/goal", "/pose", "/tf
 SUBPROTOCOLS = ["foxglove.websocket.v1", "foxglove.sdk.v1"]
 
 
+VIEWER_NICE = 10  # the viewer stands for the app, which runs on the laptop: it must not take the stack's CPU
+
+
 class Viewer:
-    """A client of the bridge on a thread of its own: `reader` subscribes to every channel and reads
-    everything; `staller` subscribes to everything and never reads; `churner` connects, subscribes to
-    the scan and disconnects, over and over. Counts what it got."""
+    """A client of the bridge in a process of its own, at niceness VIEWER_NICE: `reader` subscribes to
+    `topics` (None: every channel) and reads everything; `staller` subscribes to everything and never
+    reads; `churner` connects, subscribes and disconnects, over and over. Counts what it got."""
 
     def __init__(self, url: str, role: str = "reader", topics: tuple[str, ...] | None = None):
-        self.url, self.role, self.topics = url, role, topics  # topics None: every channel
+        self.url, self.role, self.topics = url, role, topics
         self.messages = self.bytes = self.connections = 0
         self.error = ""
         self._stop = threading.Event()
-        self._thread = threading.Thread(target=lambda: asyncio.run(self._main()), name=f"viewer-{role}", daemon=True)
+        self._proc: subprocess.Popen | None = None
 
     def start(self) -> "Viewer":
-        self._thread.start()
+        code = "from antnav.bench.foxglove import viewer_process; viewer_process()"
+        self._proc = subprocess.Popen([sys.executable, "-c", code, self.url, self.role, json.dumps(self.topics)],
+                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
         return self
 
     def stop(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=20)
+        """Close its stdin (its signal to stop) and take its counts."""
+        try:
+            out, _ = self._proc.communicate(input=b"", timeout=30)
+            counts = json.loads(out.decode().strip().splitlines()[-1])
+        except Exception as exc:  # a viewer that died or said nothing: reported, not hidden
+            self._proc.kill()
+            self.error = f"viewer process: {exc!r}"
+            return
+        self.messages, self.bytes = counts["messages"], counts["bytes"]
+        self.connections, self.error = counts["connections"], counts["error"]
+
+    def run_here(self) -> None:
+        """The viewer's own process: run until stdin closes, then print the counts as one JSON line."""
+        os.nice(VIEWER_NICE)
+        threading.Thread(target=lambda: (sys.stdin.buffer.read(), self._stop.set()), daemon=True).start()
+        asyncio.run(self._main())
+        print(json.dumps({"messages": self.messages, "bytes": self.bytes, "connections": self.connections,
+                          "error": self.error}), flush=True)
 
     async def _open(self, deadline: float, **kw):
         import websockets
@@ -104,6 +127,12 @@ class Viewer:
             ws.transport.abort()
         except Exception as exc:  # reported with the run's figures, never hidden
             self.error = repr(exc)
+
+
+def viewer_process() -> None:
+    """Entry of a viewer's process (Viewer.start): argv = url, role, topics as JSON."""
+    url, role, topics = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
+    Viewer(url, role, None if topics is None else tuple(topics)).run_here()
 
 
 def bridge_health(port: int) -> dict:
