@@ -183,7 +183,7 @@ def one_run(scenario_name: str, watched: bool, stress: bool, seed: int, folder: 
     if watched:
         out["viewers"] = {v.role: {"messages": v.messages, "bytes": v.bytes, "connections": v.connections,
                                    "error": v.error} for v in viewers}
-        out["bridge"] = {k: extra.get(k) for k in ("cpu_s", "sent", "unwatched", "inbox_dropped",
+        out["bridge"] = {k: extra.get(k) for k in ("cpu_s", "sent", "unwatched", "decimated", "inbox_dropped",
                                                    "client_outbox_full", "clients_seen")}
     return out
 

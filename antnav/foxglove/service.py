@@ -24,8 +24,10 @@ A thin service shell around foxglove-sdk's WebSocket server (the Foxglove WebSoc
 
 Parameters (profile ``services.foxglove.params``, or the flags): port (8765; 0: any free port),
 host (127.0.0.1; the WebSocket faces only this machine unless told otherwise), accept_goals,
-goal_tolerance, backlog, inbox, health_period_s, nice (10: the process runs at a lower CPU priority
-than the robot's stages, so that watching never takes their time; 0 leaves it).
+goal_tolerance, backlog, inbox, health_period_s, max_hz (20: a topic's messages are thinned to this
+rate by their stamps, so the 50 Hz odometry reaches the viewer at 20 Hz and scans at their own rate;
+events and goals are never thinned; 0: every message), nice (10: the process runs at a lower CPU
+priority than the robot's stages, so that watching never takes their time; 0 leaves it).
 """
 from __future__ import annotations
 
@@ -57,6 +59,7 @@ UNWATCH_GRACE_S = 10.0  # a topic's subscription is let go this long after its l
 TOPICS: dict[str, type] = {**{t: cls for t, cls in BY_TOPIC.items() if t != "health"},
                            "sim/scan": Scan, "sim/wheel_ticks": WheelTicks}
 ALWAYS = ("goal", "odom")  # subscribed whether watched or not: the goal ids and the robot's pose
+KEEP_EVERY = ("Event", "Goal")  # types never thinned to max_hz: every event is a log line
 HEALTH_TOPIC = "/health"
 HEALTH_SCHEMA = SchemaSpec(name="antnav.HealthTable", encoding="jsonschema", data=msgspec.json.encode({
     "$schema": "https://json-schema.org/draft/2020-12/schema",
@@ -84,6 +87,7 @@ class BridgeParams:
     backlog: int = 256  # messages the SDK queues per client before it drops the oldest
     inbox: int = 1024  # samples waiting for the mapper before the oldest is dropped
     health_period_s: float = 1.0
+    max_hz: float = 20.0  # at most this many messages per second of a topic, by their stamps (0: all)
     nice: int = 10  # the process's niceness: the robot's stages come first for the CPU (0: unchanged)
 
     def __post_init__(self):
@@ -97,6 +101,8 @@ class BridgeParams:
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
         if not self.health_period_s > 0:
             raise ValueError(f"health_period_s must be > 0, got {self.health_period_s}")
+        if not self.max_hz >= 0:
+            raise ValueError(f"max_hz must be >= 0 (0: every message), got {self.max_hz}")
         if isinstance(self.nice, bool) or not isinstance(self.nice, int) or not 0 <= self.nice <= 19:
             raise ValueError(f"nice must be 0..19, got {self.nice!r}")
 
@@ -138,6 +144,8 @@ class FoxgloveBridge(Service):
         self._outputs: dict[str, tuple] = {}  # antnav topic -> its (route, channel)s
         self._topic_of: dict[int, str] = {}  # Foxglove channel id -> antnav topic
         self._unwatched_since: dict[str, float] = {}  # antnav topic -> when its last watcher left
+        self._next_due: dict[str, int] = {}  # antnav topic -> the stamp from which its next message is sent
+        self._min_gap_ns = int(1e9 / self.params.max_hz) if self.params.max_hz > 0 else 0
         self._zenoh_subs: dict[str, object] = {}  # antnav topic -> its Zenoh subscription
         self._sdk_reports = _SdkReports()
         self.robot_clock = 0  # the newest stamp seen on the robot's topics: the bridge's clock for goals
@@ -149,6 +157,7 @@ class FoxgloveBridge(Service):
         self.inbox_peak = 0
         self.sent = 0
         self.unwatched = 0  # outputs not built: no client subscribed to their channel
+        self.decimated = 0  # messages above max_hz, not sent
         self.map_errors = 0
         self.goals_sent = 0
         self.refused_channels = 0
@@ -232,7 +241,7 @@ class FoxgloveBridge(Service):
         return {"port": self.port, "cpu_s": round(time.process_time(), 3), "clients": clients,
                 "subscriptions": subscriptions, "clients_seen": seen, "channels": len(self._channels),
                 "topics_received": " ".join(sorted(list(self._zenoh_subs))),
-                "sent": self.sent, "unwatched": self.unwatched,
+                "sent": self.sent, "unwatched": self.unwatched, "decimated": self.decimated,
                 "inbox_dropped": self.inbox_dropped, "inbox_peak": self.inbox_peak,
                 "client_outbox_full": self._sdk_reports.outbox_full, "map_errors": self.map_errors,
                 "goals_sent": self.goals_sent, "refused_channels": self.refused_channels,
@@ -328,6 +337,12 @@ class FoxgloveBridge(Service):
             self.robot_pose = (msg.x, msg.y, msg.yaw)
         elif msg.TYPE == "Goal":
             self.goal_seen = max(self.goal_seen, msg.goal_id)
+        if self._min_gap_ns and msg.TYPE not in KEEP_EVERY:
+            due = self._next_due.get(topic)
+            if due is not None and msg.stamp < due and msg.stamp >= due - self._min_gap_ns:
+                self.decimated += 1  # (a stamp that went back, a new run, starts over)
+                return
+            self._next_due[topic] = msg.stamp + self._min_gap_ns
         self.emit(msg, topic)
 
     def _outputs_of(self, topic: str, type_name: str) -> tuple:

@@ -274,3 +274,36 @@ def test_command_line_errors_are_one_line():
                               timeout=120)
     assert busy.returncode == 1 and "cannot serve on 127.0.0.1" in busy.stderr
     assert "Traceback" not in busy.stderr
+
+
+def test_fast_topics_are_thinned_by_their_stamps_and_events_never(bridge):
+    from antnav.messages import Event, Odometry
+
+    svc, bus = bridge
+    dec = Decoders()
+    ms = 1_000_000
+
+    async def session():
+        c = await FoxgloveWsClient(url(svc)).connect()
+        await c.wait_channels(["/pose", "/log"], 20)
+        await c.subscribe(["/pose", "/log"])
+        assert wait_for(lambda: "event" in svc._zenoh_subs, 20)
+        out = bus.transport()
+        for stamp in [i * 10 * ms for i in range(10)] + [5 * ms]:  # 100 Hz, then a stamp that went back
+            out.publish(f"antnav/{ROBOT}/odom", Odometry(stamp=stamp, source_stamp=stamp, x=stamp / 1e9, y=0.0,
+                                                         yaw=0.0).encode())
+        for i in range(5):  # five events at once: each one a log line
+            out.publish(f"antnav/{ROBOT}/event", Event(stamp=90 * ms, source="t", kind=f"k{i}", severity="info").encode())
+        poses, logs = [], []
+        while len(logs) < 5:
+            ch, _t, data = await c.next_message(20)
+            msg = dec.decode(*channel_schema(ch), data)
+            (poses if ch["topic"] == "/pose" else logs).append(msg)
+        await c.close()
+        return poses, logs
+
+    poses, logs = run(session())
+    assert svc.params.max_hz == 20.0
+    assert [p.timestamp.nanos for p in poses] == [0, 50 * ms, 5 * ms]
+    assert [m.message for m in logs] == [f"k{i}" for i in range(5)]
+    assert svc.decimated == 8
