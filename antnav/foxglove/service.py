@@ -317,7 +317,11 @@ class FoxgloveBridge(Service):
             depth = len(inbox) + 1
             if depth > self.inbox_peak:
                 self.inbox_peak = depth
-            self._forward(topic, payload)
+            try:
+                self._forward(topic, payload)
+            except Exception as exc:  # one message the mapping cannot take must not stop the viewer's feed
+                self.map_errors += 1
+                self.log(logging.ERROR, f"forward:{topic}", f"foxglove: a {topic} message failed: {exc!r}")
 
     def _forward(self, topic: str, payload: bytes) -> None:
         self.msgs_in[topic] = self.msgs_in.get(topic, 0) + 1
@@ -330,6 +334,11 @@ class FoxgloveBridge(Service):
         except MessageError as exc:
             self.decode_errors += 1
             self.log(logging.WARNING, f"decode:{topic}", f"foxglove: dropped a bad {topic} message: {exc}")
+            return
+        if msg.TYPE != TOPICS[topic].TYPE:
+            self.decode_errors += 1
+            self.log(logging.WARNING, f"type:{topic}", f"foxglove: dropped a {msg.TYPE} on {topic}, which carries "
+                                                       f"{TOPICS[topic].TYPE}")
             return
         if msg.stamp > self.robot_clock:
             self.robot_clock = msg.stamp

@@ -228,13 +228,14 @@ def test_bad_payloads_are_counted_and_the_simulator_topics_are_offered(bridge):
         assert wait_for(lambda: "scan" in svc._zenoh_subs, 20)
         out = bus.transport()
         out.publish(f"antnav/{ROBOT}/scan", b"\x93not a message")
+        out.publish(f"antnav/{ROBOT}/scan", example_messages()[3].encode())  # a Grid where a Scan goes
         out.publish(f"antnav/{ROBOT}/scan", example_messages()[0].encode())
         ch, _t, _data = await c.next_message(20)  # the good one still comes through
         await c.close()
         return c, ch
 
     c, ch = run(session())
-    assert ch["topic"] == "/scan" and svc.decode_errors == 1
+    assert ch["topic"] == "/scan" and svc.decode_errors == 2 and svc.map_errors == 0
     assert c.channels["/sim/scan"]["schemaName"] == "foxglove.LaserScan"
 
 
