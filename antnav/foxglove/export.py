@@ -29,7 +29,7 @@ from antnav.messages.keys import KeyError_, is_data_topic, split_key
 from antnav.services.runtime.mcapfile import Attachment, Channel, Message, Metadata, ScanReport, Schema
 from antnav.tools.recover import COMPRESSIONS, RecoverError, start_rewrite
 
-from .mapping import SchemaSpec, routes_for
+from .mapping import TOPICS, SchemaSpec, routes_for
 
 LIBRARY = "antnav export foxglove"
 
@@ -48,7 +48,7 @@ class ExportResult:
     messages_out: int = 0  # Foxglove messages written
     raw: int = 0  # original messages copied (--keep-raw)
     per_topic: dict[str, int] = field(default_factory=dict)  # Foxglove topic -> messages
-    undecodable: int = 0  # payloads that are not a readable antnav message (kept raw with --keep-raw)
+    undecodable: int = 0  # payloads that are not a readable antnav message of their topic's type
     other_robots: dict[str, int] = field(default_factory=dict)
     orphans: int = 0  # messages whose channel record was not in the kept part
 
@@ -168,6 +168,10 @@ def _export_one(out: _Out, result: ExportResult, key: str, rec: Message) -> None
     try:
         msg = decode_any(rec.data)
     except MessageError:
+        result.undecodable += 1
+        return
+    expected = TOPICS.get(topic)
+    if expected is not None and msg.TYPE != expected.TYPE:  # as the recorder files it: antnav.Unknown
         result.undecodable += 1
         return
     for route in routes_for(msg.TYPE):

@@ -28,7 +28,7 @@ import msgspec
 import numpy as np
 from foxglove import messages as fm
 
-from antnav.messages import ALL_TYPES, Message
+from antnav.messages import ALL_TYPES, BY_TOPIC, Message, Scan, WheelTicks
 from antnav.services.common.grid import EXPANDED, FREE, OCCUPIED, UNKNOWN
 
 ODOM_FRAME = "odom"  # the odometry frame: the frame of poses, grids, paths and goals
@@ -320,6 +320,11 @@ ROUTES: dict[str, tuple[Route, ...]] = {
 }
 
 JSON_ROUTES: dict[str, Route] = {cls.TYPE: json_route(cls) for cls in ALL_TYPES}
+
+# The antnav topics and the type each carries: every message type's own topic (Health is a status
+# reply, never a topic) and the simulator's raw sensor topics (services/sim/service.py).
+TOPICS: dict[str, type[Message]] = {**{t: cls for t, cls in BY_TOPIC.items() if t != "health"},
+                                    "sim/scan": Scan, "sim/wheel_ticks": WheelTicks}
 
 
 def routes_for(type_name: str) -> tuple[Route, ...]:

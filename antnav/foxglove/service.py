@@ -44,20 +44,16 @@ import foxglove
 import msgspec
 from foxglove.websocket import Capability, StatusLevel
 
-from antnav.messages import BY_TOPIC, Event, Goal, Health, MessageError, Scan, WheelTicks, decode_any
+from antnav.messages import Event, Goal, Health, MessageError, decode_any
 from antnav.services.runtime import ConfigError, Service
 from antnav.services.runtime.params import build_params
 
 from .goals import GOAL_TOPIC, GoalRefused, GoalRequest, check_channel, parse_goal
-from .mapping import Route, SchemaSpec, routes_for
+from .mapping import TOPICS, Route, SchemaSpec, routes_for
 
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"  # the launcher's router on this machine (as `antnav status`)
 GOAL_REPEAT_S = 1.0  # the viewer's goal is repeated this often while it is the newest
 UNWATCH_GRACE_S = 10.0  # a topic's subscription is let go this long after its last viewer left
-# The topics the bridge offers: every message type's own topic (Health is a status reply, polled
-# below, never a topic) and the simulator's raw sensor topics (services/sim/service.py).
-TOPICS: dict[str, type] = {**{t: cls for t, cls in BY_TOPIC.items() if t != "health"},
-                           "sim/scan": Scan, "sim/wheel_ticks": WheelTicks}
 ALWAYS = ("goal", "odom")  # subscribed whether watched or not: the goal ids and the robot's pose
 KEEP_EVERY = ("Event", "Goal")  # types never thinned to max_hz: every event is a log line
 HEALTH_TOPIC = "/health"
