@@ -58,33 +58,40 @@ def _call(module: str, func: str, argv: list[str]) -> int:
 
 
 def bench_main(argv: list[str]) -> int:
-    if not argv or argv[0] not in BENCHES:
-        print("usage: antnav bench {" + ",".join(BENCHES) + "} [ARGS...]", file=sys.stderr)
+    if not argv or argv[0] in ("-h", "--help"):
+        print("usage: antnav bench {" + ",".join(BENCHES) + "} [ARGS...]")
         for name, (_, help_) in BENCHES.items():
-            print(f"  {name:10s} {help_}", file=sys.stderr)
+            print(f"  {name:10s} {help_}")
+        return 0 if argv else 2
+    if argv[0] not in BENCHES:
+        print(f"antnav bench: unknown benchmark {argv[0]!r} (antnav bench --help lists them)", file=sys.stderr)
         return 2
     return _call(BENCHES[argv[0]][0], "main", argv[1:])
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] in ("-h", "--help", "help"):
-        print(_usage())
-        return 0 if argv else 2
-    if argv[0] == "--version":
+    if not argv or argv[0] in ("-h", "--help", "help", "--version"):
+        return _guarded("antnav", lambda: _top_level(argv))
+    name, rest = argv[0], argv[1:]
+    if name not in COMMANDS:
+        print(f"antnav: unknown command {name!r} (antnav --help lists the commands)", file=sys.stderr)
+        return 2
+    module, func, _ = COMMANDS[name]
+    return _guarded(f"antnav {name}", lambda: _call(module, func, rest))
+
+
+def _top_level(argv: list[str]) -> int:
+    if argv and argv[0] == "--version":
         from importlib.metadata import version
 
         print(version("antnav"))
         return 0
-    name, rest = argv[0], argv[1:]
-    if name not in COMMANDS:
-        print(f"antnav: unknown command {name!r}\n\n{_usage()}", file=sys.stderr)
-        return 2
-    module, func, _ = COMMANDS[name]
-    return _guarded(name, lambda: _call(module, func, rest))
+    print(_usage())
+    return 0 if argv else 2
 
 
-def _guarded(name: str, run) -> int:
+def _guarded(label: str, run) -> int:
     """Run a command so that an error is one line on stderr and an exit code, never a traceback:
     a bad argument (argparse's message without its usage block) or bad input (a typed error of
     the tools: missing, unreadable or damaged file, a configuration that cannot be used) -> 2, a
@@ -103,18 +110,18 @@ def _guarded(name: str, run) -> int:
     except BrokenPipeError:
         devnull = os.open(os.devnull, os.O_WRONLY)  # the interpreter's last flush must not fail again
         os.dup2(devnull, sys.stdout.fileno())
-        print(f"antnav {name}: output closed early (broken pipe)", file=sys.stderr)
+        print(f"{label}: output closed early (broken pipe)", file=sys.stderr)
         return 141
     except (OSError, ValueError, RuntimeError) as exc:  # the tools' typed errors all derive from these
         if os.environ.get("ANTNAV_TRACEBACK"):
             raise
         text = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        print(f"antnav {name}: {text}", file=sys.stderr)
+        print(f"{label}: {text}", file=sys.stderr)
         return 2
     except Exception as exc:
         if os.environ.get("ANTNAV_TRACEBACK"):
             raise
-        print(f"antnav {name}: internal error: {type(exc).__name__}: {exc} (ANTNAV_TRACEBACK=1 shows where)",
+        print(f"{label}: internal error: {type(exc).__name__}: {exc} (ANTNAV_TRACEBACK=1 shows where)",
               file=sys.stderr)
         return 1
     finally:

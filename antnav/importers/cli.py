@@ -172,9 +172,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--period must be > 0")
     try:
         summary = import_carmen(args.log, args.out, args.robot, CarmenOptions(max_range=args.max_range), args.period)
-    except (ImporterError, ValueError) as exc:
+    except (ImporterError, ValueError) as exc:  # a log that cannot be read or is not CARMEN
         print(f"antnav import: {exc}", file=sys.stderr)
-        return 1
+        return 2
     print("\n".join(summary.lines()))
     return 0
 

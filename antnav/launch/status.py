@@ -155,7 +155,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         transport, profile, _endpoint = open_client(args, "status")
-    except (LinkError, ConfigError) as exc:
+    except ConfigError as exc:  # a bad argument or file: exit code 2, as for every command
+        print(f"antnav status: {exc}", file=sys.stderr)
+        return 2
+    except LinkError as exc:
         print(f"antnav status: {exc}", file=sys.stderr)
         return 1
     robot = None if args.all_robots else (args.robot or (profile.robot if profile else None))

@@ -180,6 +180,6 @@ def test_the_command_says_what_is_wrong_in_one_line(tmp_path, capsys):
                         (tmp_path / "missing.log", "cannot open")):
         code = antnav_main(["import", "carmen", str(path), "-o", str(tmp_path / "x.mcap")])
         err = capsys.readouterr().err
-        assert code == 1 and words in err and len(err.strip().splitlines()) == 1
+        assert code == 2 and words in err and len(err.strip().splitlines()) == 1
     with pytest.raises(ImporterError):
         import_carmen(str(only_odom), str(tmp_path / "y.mcap"))
