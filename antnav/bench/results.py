@@ -112,9 +112,10 @@ def load_results(folder: str | Path) -> dict:
             doc = None
     log = _read_log(folder / LOG)
     if log is not None and (doc is None or len(log["runs"]) > len(doc.get("runs", []))):
-        if not log.get("finished_at"):
-            log["interrupted"] = True
         doc = log
+        write_json_atomic(path, doc)
+    if isinstance(doc, dict) and not doc.get("finished_at") and not doc.get("interrupted"):
+        doc["interrupted"] = True  # a run killed outright: it never wrote its end
         write_json_atomic(path, doc)
     if doc is None:
         raise ResultsError(f"{folder}: no readable {RESULTS} or {LOG}")

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from antnav.foxglove.service import BridgeParams, FoxgloveBridge
-from antnav.messages import Goal
+from antnav.messages import Event, Goal
 from antnav.messages.examples import example_messages
 from antnav.services.runtime import MemoryBus, ServiceConfig
 from tests.foxglove_util import Decoders, FoxgloveWsClient, channel_schema, grid_codes, scan_ranges
@@ -166,8 +166,8 @@ def test_only_goals_may_be_published_and_each_becomes_an_antnav_goal_with_the_ne
     assert (svc.refused_channels, svc.refused_messages, svc.refused_goals) == (2, 2, 1)
     assert any("refused client channel '/cmd_vel'" in s["message"] for s in statuses)
     assert any("goal 7 from the viewer" in s["message"] for s in statuses)
-    events = [k for k, _ in bus.published if k == f"antnav/{ROBOT}/event"]
-    assert len(events) == 3  # one goal_from_viewer event per goal
+    events = [Event.decode(p) for k, p in bus.published if k == f"antnav/{ROBOT}/event"]
+    assert [e.kind for e in events if e.kind != "params"] == ["goal_from_viewer"] * 3  # one per goal
 
 
 def test_the_viewer_goal_is_repeated_until_a_newer_goal_appears(bridge):
@@ -273,7 +273,7 @@ def test_command_line_errors_are_one_line():
         taken.listen()
         busy = subprocess.run(base + ["--port", str(taken.getsockname()[1])], capture_output=True, text=True,
                               timeout=120)
-    assert busy.returncode == 1 and "cannot serve on 127.0.0.1" in busy.stderr
+    assert busy.returncode == 2 and "cannot serve on 127.0.0.1" in busy.stderr  # as every session that cannot open
     assert "Traceback" not in busy.stderr
 
 
