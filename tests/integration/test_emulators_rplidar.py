@@ -7,13 +7,8 @@ import time
 import numpy as np
 import pytest
 
-from antnav.services.sim.emulators.rplidar_emulator import (
-    RplidarEmulator,
-    RplidarEmulatorParams,
-    resample_nearest,
-    synthetic_room,
-    to_device_units,
-)
+from antnav.services.sim.emulators.emulated_lidar import synthetic_room, to_device_units
+from antnav.services.sim.emulators.rplidar_emulator import RplidarEmulator, RplidarEmulatorParams, resample_nearest
 from antnav.services.common.protocols import rplidar as rp
 from antnav.services.lidar.backends import LidarDeviceError, LidarDisconnected
 from antnav.services.lidar.rplidar_backend import RplidarBackend, RplidarParams, SerialParams

@@ -4,7 +4,7 @@ import time
 import numpy as np
 import pytest
 
-from antnav.services.sim.emulators.rplidar_emulator import synthetic_room, to_device_units
+from antnav.services.sim.emulators.emulated_lidar import synthetic_room, to_device_units
 from antnav.services.sim.emulators.ydlidar_emulator import YdlidarEmulator, YdlidarEmulatorParams, emulated_intensity
 from antnav.services.common.protocols import ydlidar as yd
 from antnav.services.lidar.backends import LidarDeviceError, LidarDisconnected

@@ -4,7 +4,7 @@ Commands answered: stop, reset, scan, force scan, express scan, get-info,
 get-health, get-sample-rate, set motor PWM. While scanning, it streams one
 revolution per ``1 / scan_rate_hz`` seconds, spread evenly over that period, from
 a ``range_source() -> (angles_ccw_rad, ranges_m)`` (the simulated world plugs in
-here; the default is :func:`synthetic_room`). Standard scans send the source's
+here; the default is :func:`~antnav.services.sim.emulators.emulated_lidar.synthetic_room`). Standard scans send the source's
 beams as they are (converted to clockwise degrees, sorted along the sweep);
 express scans resample the source onto ``express_samples`` uniform angles (nearest
 beam) because a capsule's samples are evenly spread between capsule start angles. An express
@@ -16,7 +16,9 @@ Faults on command, for testing a driver's robustness: :meth:`inject_garbage`,
 :meth:`corrupt_next` (a wrong express checksum, or failed check bits of a
 standard node), :meth:`send_partial` (the next packet cut in half), and
 :meth:`unplug` (the pty disappears, and comes back after ``down_s``). A device
-that was unplugged lost power: it comes back idle, not scanning.
+that was unplugged lost power: it comes back idle, not scanning. The device loop, the pacing
+and the faults are :class:`~antnav.services.sim.emulators.emulated_lidar.EmulatedLidar`'s; this
+module holds the RPLIDAR's requests, answers and packet encodings.
 
 Run as a program: ``python -m antnav.services.sim.emulators.rplidar_emulator --link /tmp/rplidar``.
 """
@@ -24,17 +26,15 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import queue
 import time
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
-from antnav.services.sim.emulators.pty_port import PtyDevice, PtyPort
 from antnav.services.common.protocols import rplidar as rp
+from antnav.services.sim.emulators.emulated_lidar import EmulatedLidar, RangeSource, synthetic_room
 
-RangeSource = Callable[[], tuple[np.ndarray, np.ndarray]]
 # what an express scan is answered with: (stream mode, samples per capsule, descriptor)
 EXPRESS_ANSWERS = {
     "capsule": ("express", rp.SAMPLES_PER_CAPSULE, rp.EXPRESS_DESCRIPTOR),
@@ -85,51 +85,6 @@ class RplidarEmulatorParams:
             raise ValueError(f"quality must be in 0..63, got {self.quality}")
 
 
-def synthetic_room(
-    n_beams: int = 360,
-    size: tuple[float, float] = (6.0, 4.0),
-    sensor_xy: tuple[float, float] = (-1.0, 0.5),
-    pillar: tuple[float, float, float] = (1.0, -0.5, 0.3),
-    max_range_m: float = 12.0,
-) -> RangeSource:
-    """A fixed room: a rectangle centred on the origin with one round pillar, seen from ``sensor_xy``.
-
-    Returns ranges to the nearest wall or pillar along ``n_beams`` CCW beams from
-    -pi (exclusive) to pi; beyond ``max_range_m`` is no return (inf).
-    """
-    angles = -np.pi + (np.arange(n_beams) + 1) * (2.0 * np.pi / n_beams)
-    dx, dy = np.cos(angles), np.sin(angles)
-    sx, sy = sensor_xy
-    hx, hy = size[0] / 2.0, size[1] / 2.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tx = np.where(dx > 0, (hx - sx) / dx, np.where(dx < 0, (-hx - sx) / dx, np.inf))
-        ty = np.where(dy > 0, (hy - sy) / dy, np.where(dy < 0, (-hy - sy) / dy, np.inf))
-    r = np.minimum(tx, ty)
-    cx, cy, rad = pillar
-    # Ray-circle: |s + t d - c|^2 = rad^2, nearest positive root.
-    ox, oy = sx - cx, sy - cy
-    b = ox * dx + oy * dy
-    disc = b * b - (ox * ox + oy * oy - rad * rad)
-    t_hit = np.where(disc >= 0, -b - np.sqrt(np.maximum(disc, 0.0)), np.inf)
-    r = np.where((t_hit > 0) & (t_hit < r), t_hit, r)
-    r = np.where(r > max_range_m, np.inf, r).astype(np.float32)
-    angles = angles.astype(np.float32)
-
-    def source() -> tuple[np.ndarray, np.ndarray]:
-        return angles, r
-
-    return source
-
-
-def to_device_units(angles_ccw: np.ndarray, ranges_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """CCW radians and metres -> clockwise degrees in [0, 360) sorted along the sweep, and mm (0 = none)."""
-    cw = np.mod(-np.rad2deg(np.asarray(angles_ccw, dtype=np.float64)), 360.0)
-    r = np.asarray(ranges_m, dtype=np.float64)
-    mm = np.where(np.isfinite(r) & (r > 0), r * 1000.0, 0.0)
-    order = np.argsort(cw, kind="stable")
-    return cw[order], mm[order]
-
-
 def resample_nearest(angle_deg: np.ndarray, distance_mm: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Resample a sorted revolution onto ``n`` uniform clockwise angles ``k * 360 / n`` (nearest beam)."""
     target = np.arange(n) * (360.0 / n)
@@ -143,50 +98,7 @@ def resample_nearest(angle_deg: np.ndarray, distance_mm: np.ndarray, n: int) -> 
     return target, np.asarray(ext_d)[pick]
 
 
-class LidarFaults:
-    """Faults a test can inject into a LiDAR emulator's stream; its device loop applies them in order
-    from ``self._actions`` (a queue), between packets."""
-
-    def inject_garbage(self, data: bytes) -> None:
-        """Write these bytes into the stream between two packets."""
-        self._actions.put(("garbage", bytes(data)))
-
-    def corrupt_next(self, count: int = 1) -> None:
-        """Damage the next ``count`` packets (express: checksum; standard: check bits)."""
-        self._actions.put(("corrupt", count))
-
-    def send_partial(self, count: int = 1) -> None:
-        """Send only the first half of each of the next ``count`` packets."""
-        self._actions.put(("partial", count))
-
-    def unplug(self, down_s: float = 0.5) -> None:
-        """Pull the cable: the pty disappears now and a new one appears after ``down_s`` seconds."""
-        self._actions.put(("unplug", down_s))
-
-    def _forget_link(self) -> None:
-        """What the device loses when its cable is pulled (scanning state, half-read requests)."""
-        raise NotImplementedError
-
-    def _apply_actions(self) -> None:
-        """Apply the queued faults, in order (called by the device loop between packets)."""
-        while True:
-            try:
-                kind, arg = self._actions.get_nowait()
-            except queue.Empty:
-                return
-            if kind == "garbage":
-                self.port.write(arg)
-            elif kind == "corrupt":
-                self._corrupt += arg
-            elif kind == "partial":
-                self._partial += arg
-            elif kind == "unplug":
-                self.port.unplug()
-                self._forget_link()
-                self._replug_at = self._clock() + int(arg * 1e9)
-
-
-class RplidarEmulator(PtyDevice, LidarFaults):
+class RplidarEmulator(EmulatedLidar):
     """The emulated device; :meth:`start` runs it in a daemon thread, :meth:`stop` ends it."""
 
     thread_name = "rplidar-emulator"
@@ -198,56 +110,19 @@ class RplidarEmulator(PtyDevice, LidarFaults):
         link: str | None = None,
         clock: Callable[[], int] = time.monotonic_ns,
     ) -> None:
-        self.params = params
-        self.range_source = range_source or synthetic_room()
-        super().__init__(PtyPort(link, max_pending=params.max_pending))
-        self._clock = clock
+        super().__init__(params, range_source, link, clock)
         self._requests = rp.RequestParser()
-        self._actions: queue.Queue = queue.Queue()
-        self._mode: str | None = None  # None (idle), "standard", "express" or "dense"
-        self._packets: list[bytes] = []
-        self._packet_times: list[int] = []
-        self._next_packet = 0
-        self._t_rev = 0
         self._first_capsule = False
-        self._corrupt = 0
-        self._partial = 0
-        self._replug_at: int | None = None
         self.motor_pwm = 0
-        self.revolutions_sent = 0
         self.commands: list[int] = []  # command bytes received, in order
 
-
-    @property
-    def scanning(self) -> str | None:
-        return self._mode
-
-    # -- control from other threads -----------------------------------------------------
-
-    # -- device loop --------------------------------------------------------------------
-    def _run(self) -> None:
-        while self._running.is_set():
-            self._apply_actions()
-            now = self._clock()
-            if self._replug_at is not None:
-                if now >= self._replug_at:
-                    self._replug_at = None
-                    self.port.plug()
-                else:
-                    time.sleep(0.005)
-                    continue
-            wait = 0.005
-            if self._mode is not None and self._next_packet < len(self._packet_times):
-                wait = min(wait, max(0.0, (self._packet_times[self._next_packet] - now) / 1e9))
-            if self.port.wait_readable(wait):
-                data = self.port.read()
-                for cmd, payload in self._requests.feed(data):
-                    self._handle(cmd, payload)
-            self._stream(self._clock())
-            self.port.flush()
+    # -- protocol -----------------------------------------------------------------------
+    def _receive(self, data: bytes) -> None:
+        for cmd, payload in self._requests.feed(data):
+            self._handle(cmd, payload)
 
     def _forget_link(self) -> None:
-        self._mode = None
+        super()._forget_link()
         self._requests = rp.RequestParser()
 
     def _handle(self, cmd: int, payload: bytes) -> None:
@@ -280,19 +155,10 @@ class RplidarEmulator(PtyDevice, LidarFaults):
             self.motor_pwm = payload[0] | (payload[1] << 8)
 
     def _begin(self, mode: str) -> None:
-        self._mode = mode
+        super()._begin(mode)
         self._first_capsule = mode != "standard"
-        self._packets = []
-        self._packet_times = []
-        self._next_packet = 0
-        self._t_rev = self._clock()
 
-    def _next_revolution(self) -> None:
-        """Encode the source's next revolution into packets with their send times."""
-        angles, ranges = self.range_source()
-        if len(angles) == 0 or len(angles) != len(ranges):
-            raise ValueError(f"range source gave {len(angles)} angles and {len(ranges)} ranges")
-        deg, mm = to_device_units(angles, ranges)
+    def _encode_revolution(self, deg: np.ndarray, mm: np.ndarray) -> list[bytes]:
         p = self.params
         if self._mode == "ultra":
             deg, mm = resample_nearest(deg, mm, p.express_samples)
@@ -311,36 +177,15 @@ class RplidarEmulator(PtyDevice, LidarFaults):
         else:
             mm = np.clip(mm, 0, rp.MAX_DISTANCE_MM_STANDARD)
             packets = [rp.encode_node(k == 0, p.quality, deg[k], mm[k]) for k in range(len(deg))]
-        period = int(1e9 / p.scan_rate_hz)
-        n = len(packets)
-        self._packets = packets
-        self._packet_times = [self._t_rev + (k * period) // n for k in range(n)]
-        self._t_rev += period
-        self._next_packet = 0
-        self.revolutions_sent += 1
+        return packets
 
-    def _stream(self, now: int) -> None:
-        if self._mode is None or not self.port.plugged:
-            return
-        while True:
-            if self._next_packet >= len(self._packets):
-                self._next_revolution()
-            if self._packet_times[self._next_packet] > now:
-                return
-            pkt = self._packets[self._next_packet]
-            self._next_packet += 1
-            if self._corrupt > 0:
-                self._corrupt -= 1
-                pkt = bytearray(pkt)
-                if self._mode != "standard":
-                    pkt[10] ^= 0x5A  # payload change without a matching checksum
-                else:
-                    pkt[1] &= 0xFE  # clear the angle check bit
-                pkt = bytes(pkt)
-            if self._partial > 0:
-                self._partial -= 1
-                pkt = pkt[: len(pkt) // 2]
-            self.port.write(pkt)
+    def _corrupt_packet(self, pkt: bytes) -> bytes:
+        pkt = bytearray(pkt)
+        if self._mode != "standard":
+            pkt[10] ^= 0x5A  # payload change without a matching checksum
+        else:
+            pkt[1] &= 0xFE  # clear the angle check bit
+        return bytes(pkt)
 
 
 def _load_source(spec: str) -> RangeSource:

@@ -11,19 +11,18 @@ the angle correction off (``YdlidarParams(correct_angles=False)``) to get the
 source's beams back.
 
 Faults on command: :meth:`inject_garbage`, :meth:`corrupt_next` (a wrong CS),
-:meth:`send_partial`, :meth:`unplug`.
+:meth:`send_partial`, :meth:`unplug`; the device loop, the pacing and the faults are
+:class:`~antnav.services.sim.emulators.emulated_lidar.EmulatedLidar`'s.
 """
 from __future__ import annotations
 
-import queue
 import time
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
-from antnav.services.sim.emulators.pty_port import PtyDevice, PtyPort
-from antnav.services.sim.emulators.rplidar_emulator import LidarFaults, RangeSource, synthetic_room, to_device_units
+from antnav.services.sim.emulators.emulated_lidar import EmulatedLidar, RangeSource
 from antnav.services.common.protocols import ydlidar as yd
 
 
@@ -51,10 +50,11 @@ def emulated_intensity(distance_mm: np.ndarray) -> np.ndarray:
     return np.where(d > 0, np.clip(1023.0 - d / 16.0, 0.0, 1023.0), 0.0).round()
 
 
-class YdlidarEmulator(PtyDevice, LidarFaults):
+class YdlidarEmulator(EmulatedLidar):
     """The emulated device; :meth:`start` runs it in a daemon thread."""
 
     thread_name = "ydlidar-emulator"
+    poll_s = 0.003
 
     def __init__(
         self,
@@ -63,42 +63,13 @@ class YdlidarEmulator(PtyDevice, LidarFaults):
         link: str | None = None,
         clock: Callable[[], int] = time.monotonic_ns,
     ) -> None:
-        self.params = params
-        self.range_source = range_source or synthetic_room()
-        super().__init__(PtyPort(link, max_pending=params.max_pending))
-        self._clock = clock
-        self._actions: queue.Queue = queue.Queue()
+        super().__init__(params, range_source, link, clock)
         self._inbuf = bytearray()
-        self._scanning = False
-        self._packets: list[bytes] = []
-        self._times: list[int] = []
-        self._next = 0
-        self._t_rev = 0
-        self._corrupt = 0
-        self._partial = 0
-        self._replug_at: int | None = None
         self.commands: list[bytes] = []
 
-    def _run(self) -> None:
-        while self._running.is_set():
-            self._apply_actions()
-            if self._replug_at is not None:
-                if self._clock() < self._replug_at:
-                    time.sleep(0.005)
-                    continue
-                self._replug_at = None
-                self.port.plug()
-            if self.port.wait_readable(0.003):
-                self._inbuf += self.port.read()
-                self._commands()
-            self._stream(self._clock())
-            self.port.flush()
-
-    def _forget_link(self) -> None:
-        self._scanning = False
-        self._inbuf.clear()
-
-    def _commands(self) -> None:
+    # -- protocol -----------------------------------------------------------------------
+    def _receive(self, data: bytes) -> None:
+        self._inbuf += data
         buf = self._inbuf
         while len(buf) >= 2:
             if buf[0] != 0xA5:
@@ -110,19 +81,20 @@ class YdlidarEmulator(PtyDevice, LidarFaults):
             p = self.params
             if cmd == yd.CMD_SCAN:
                 self.port.write(yd.SCAN_DESCRIPTOR)
-                self._scanning = True
-                self._packets, self._times, self._next = [], [], 0
-                self._t_rev = self._clock()
+                self._begin("scan")
             elif cmd in (yd.CMD_STOP, yd.CMD_FORCE_STOP, yd.CMD_RESET):
-                self._scanning = False
+                self._mode = None
             elif cmd == yd.CMD_HEALTH:
                 self.port.write(yd.HEALTH_DESCRIPTOR + bytes(
                     [p.health_status, p.health_error_code & 0xFF, p.health_error_code >> 8]))
             elif cmd == yd.CMD_DEVICE_INFO:
                 self.port.write(yd.INFO_DESCRIPTOR + bytes([p.model, 1, 0x0A, 1]) + bytes(16))
 
-    def _next_revolution(self) -> None:
-        deg, mm = to_device_units(*self.range_source())
+    def _forget_link(self) -> None:
+        super()._forget_link()
+        self._inbuf.clear()
+
+    def _encode_revolution(self, deg: np.ndarray, mm: np.ndarray) -> list[bytes]:
         p = self.params
         level = emulated_intensity(np.rint(mm)) if p.intensity else None
         data = yd.encode_revolution(deg, mm, p.samples_per_packet, p.scan_rate_hz, intensity=level)
@@ -132,26 +104,7 @@ class YdlidarEmulator(PtyDevice, LidarFaults):
             n = yd.HEADER_LEN + yd.SAMPLE_BYTES[p.intensity] * data[i + 3]
             packets.append(data[i : i + n])
             i += n
-        period = int(1e9 / self.params.scan_rate_hz)
-        self._packets = packets
-        self._times = [self._t_rev + k * period // len(packets) for k in range(len(packets))]
-        self._t_rev += period
-        self._next = 0
+        return packets
 
-    def _stream(self, now: int) -> None:
-        if not self._scanning or not self.port.plugged:
-            return
-        while True:
-            if self._next >= len(self._packets):
-                self._next_revolution()
-            if self._times[self._next] > now:
-                return
-            pkt = self._packets[self._next]
-            self._next += 1
-            if self._corrupt > 0:
-                self._corrupt -= 1
-                pkt = pkt[:8] + bytes([pkt[8] ^ 0x01]) + pkt[9:]
-            if self._partial > 0:
-                self._partial -= 1
-                pkt = pkt[: len(pkt) // 2]
-            self.port.write(pkt)
+    def _corrupt_packet(self, pkt: bytes) -> bytes:
+        return pkt[:8] + bytes([pkt[8] ^ 0x01]) + pkt[9:]  # a wrong CS
