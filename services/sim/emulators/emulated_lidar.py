@@ -71,25 +71,27 @@ def to_device_units(angles_ccw: np.ndarray, ranges_m: np.ndarray) -> tuple[np.nd
 class EmulatedLidar(PtyDevice):
     """Base of the LiDAR emulators; :meth:`start` runs the device loop in a daemon thread.
 
-    ``params`` needs ``scan_rate_hz`` and ``max_pending``. A subclass sets :attr:`poll_s`
-    and implements the three protocol hooks; it starts streaming with :meth:`_begin` and
-    stops by setting ``self._mode = None``.
+    ``params`` needs ``scan_rate_hz`` and ``max_pending``. A subclass names its ``Params``, may
+    set :attr:`poll_s`, and implements the protocol hooks; it starts streaming with
+    :meth:`_begin` and stops by setting ``self._mode = None``.
     """
 
+    Params: type  # the device's parameters (a frozen dataclass); Params() when none are given
     poll_s = 0.005  # longest wait for host bytes in one turn of the device loop
 
     def __init__(
         self,
-        params,
+        params=None,
         range_source: RangeSource | None = None,
         link: str | None = None,
         clock: Callable[[], int] = time.monotonic_ns,
     ) -> None:
-        self.params = params
+        self.params = params if params is not None else self.Params()
         self.range_source = range_source or synthetic_room()
-        super().__init__(PtyPort(link, max_pending=params.max_pending))
+        super().__init__(PtyPort(link, max_pending=self.params.max_pending))
         self._clock = clock
         self._actions: queue.Queue = queue.Queue()
+        self._requests = self._request_parser()
         self._mode: str | None = None  # what the device streams; None while idle
         self._packets: list[bytes] = []
         self._packet_times: list[int] = []
@@ -99,6 +101,7 @@ class EmulatedLidar(PtyDevice):
         self._partial = 0
         self._replug_at: int | None = None
         self.revolutions_sent = 0
+        self.commands: list = []  # the requests received, in order
 
     @property
     def scanning(self) -> str | None:
@@ -106,6 +109,11 @@ class EmulatedLidar(PtyDevice):
         return self._mode
 
     # -- protocol hooks -----------------------------------------------------------------
+    def _request_parser(self):
+        """A fresh parser of the host's requests, in ``self._requests`` (at start, and after an
+        unplug: half-read requests are lost)."""
+        raise NotImplementedError
+
     def _receive(self, data: bytes) -> None:
         """Take bytes the host wrote: parse its requests and answer them."""
         raise NotImplementedError
@@ -119,9 +127,10 @@ class EmulatedLidar(PtyDevice):
         raise NotImplementedError
 
     def _forget_link(self) -> None:
-        """What the device loses when its cable is pulled: it comes back idle (subclasses also
-        drop their half-read requests)."""
+        """What the device loses when its cable is pulled: it comes back idle, requests half read
+        are gone."""
         self._mode = None
+        self._requests = self._request_parser()
 
     # -- faults, from other threads -------------------------------------------------------
     def inject_garbage(self, data: bytes) -> None:

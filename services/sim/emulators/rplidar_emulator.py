@@ -26,9 +26,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import time
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -102,28 +100,17 @@ class RplidarEmulator(EmulatedLidar):
     """The emulated device; :meth:`start` runs it in a daemon thread, :meth:`stop` ends it."""
 
     thread_name = "rplidar-emulator"
-
-    def __init__(
-        self,
-        params: RplidarEmulatorParams = RplidarEmulatorParams(),
-        range_source: RangeSource | None = None,
-        link: str | None = None,
-        clock: Callable[[], int] = time.monotonic_ns,
-    ) -> None:
-        super().__init__(params, range_source, link, clock)
-        self._requests = rp.RequestParser()
-        self._first_capsule = False
-        self.motor_pwm = 0
-        self.commands: list[int] = []  # command bytes received, in order
+    Params = RplidarEmulatorParams
+    motor_pwm = 0  # the last set-motor-PWM value
+    _first_capsule = False  # the next capsule starts a scan
 
     # -- protocol -----------------------------------------------------------------------
+    def _request_parser(self) -> rp.RequestParser:
+        return rp.RequestParser()
+
     def _receive(self, data: bytes) -> None:
         for cmd, payload in self._requests.feed(data):
             self._handle(cmd, payload)
-
-    def _forget_link(self) -> None:
-        super()._forget_link()
-        self._requests = rp.RequestParser()
 
     def _handle(self, cmd: int, payload: bytes) -> None:
         self.commands.append(cmd)

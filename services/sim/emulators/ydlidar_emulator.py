@@ -16,13 +16,11 @@ Faults on command: :meth:`inject_garbage`, :meth:`corrupt_next` (a wrong CS),
 """
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
-from antnav.services.sim.emulators.emulated_lidar import EmulatedLidar, RangeSource
+from antnav.services.sim.emulators.emulated_lidar import EmulatedLidar
 from antnav.services.common.protocols import ydlidar as yd
 
 
@@ -54,23 +52,16 @@ class YdlidarEmulator(EmulatedLidar):
     """The emulated device; :meth:`start` runs it in a daemon thread."""
 
     thread_name = "ydlidar-emulator"
+    Params = YdlidarEmulatorParams
     poll_s = 0.003
 
-    def __init__(
-        self,
-        params: YdlidarEmulatorParams = YdlidarEmulatorParams(),
-        range_source: RangeSource | None = None,
-        link: str | None = None,
-        clock: Callable[[], int] = time.monotonic_ns,
-    ) -> None:
-        super().__init__(params, range_source, link, clock)
-        self._inbuf = bytearray()
-        self.commands: list[bytes] = []
-
     # -- protocol -----------------------------------------------------------------------
+    def _request_parser(self) -> bytearray:
+        return bytearray()  # requests are two bytes, A5 and the command
+
     def _receive(self, data: bytes) -> None:
-        self._inbuf += data
-        buf = self._inbuf
+        buf = self._requests
+        buf += data
         while len(buf) >= 2:
             if buf[0] != 0xA5:
                 del buf[0]
@@ -89,10 +80,6 @@ class YdlidarEmulator(EmulatedLidar):
                     [p.health_status, p.health_error_code & 0xFF, p.health_error_code >> 8]))
             elif cmd == yd.CMD_DEVICE_INFO:
                 self.port.write(yd.INFO_DESCRIPTOR + bytes([p.model, 1, 0x0A, 1]) + bytes(16))
-
-    def _forget_link(self) -> None:
-        super()._forget_link()
-        self._inbuf.clear()
 
     def _encode_revolution(self, deg: np.ndarray, mm: np.ndarray) -> list[bytes]:
         p = self.params
