@@ -10,15 +10,11 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
+import numpy as np
 import serial
 
 from antnav.services.common.protocols import rplidar as rp
-from antnav.services.lidar.backends import (
-    LidarDeviceError,
-    LidarProtocolError,
-    RawScan,
-    raw_scan_from_device,
-)
+from antnav.services.lidar.backends import LidarDeviceError, LidarProtocolError
 from antnav.services.lidar.serial_link import SerialFactory, SerialLidarLink, SerialParams
 
 MOTOR_CONTROLS = ("dtr", "pwm", "none")
@@ -66,8 +62,8 @@ class RplidarBackend(SerialLidarLink):
     ) -> None:
         super().__init__(params.serial, clock=clock, sleep=sleep, serial_factory=serial_factory)
         self.rp_params = params
-        self._parser = rp.ScanParser(params.scan_mode)
-        self._counted = dict.fromkeys(("bytes_discarded", "checksum_errors", "resyncs", "false_starts"), 0)
+        self._use_parser(rp.ScanParser(params.scan_mode),
+                         ("bytes_discarded", "checksum_errors", "resyncs", "false_starts"))
         self.info: rp.DeviceInfo | None = None
         self.device_health: rp.Health | None = None
         self.health.update({"health_warnings": 0, "motor_control_unsupported": 0, "false_starts": 0})
@@ -128,16 +124,9 @@ class RplidarBackend(SerialLidarLink):
         self._set_motor(False)
 
     # -- parsing --------------------------------------------------------------------
-    def _parse(self, data: bytes, stamp_ns: int) -> list[RawScan]:
-        revs = self._parser.feed(data, stamp_ns)
-        for key in self._counted:
-            now = self._parser.counters[key]
-            self.health[key] += now - self._counted[key]
-            self._counted[key] = now
-        return [
-            raw_scan_from_device(r.angle_deg, r.distance_mm, r.quality, r.t_start_ns, r.t_end_ns)
-            for r in revs
-        ]
+    @staticmethod
+    def _levels(rev) -> np.ndarray:
+        return rev.quality
 
 
 __all__ = ["RplidarBackend", "RplidarParams", "SerialParams"]

@@ -12,6 +12,7 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
+import numpy as np
 import serial
 
 from antnav.services.lidar.backends import (
@@ -20,7 +21,9 @@ from antnav.services.lidar.backends import (
     LidarProtocolError,
     LidarTimeout,
     RawScan,
+    raw_scan_from_device,
 )
+from antnav.services.common.serial_port import LINK_ERRORS, SerialDriver, SerialFactory
 
 SYNC_A5 = 0xA5
 SYNC_5A = 0x5A
@@ -55,16 +58,9 @@ class SerialParams:
             raise ValueError(f"read_chunk must be >= 1, got {self.read_chunk}")
 
 
-SerialFactory = Callable[..., "serial.SerialBase"]
-try:
-    from termios import error as _TermiosError  # tcdrain on a vanished pty raises this, not OSError
-except ImportError:  # not a POSIX system
-    _TermiosError = OSError
-LINK_ERRORS = (serial.SerialException, OSError, _TermiosError)
-
-
-class SerialLidarLink:
-    """Base class: subclasses implement ``_start_device`` and ``_parse`` (bytes -> RawScans)."""
+class SerialLidarLink(SerialDriver):
+    """Base class: subclasses implement ``_start_device`` and ``_levels``, and name their stream
+    parser with ``_use_parser``."""
 
     def __init__(
         self,
@@ -73,12 +69,7 @@ class SerialLidarLink:
         sleep: Callable[[float], None] = time.sleep,
         serial_factory: SerialFactory = serial.serial_for_url,
     ) -> None:
-        self.params = params
-        self._clock = clock
-        self._sleep = sleep
-        self._factory = serial_factory
-        self._ser = None
-        self._opened = False  # open() was called and close() not yet
+        super().__init__(params, clock, sleep, serial_factory)
         self._next_attempt_ns = 0
         self._backoff_s = params.backoff_initial_s
         self._pending: list[RawScan] = []
@@ -99,11 +90,31 @@ class SerialLidarLink:
         """Query / configure the device and start its scan on the freshly opened port."""
         raise NotImplementedError
 
-    def _parse(self, data: bytes, stamp_ns: int) -> list[RawScan]:
+    @staticmethod
+    def _levels(rev) -> np.ndarray:
+        """A parsed revolution's per-sample quality or intensity (``RawScan.intensities``)."""
         raise NotImplementedError
 
     def _stop_device(self) -> None:
         """Stop the scan before closing (best effort)."""
+
+    # -- parsing --------------------------------------------------------------------
+    def _use_parser(self, parser, counted: tuple[str, ...]) -> None:
+        """Parse the device's bytes with ``parser`` (``feed(data, stamp_ns)`` -> revolutions, and
+        ``counters``), adding its counters named in ``counted`` to ``health``."""
+        self._parser = parser
+        self._counted = dict.fromkeys(counted, 0)
+
+    def _parse(self, data: bytes, stamp_ns: int) -> list[RawScan]:
+        revs = self._parser.feed(data, stamp_ns)
+        for key in self._counted:
+            now = self._parser.counters[key]
+            self.health[key] += now - self._counted[key]
+            self._counted[key] = now
+        return [
+            raw_scan_from_device(r.angle_deg, r.distance_mm, self._levels(r), r.t_start_ns, r.t_end_ns)
+            for r in revs
+        ]
 
     # -- lifecycle ------------------------------------------------------------------
     def open(self) -> None:
@@ -120,26 +131,8 @@ class SerialLidarLink:
                 pass
         self._drop_port()
 
-    def _drop_port(self) -> None:
-        if self._ser is not None:
-            try:
-                self._ser.close()
-            except LINK_ERRORS:
-                pass
-        self._ser = None
-
     def _connect(self) -> None:
-        try:
-            self._ser = self._factory(
-                self.params.port, baudrate=self.params.baudrate, timeout=self.params.poll_s
-            )
-            self._start_device()
-        except LINK_ERRORS as exc:
-            self._drop_port()
-            raise LidarDisconnected(f"cannot open {self.params.port}: {exc}") from exc
-        except Exception:
-            self._drop_port()
-            raise
+        self._open_port(self.params.poll_s, LidarDisconnected, setup=self._start_device)
         self._backoff_s = self.params.backoff_initial_s
 
     def _lost(self, exc: BaseException) -> LidarDisconnected:

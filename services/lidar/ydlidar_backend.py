@@ -11,10 +11,11 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
+import numpy as np
 import serial
 
 from antnav.services.common.protocols import ydlidar as yd
-from antnav.services.lidar.backends import LidarDeviceError, RawScan, raw_scan_from_device
+from antnav.services.lidar.backends import LidarDeviceError
 from antnav.services.lidar.serial_link import SerialFactory, SerialLidarLink, SerialParams
 
 
@@ -45,8 +46,8 @@ class YdlidarBackend(SerialLidarLink):
     ) -> None:
         super().__init__(params.serial, clock=clock, sleep=sleep, serial_factory=serial_factory)
         self.yd_params = params
-        self._parser = yd.PacketParser(params.correct_angles, params.intensity)
-        self._counted = dict.fromkeys(("bytes_discarded", "checksum_errors", "resyncs"), 0)
+        self._use_parser(yd.PacketParser(params.correct_angles, params.intensity),
+                         ("bytes_discarded", "checksum_errors", "resyncs"))
         self.device_health: tuple[int, int] | None = None
 
     def _start_device(self) -> None:
@@ -71,14 +72,7 @@ class YdlidarBackend(SerialLidarLink):
         if not self.yd_params.single_channel:
             self._write(yd.CMD_STOP)
 
-    def _parse(self, data: bytes, stamp_ns: int) -> list[RawScan]:
-        revs = self._parser.feed(data, stamp_ns)
-        for key in self._counted:
-            now = self._parser.counters[key]
-            self.health[key] += now - self._counted[key]
-            self._counted[key] = now
-        return [
-            raw_scan_from_device(r.angle_deg, r.distance_mm, r.intensity, r.t_start_ns, r.t_end_ns)
-            for r in revs
-        ]
+    @staticmethod
+    def _levels(rev) -> np.ndarray:
+        return rev.intensity
 

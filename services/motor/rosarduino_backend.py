@@ -19,12 +19,7 @@ import serial
 
 from antnav.services.common.protocols import rosarduino as ra
 from antnav.services.common.protocols.rosarduino import MotorDisconnected, MotorProtocolError, MotorTimeout
-
-try:
-    from termios import error as _TermiosError  # tcdrain on a vanished pty raises this, not OSError
-except ImportError:  # not a POSIX system
-    _TermiosError = OSError
-LINK_ERRORS = (serial.SerialException, OSError, _TermiosError)
+from antnav.services.common.serial_port import LINK_ERRORS, SerialDriver, SerialFactory
 
 
 @dataclass(frozen=True)
@@ -62,7 +57,7 @@ def rad_s_to_ticks_per_frame(rad_s: float, ticks_per_rev: float, pid_rate_hz: fl
     return int(round(rad_s * ticks_per_rev / (2.0 * math.pi) / pid_rate_hz))
 
 
-class RosArduinoBackend:
+class RosArduinoBackend(SerialDriver):
     """A ROSArduinoBridge controller on a serial port."""
 
     def __init__(
@@ -70,14 +65,9 @@ class RosArduinoBackend:
         params: RosArduinoParams,
         clock: Callable[[], int] = time.monotonic_ns,
         sleep: Callable[[float], None] = time.sleep,
-        serial_factory: Callable[..., serial.SerialBase] = serial.serial_for_url,
+        serial_factory: SerialFactory = serial.serial_for_url,
     ) -> None:
-        self.params = params
-        self._clock = clock
-        self._sleep = sleep
-        self._factory = serial_factory
-        self._ser = None
-        self._opened = False
+        super().__init__(params, clock, sleep, serial_factory)
         self.last_target: tuple[int, int] = (0, 0)
         self.health: dict[str, int] = {
             "commands": 0,
@@ -100,23 +90,11 @@ class RosArduinoBackend:
             except ra.MotorError:
                 pass
         self._opened = False
-        self._drop()
-
-    def _drop(self) -> None:
-        if self._ser is not None:
-            try:
-                self._ser.close()
-            except LINK_ERRORS:
-                pass
-        self._ser = None
+        self._drop_port()
 
     def _connect(self) -> None:
         p = self.params
-        try:
-            self._ser = self._factory(p.port, baudrate=p.baudrate, timeout=min(0.01, p.reply_timeout_s))
-        except LINK_ERRORS as exc:
-            self._ser = None
-            raise MotorDisconnected(f"cannot open {p.port}: {exc}") from exc
+        self._open_port(min(0.01, p.reply_timeout_s), MotorDisconnected)
         if p.boot_wait_s > 0:
             self._sleep(p.boot_wait_s)
         if p.pid is not None:
@@ -156,7 +134,7 @@ class RosArduinoBackend:
                     self.health["bytes_discarded"] += len(line)
                     raise MotorProtocolError(f"reply to {request!r} too long: {bytes(line[:32])!r}...")
         except LINK_ERRORS as exc:
-            self._drop()
+            self._drop_port()
             self.health["disconnects"] += 1
             raise MotorDisconnected(f"lost {self.params.port}: {exc}") from exc
         text = line[: -len(ra.REPLY_END)].decode("ascii", errors="replace")
