@@ -32,6 +32,10 @@ class GridError(ValueError):
 MOVES = np.array(
     [(0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1)], dtype=np.int64
 )
+# The same moves as two arrays, row and column steps, for the compiled kernels: move d is
+# (MOVE_DR[d], MOVE_DC[d]); even d are straight, odd d diagonal.
+MOVE_DR = np.ascontiguousarray(MOVES[:, 0])
+MOVE_DC = np.ascontiguousarray(MOVES[:, 1])
 
 
 @dataclass(frozen=True)

@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from antnav.services.common.grid import MOVE_DC, MOVE_DR
 from antnav.services.common.reach import reachable
 from antnav.services.planner.base import (
     PlannerParamsError,
@@ -57,9 +58,6 @@ from antnav.services.planner.base import (
     validate_endpoints,
 )
 
-# Same order as antnav.services.common.grid.MOVES: counter-clockwise from east.
-_DR = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)
-_DC = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
 _STEP = np.array([1.0, math.sqrt(2.0)] * 4)
 _NO_HEADING = 8  # previous-direction index before an ant's first move
 
@@ -154,7 +152,7 @@ def corner_table(corner_mode: str | None, corner_weight: float = 1.0) -> np.ndar
     if corner_mode == "paper_atan2":
         # Eq. 11-12 taken literally: theta is the absolute heading atan2(dy, dx) of the
         # move (dy along +row, dx along +col), the same for every previous direction.
-        theta = np.abs(np.arctan2(_DR.astype(float), _DC.astype(float)))
+        theta = np.abs(np.arctan2(MOVE_DR.astype(float), MOVE_DC.astype(float)))
         literal = np.where(theta == 0.0, 1.0, 1.0 / np.where(theta == 0.0, 1.0, theta))
         v[:, :] = literal[None, :]
         return v
@@ -315,8 +313,8 @@ def _prepare(passable, sr, sc, gr, gc, heuristic, gamma):
                 continue
             i = r * n_cols + c
             for d in range(8):
-                nr = r + _DR[d]
-                nc = c + _DC[d]
+                nr = r + MOVE_DR[d]
+                nc = c + MOVE_DC[d]
                 if nr < 0 or nr >= n_rows or nc < 0 or nc >= n_cols or not passable[nr, nc]:
                     continue
                 if d % 2 == 1 and (not passable[nr, c] or not passable[r, nc]):

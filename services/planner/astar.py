@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from antnav.services.common.grid import MOVE_DC, MOVE_DR
 from antnav.services.planner.base import (
     PlanInputError,
     PlannerParamsError,
@@ -34,9 +35,6 @@ from antnav.services.planner.base import (
     validate_endpoints,
 )
 
-# Same order as antnav.services.common.grid.MOVES: counter-clockwise from east.
-_DR = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)
-_DC = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
 _SQRT2 = math.sqrt(2.0)
 _NO_HEADING = 8  # heading index of the start state in the heading search
 
@@ -140,8 +138,8 @@ def _search(passable, sr, sc, gr, gc, w_len, w_turn, use_heading):
             break
         g_here = g[state]
         for d in range(8):
-            dr = _DR[d]
-            dc = _DC[d]
+            dr = MOVE_DR[d]
+            dc = MOVE_DC[d]
             nr = r + dr
             nc = c + dc
             if nr < 0 or nr >= n_rows or nc < 0 or nc >= n_cols or not passable[nr, nc]:

@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from antnav.services.common.grid import EXPANDED, OCCUPIED
+from antnav.services.common.grid import EXPANDED, MOVE_DC, MOVE_DR, OCCUPIED
 from antnav.services.planner.base import (
     PlanInputError,
     PlannerParamsError,
@@ -56,8 +56,6 @@ from antnav.services.planner.base import (
     validate_endpoints,
 )
 
-_DR = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)  # antnav.services.common.grid.MOVES order
-_DC = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
 _BLOCKED_PENALTY = 1e6
 
 # Kernel return codes.
@@ -236,14 +234,14 @@ def _bfo_path(passable, obst_r, obst_c, sr, sc, gr, gc, k_goal, k_obst, sigma,
         goal_next = False
         allowed = np.zeros(8, dtype=np.bool_)
         for d in range(8):
-            nr = r + _DR[d]
-            nc = c + _DC[d]
+            nr = r + MOVE_DR[d]
+            nc = c + MOVE_DC[d]
             if nr < 0 or nr >= n_rows or nc < 0 or nc >= n_cols:
                 continue
             if not passable[nr, nc] or visited[nr, nc]:
                 continue
-            if _DR[d] != 0 and _DC[d] != 0:
-                if not passable[r + _DR[d], c] or not passable[r, c + _DC[d]]:
+            if MOVE_DR[d] != 0 and MOVE_DC[d] != 0:
+                if not passable[r + MOVE_DR[d], c] or not passable[r, c + MOVE_DC[d]]:
                     continue
             allowed[d] = True
             n_allowed += 1
@@ -263,11 +261,11 @@ def _bfo_path(passable, obst_r, obst_c, sr, sc, gr, gc, k_goal, k_obst, sigma,
             for d in range(8):
                 if not allowed[d]:
                     continue
-                dd = (y - (r + _DR[d])) ** 2 + (x - (c + _DC[d])) ** 2
+                dd = (y - (r + MOVE_DR[d])) ** 2 + (x - (c + MOVE_DC[d])) ** 2
                 if dd < best_d:
                     best_d = dd
-                    nr = r + _DR[d]
-                    nc = c + _DC[d]
+                    nr = r + MOVE_DR[d]
+                    nc = c + MOVE_DC[d]
         r, c = nr, nc
         path[k, 0] = r
         path[k, 1] = c
