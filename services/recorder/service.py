@@ -53,7 +53,7 @@ from typing import Any, Sequence
 from antnav.messages.keys import param_key, robot_wildcard, split_key, topic_key
 from antnav.services.runtime import ConfigError, Service, ServiceConfig
 from antnav.services.runtime.mcapfile import parts_of
-from antnav.services.runtime.service import launch_session, params_event, read_params_report
+from antnav.services.runtime.service import launch_session, params_event, plain_value, read_params_report
 from antnav.services.runtime.transport import Transport
 
 from antnav.services.runtime.mcapwriter import RecordingError, RecordingWriter, WriterOptions
@@ -282,7 +282,7 @@ class Recorder(Service):
             "start_time": _dt.datetime.fromtimestamp(start / 1e9, tz=_dt.timezone.utc).isoformat(),
             "profile_path": self.config.profile or "",
             "profile": profile_text,
-            "params": json.dumps({k: _jsonable(v) for k, v in self.config.params.items()}, sort_keys=True),
+            "params": json.dumps({k: plain_value(v) for k, v in self.config.params.items()}, sort_keys=True),
             "recorder": json.dumps(asdict(self.params), sort_keys=True),
             "antnav_version": _version("antnav"),
             "python_version": platform.python_version(),
@@ -488,16 +488,6 @@ class Recorder(Service):
     @classmethod
     def from_args(cls, config: ServiceConfig, args, transport: Transport) -> "Recorder":
         return cls(config, transport, params=RecorderParams.from_sources(config, args))
-
-
-def _jsonable(value):
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, (int, float, str, bool)) or value is None:
-        return value
-    return str(value)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -288,7 +288,7 @@ class Service:
     def params_report(self) -> dict:
         """The effective parameters: the profile block merged with the --param flags, as this
         process runs with them, with the seed and clock (what a stage replay needs)."""
-        return {"service": self.name, "params": _plain(self.config.params), "seed": self.config.seed,
+        return {"service": self.name, "params": plain_value(self.config.params), "seed": self.config.seed,
                 "clock": self.config.clock, "max_age_s": self.config.max_age_s, "pid": os.getpid(),
                 "profile": self.config.profile or ""}
 
@@ -629,11 +629,13 @@ def params_event(report: dict, stamp: int, source: str) -> Event:
                  text=f"parameters of {report.get('service', source)}", data=data)
 
 
-def _plain(value):
+def plain_value(value):
+    """A parameter value as JSON can hold it: mappings with string keys, lists, numbers, strings,
+    booleans and None as they are, anything else as its ``str``."""
     if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
+        return {str(k): plain_value(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
+        return [plain_value(v) for v in value]
     if isinstance(value, (int, float, str, bool)) or value is None:
         return value
     return str(value)
