@@ -47,6 +47,9 @@ _COMPRESSIONS = ("", "zstd", "lz4")
 # Where a resync may land: any record type of the data or summary section (opcode 0x01..0x0f)
 # whose u64 length has its top four bytes zero (no record here is 4 GB).
 _CANDIDATE = re.compile(rb"[\x01-\x0f].{4}\x00\x00\x00\x00", re.DOTALL)
+# records of one fixed length (bytes after the record header), and what to call one
+_FIXED_LENGTH = {Opcode.DATA_END: (4, "a data-end record"), Opcode.FOOTER: (20, "a footer"),
+                 Opcode.SUMMARY_OFFSET: (17, "a summary offset")}
 _KEEP_SKIPS = 100  # skipped regions described one by one in a report; the rest only counted
 
 
@@ -259,17 +262,10 @@ def _parse(op: int, buf, start: int, end: int, lenient: bool = False) -> McapRec
         if size % 16 or c.pos + size != end:
             raise _Bad("a message index whose entries do not add up")
         return None
-    if op == Opcode.DATA_END:
-        if end - start != 4:
-            raise _Bad("a data-end record of the wrong length")
-        return None
-    if op == Opcode.FOOTER:
-        if end - start != 20:
-            raise _Bad("a footer of the wrong length")
-        return None
-    if op == Opcode.SUMMARY_OFFSET:
-        if end - start != 17:
-            raise _Bad("a summary offset of the wrong length")
+    if op in _FIXED_LENGTH:
+        length, what = _FIXED_LENGTH[op]
+        if end - start != length:
+            raise _Bad(f"{what} of the wrong length")
         return None
     if op in (Opcode.CHUNK_INDEX, Opcode.ATTACHMENT_INDEX, Opcode.STATISTICS, Opcode.METADATA_INDEX):
         return None  # summary records: rebuilt by any writer, never needed to read the data
