@@ -174,12 +174,9 @@ class RobotParams:
     def __post_init__(self):
         for name in ("radius", "wheel_base", "wheel_radius", "v_max", "omega_max", "a_max"):
             _check_positive(f"robot.{name}", getattr(self, name))
-        if not isinstance(self.ticks_per_rev, int) or isinstance(self.ticks_per_rev, bool) or self.ticks_per_rev <= 0:
-            raise ScenarioError(f"robot.ticks_per_rev: must be a positive integer, got {self.ticks_per_rev!r}")
-        if not 0.0 <= self.slip <= 1.0:
-            raise ScenarioError(f"robot.slip: must be in [0, 1], got {self.slip!r}")
-        if not (math.isfinite(self.encoder_noise) and self.encoder_noise >= 0.0):
-            raise ScenarioError(f"robot.encoder_noise: must be >= 0, got {self.encoder_noise!r}")
+        _check_positive_int("robot.ticks_per_rev", self.ticks_per_rev)
+        _check_fraction("robot.slip", self.slip)
+        _check_nonnegative("robot.encoder_noise", self.encoder_noise)
 
 
 @dataclass(frozen=True)
@@ -201,14 +198,12 @@ class LidarParams:
     dropout: float = 0.0
 
     def __post_init__(self):
-        if not isinstance(self.beams, int) or isinstance(self.beams, bool) or self.beams <= 0:
-            raise ScenarioError(f"lidar.beams: must be a positive integer, got {self.beams!r}")
+        _check_positive_int("lidar.beams", self.beams)
         if self.beams > MAX_BEAMS:
             raise ScenarioError(f"lidar.beams: {self.beams} is over the limit of {MAX_BEAMS}")
         if not (0.0 < self.fov_deg <= 360.0):
             raise ScenarioError(f"lidar.fov_deg: must be in (0, 360], got {self.fov_deg!r}")
-        if not (math.isfinite(self.range_min) and self.range_min >= 0.0):
-            raise ScenarioError(f"lidar.range_min: must be >= 0, got {self.range_min!r}")
+        _check_nonnegative("lidar.range_min", self.range_min)
         _check_positive("lidar.range_max", self.range_max)
         if self.range_max <= self.range_min:
             raise ScenarioError(
@@ -219,10 +214,8 @@ class LidarParams:
             raise ScenarioError(f"lidar.rate_hz: {self.rate_hz} is over the limit of {MAX_LIDAR_RATE_HZ}")
         if self.range_max > MAX_RANGE_M:
             raise ScenarioError(f"lidar.range_max: {self.range_max} m is over the limit of {MAX_RANGE_M} m")
-        if not (math.isfinite(self.noise_std) and self.noise_std >= 0.0):
-            raise ScenarioError(f"lidar.noise_std: must be >= 0, got {self.noise_std!r}")
-        if not 0.0 <= self.dropout <= 1.0:
-            raise ScenarioError(f"lidar.dropout: must be in [0, 1], got {self.dropout!r}")
+        _check_nonnegative("lidar.noise_std", self.noise_std)
+        _check_fraction("lidar.dropout", self.dropout)
 
     @property
     def full_circle(self) -> bool:
@@ -294,6 +287,21 @@ class Scenario:
 def _check_positive(where: str, value) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
         raise ScenarioError(f"{where}: must be a positive number, got {value!r}")
+
+
+def _check_positive_int(where: str, value) -> None:
+    if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
+        raise ScenarioError(f"{where}: must be a positive integer, got {value!r}")
+
+
+def _check_nonnegative(where: str, value) -> None:
+    if not (math.isfinite(value) and value >= 0.0):
+        raise ScenarioError(f"{where}: must be >= 0, got {value!r}")
+
+
+def _check_fraction(where: str, value) -> None:
+    if not 0.0 <= value <= 1.0:
+        raise ScenarioError(f"{where}: must be in [0, 1], got {value!r}")
 
 
 def _number(where: str, value) -> float:
