@@ -21,6 +21,14 @@ except ImportError:  # not a POSIX system
 LINK_ERRORS = (serial.SerialException, OSError, _TermiosError)
 
 
+def check_port(port: str, baudrate: int) -> None:
+    """Refuse an empty port name and a baud rate that is not positive (ValueError)."""
+    if not port:
+        raise ValueError("port must be a device path or a pyserial URL")
+    if baudrate <= 0:
+        raise ValueError(f"baudrate must be positive, got {baudrate}")
+
+
 class SerialDriver:
     """Base of a driver on one serial port; ``params`` has at least ``port`` and ``baudrate``."""
 

@@ -23,7 +23,7 @@ from antnav.services.lidar.backends import (
     RawScan,
     raw_scan_from_device,
 )
-from antnav.services.common.serial_port import LINK_ERRORS, SerialDriver, SerialFactory
+from antnav.services.common.serial_port import LINK_ERRORS, SerialDriver, SerialFactory, check_port
 
 SYNC_A5 = 0xA5
 SYNC_5A = 0x5A
@@ -43,10 +43,7 @@ class SerialParams:
     backoff_max_s: float = 2.0
 
     def __post_init__(self) -> None:
-        if not self.port:
-            raise ValueError("port must be a device path or a pyserial URL")
-        if self.baudrate <= 0:
-            raise ValueError(f"baudrate must be positive, got {self.baudrate}")
+        check_port(self.port, self.baudrate)
         for name in ("poll_s", "reply_timeout_s", "backoff_initial_s", "backoff_max_s"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")

@@ -19,7 +19,7 @@ import serial
 
 from antnav.services.common.protocols import rosarduino as ra
 from antnav.services.common.protocols.rosarduino import MotorDisconnected, MotorProtocolError, MotorTimeout
-from antnav.services.common.serial_port import LINK_ERRORS, SerialDriver, SerialFactory
+from antnav.services.common.serial_port import LINK_ERRORS, SerialDriver, SerialFactory, check_port
 
 
 @dataclass(frozen=True)
@@ -36,20 +36,12 @@ class RosArduinoParams:
     pid: ra.PidGains | None = None  # sent at open when given; None keeps the firmware's gains
 
     def __post_init__(self) -> None:
-        if not self.port:
-            raise ValueError("port must be a device path or a pyserial URL")
-        if self.baudrate <= 0:
-            raise ValueError(f"baudrate must be positive, got {self.baudrate}")
-        if self.ticks_per_rev <= 0:
-            raise ValueError(f"ticks_per_rev must be positive, got {self.ticks_per_rev}")
-        if self.pid_rate_hz <= 0:
-            raise ValueError(f"pid_rate_hz must be positive, got {self.pid_rate_hz}")
-        if self.reply_timeout_s <= 0:
-            raise ValueError(f"reply_timeout_s must be positive, got {self.reply_timeout_s}")
+        check_port(self.port, self.baudrate)
+        for name in ("ticks_per_rev", "pid_rate_hz", "reply_timeout_s", "max_ticks_per_frame"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.boot_wait_s < 0:
             raise ValueError(f"boot_wait_s must be >= 0, got {self.boot_wait_s}")
-        if self.max_ticks_per_frame <= 0:
-            raise ValueError(f"max_ticks_per_frame must be positive, got {self.max_ticks_per_frame}")
 
 
 def rad_s_to_ticks_per_frame(rad_s: float, ticks_per_rev: float, pid_rate_hz: float) -> int:
