@@ -15,6 +15,7 @@ from typing import Callable
 import numpy as np
 import serial
 
+from antnav.services.common.serial_port import LINK_ERRORS, SerialDriver, SerialFactory, check_port
 from antnav.services.lidar.backends import (
     LidarDisconnected,
     LidarError,
@@ -23,7 +24,6 @@ from antnav.services.lidar.backends import (
     RawScan,
     raw_scan_from_device,
 )
-from antnav.services.common.serial_port import LINK_ERRORS, SerialDriver, SerialFactory, check_port
 
 SYNC_A5 = 0xA5
 SYNC_5A = 0x5A
