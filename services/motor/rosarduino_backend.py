@@ -19,12 +19,7 @@ import serial
 
 from antnav.services.common.protocols import rosarduino as ra
 from antnav.services.common.protocols.rosarduino import MotorDisconnected, MotorProtocolError, MotorTimeout
-
-try:
-    from termios import error as _TermiosError  # tcdrain on a vanished pty raises this, not OSError
-except ImportError:  # not a POSIX system
-    _TermiosError = OSError
-LINK_ERRORS = (serial.SerialException, OSError, _TermiosError)
+from antnav.services.common.serial_port import LINK_ERRORS, SerialDriver, SerialFactory, check_port
 
 
 @dataclass(frozen=True)
@@ -41,20 +36,12 @@ class RosArduinoParams:
     pid: ra.PidGains | None = None  # sent at open when given; None keeps the firmware's gains
 
     def __post_init__(self) -> None:
-        if not self.port:
-            raise ValueError("port must be a device path or a pyserial URL")
-        if self.baudrate <= 0:
-            raise ValueError(f"baudrate must be positive, got {self.baudrate}")
-        if self.ticks_per_rev <= 0:
-            raise ValueError(f"ticks_per_rev must be positive, got {self.ticks_per_rev}")
-        if self.pid_rate_hz <= 0:
-            raise ValueError(f"pid_rate_hz must be positive, got {self.pid_rate_hz}")
-        if self.reply_timeout_s <= 0:
-            raise ValueError(f"reply_timeout_s must be positive, got {self.reply_timeout_s}")
+        check_port(self.port, self.baudrate)
+        for name in ("ticks_per_rev", "pid_rate_hz", "reply_timeout_s", "max_ticks_per_frame"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.boot_wait_s < 0:
             raise ValueError(f"boot_wait_s must be >= 0, got {self.boot_wait_s}")
-        if self.max_ticks_per_frame <= 0:
-            raise ValueError(f"max_ticks_per_frame must be positive, got {self.max_ticks_per_frame}")
 
 
 def rad_s_to_ticks_per_frame(rad_s: float, ticks_per_rev: float, pid_rate_hz: float) -> int:
@@ -62,7 +49,7 @@ def rad_s_to_ticks_per_frame(rad_s: float, ticks_per_rev: float, pid_rate_hz: fl
     return int(round(rad_s * ticks_per_rev / (2.0 * math.pi) / pid_rate_hz))
 
 
-class RosArduinoBackend:
+class RosArduinoBackend(SerialDriver):
     """A ROSArduinoBridge controller on a serial port."""
 
     def __init__(
@@ -70,14 +57,9 @@ class RosArduinoBackend:
         params: RosArduinoParams,
         clock: Callable[[], int] = time.monotonic_ns,
         sleep: Callable[[float], None] = time.sleep,
-        serial_factory: Callable[..., serial.SerialBase] = serial.serial_for_url,
+        serial_factory: SerialFactory = serial.serial_for_url,
     ) -> None:
-        self.params = params
-        self._clock = clock
-        self._sleep = sleep
-        self._factory = serial_factory
-        self._ser = None
-        self._opened = False
+        super().__init__(params, clock, sleep, serial_factory)
         self.last_target: tuple[int, int] = (0, 0)
         self.health: dict[str, int] = {
             "commands": 0,
@@ -100,23 +82,11 @@ class RosArduinoBackend:
             except ra.MotorError:
                 pass
         self._opened = False
-        self._drop()
-
-    def _drop(self) -> None:
-        if self._ser is not None:
-            try:
-                self._ser.close()
-            except LINK_ERRORS:
-                pass
-        self._ser = None
+        self._drop_port()
 
     def _connect(self) -> None:
         p = self.params
-        try:
-            self._ser = self._factory(p.port, baudrate=p.baudrate, timeout=min(0.01, p.reply_timeout_s))
-        except LINK_ERRORS as exc:
-            self._ser = None
-            raise MotorDisconnected(f"cannot open {p.port}: {exc}") from exc
+        self._open_port(min(0.01, p.reply_timeout_s), MotorDisconnected)
         if p.boot_wait_s > 0:
             self._sleep(p.boot_wait_s)
         if p.pid is not None:
@@ -156,7 +126,7 @@ class RosArduinoBackend:
                     self.health["bytes_discarded"] += len(line)
                     raise MotorProtocolError(f"reply to {request!r} too long: {bytes(line[:32])!r}...")
         except LINK_ERRORS as exc:
-            self._drop()
+            self._drop_port()
             self.health["disconnects"] += 1
             raise MotorDisconnected(f"lost {self.params.port}: {exc}") from exc
         text = line[: -len(ra.REPLY_END)].decode("ascii", errors="replace")
