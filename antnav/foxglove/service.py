@@ -144,7 +144,7 @@ class FoxgloveBridge(Service):
         self._min_gap_ns = int(1e9 / self.params.max_hz) if self.params.max_hz > 0 else 0
         self._zenoh_subs: dict[str, object] = {}  # antnav topic -> its Zenoh subscription
         self._sdk_reports = _SdkReports()
-        self.robot_clock = 0  # the newest stamp seen on the robot's topics: the bridge's clock for goals
+        self.robot_clock = 0  # the newest stamp seen on the robot's data topics: the bridge's clock for goals
         self.robot_pose: tuple[float, float, float] | None = None
         self.goal_seen = 0  # the highest goal_id seen on the robot's goal topic
         self.goal_sent = 0
@@ -336,8 +336,8 @@ class FoxgloveBridge(Service):
             self.log(logging.WARNING, f"type:{topic}", f"foxglove: dropped a {msg.TYPE} on {topic}, which carries "
                                                        f"{TOPICS[topic].TYPE}")
             return
-        if msg.stamp > self.robot_clock:
-            self.robot_clock = msg.stamp
+        if msg.stamp > self.robot_clock and msg.TYPE not in ("Event", "Goal"):
+            self.robot_clock = msg.stamp  # the data's clock (events and goals may be on a host's own)
         if msg.TYPE == "Odometry":
             self.robot_pose = (msg.x, msg.y, msg.yaw)
         elif msg.TYPE == "Goal":

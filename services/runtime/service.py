@@ -211,7 +211,8 @@ class Service:
         self._enqueue(("call", "", fn))
 
     def now_ns(self) -> int:
-        """Now: the wall clock, or with --clock stamps the newest input stamp seen."""
+        """Now: the wall clock, or with --clock stamps the newest stamp seen on an input whose age
+        is checked (the data flow; not goals, which an operator's host may stamp on its own clock)."""
         if self.config.clock == "stamps":
             return self._newest_stamp
         return self._wall()
@@ -363,7 +364,7 @@ class Service:
             try:
                 msg = decode(payload)
                 stamp = msg.stamp
-                if stamp > self._newest_stamp:
+                if check_age and stamp > self._newest_stamp:  # (a goal from elsewhere may be on another clock)
                     self._newest_stamp = stamp
                 return msg
             except Exception as exc:  # MessageError, or anything else a decoder lets through
