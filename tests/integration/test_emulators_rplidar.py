@@ -52,7 +52,7 @@ def _assert_matches(scan, source, mode, n_express=640):
     fin = np.isfinite(rng)
     tol = 0.25e-3 if mode == "standard" else 0.5e-3  # q2 mm / whole mm, in metres
     assert np.max(np.abs(scan.ranges[fin] - rng[fin])) <= tol + 1e-6
-    assert scan.t_start_ns < scan.t_end_ns
+    assert scan.t_start_ns <= scan.t_end_ns  # arrival times: equal when a stalled host reads it in one go
 
 
 @pytest.fixture(params=["standard", "express", "dense"])
@@ -87,10 +87,22 @@ def test_survives_garbage_bad_checksum_and_partial_packet(rig):
     emu.inject_garbage(bytes([0x00, 0x13, 0xFE, 0x5A, 0x00]) * 4)
     emu.corrupt_next(1)
     emu.send_partial(1)
-    # The damaged revolution(s) may be short; complete ones follow.
+
+    # The emulator applies the faults between two packets of its own loop, so on a busy host a
+    # revolution or two may come out before them: read until the backend has met all of the
+    # damage, then a complete, correct revolution must follow.
+    def damage_met() -> bool:
+        h = backend.health
+        return h["bytes_discarded"] > 0 and h["resyncs"] > 0 and (mode == "standard" or h["checksum_errors"] >= 1)
+
+    for _ in range(50):
+        if damage_met():
+            break
+        backend.read_scan(5.0)
+    assert damage_met(), backend.health
     good = None
-    for _ in range(6):
-        scan = backend.read_scan(1.0)
+    for _ in range(6):  # the damaged revolution(s) may be short; complete ones follow
+        scan = backend.read_scan(5.0)
         if scan is not None and len(scan) == (360 if mode == "standard" else 640):
             try:
                 _assert_matches(scan, source, mode)
@@ -99,9 +111,6 @@ def test_survives_garbage_bad_checksum_and_partial_packet(rig):
             except AssertionError:
                 continue
     assert good is not None
-    assert backend.health["bytes_discarded"] > 0 and backend.health["resyncs"] > 0
-    if mode != "standard":
-        assert backend.health["checksum_errors"] >= 1
 
 
 def test_unplug_gives_a_clear_error_then_recovers(rig):
@@ -154,8 +163,9 @@ def test_emulator_runs_as_a_program(tmp_path):
         assert link in line
         backend = _backend(link, "express")
         backend.open()
-        scan = backend.read_scan(2.0)
+        scan = next((s for s in (backend.read_scan(5.0) for _ in range(5)) if s is not None), None)
         backend.close()
+        assert scan is not None, "no revolution from the emulator program"
         _assert_matches(scan, synthetic_room(), "express")
     finally:
         proc.terminate()
