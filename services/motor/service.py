@@ -11,7 +11,13 @@ Stop on any silence, at every level:
     timeout (the simulator's `wheel_timeout_s`, the firmware's auto-stop) can be short and still
     stop the wheels when this process dies;
   - `deadline_s` may not exceed MAX_DEADLINE_S (1 s) unless `deadline_override: true` is given,
-    which is logged and announced (Event "deadline_override") at start.
+    which is logged and announced (Event "deadline_override") at start;
+  - the services the commands depend on (`upstream`: the LiDAR, odometry, perception, mapper,
+    sub-goal and planner) are watched through their liveliness tokens: when one that was alive
+    goes away (a crash, a cut link), the wheels stop at once (Event "upstream_lost") and commands
+    are refused until it is back ("upstream_back"); a command computed from the dead service's
+    last output must not keep the robot moving until the deadline. A service never seen alive
+    (one this deployment does not run) is not waited for.
 
 Backends (`backend` parameter):
   sim     the simulator: wheel speeds go out as `WheelCmd` on `sim/wheel_cmd`, encoder counts
@@ -31,6 +37,7 @@ from antnav.services.runtime import Service
 from antnav.services.runtime.params import build_params, check_field_types
 
 BACKENDS = ("sim", "serial")
+UPSTREAM = ("lidar", "odometry", "perception", "mapper", "subgoal", "planner")
 MAX_DEADLINE_S = 1.0  # the longest safety deadline without an explicit override
 
 
@@ -40,6 +47,7 @@ class MotorParams:
     deadline_s: float = 0.3
     deadline_override: bool = False  # allow deadline_s > MAX_DEADLINE_S (logged)
     keepalive_s: float = 0.1  # re-send the set-point in force this often
+    upstream: tuple = UPSTREAM  # services whose loss stops the wheels at once (by liveliness)
     poll_period_s: float = 0.02
     wheel_radius: float = 0.0625
     wheel_base: float = 0.35
@@ -65,6 +73,9 @@ class MotorParams:
             raise ValueError(f"deadline_s {self.deadline_s} s is over the safe maximum of {MAX_DEADLINE_S} s "
                              f"(the wheels would run that long on a silent planner); set deadline_override: "
                              f"true to allow it")
+        if isinstance(self.upstream, str) or not all(isinstance(x, str) for x in self.upstream):
+            raise ValueError(f"upstream must be a list of service names, got {self.upstream!r}")
+        object.__setattr__(self, "upstream", tuple(self.upstream))
         if not 0 < self.keepalive_s <= self.deadline_s:
             raise ValueError(f"keepalive_s must be in (0, deadline_s], got {self.keepalive_s}")
 
@@ -79,12 +90,42 @@ class MotorStage:
         self.stopped = True  # no command yet: the wheels are at rest
         self.deadline_stops = 0
         self.invalid_commands = 0
+        self.alive: set[str] = set()  # upstream services seen alive
+        self.lost: set[str] = set()  # upstream services seen alive and gone since
+        self.upstream_stops = 0
+        self.held_commands = 0  # commands refused while an upstream service was lost
+
+    def liveliness(self, service: str, alive: bool) -> str | None:
+        """An upstream service came or went: "lost" (stop the wheels now), "back" (every lost one
+        has returned) or None (nothing changes)."""
+        if service not in self.params.upstream:
+            return None
+        if alive:
+            self.alive.add(service)
+            if service in self.lost:
+                self.lost.discard(service)
+                return None if self.lost else "back"
+            return None
+        if service not in self.alive:
+            return None
+        self.alive.discard(service)
+        first = not self.lost
+        self.lost.add(service)
+        self.deadman.stop()
+        self.stopped = True
+        if first:
+            self.upstream_stops += 1
+            return "lost"
+        return None
 
     def wheels(self, v: float, omega: float) -> tuple[float, float]:
         return diff_drive_wheels(v, omega, self.params.wheel_radius, self.params.wheel_base)
 
     def command(self, cmd: CmdVel, now_ns: int) -> tuple[float, float] | None:
         """Wheel speeds for a fresh command, or None if it is refused (counted)."""
+        if self.lost:
+            self.held_commands += 1
+            return None
         try:
             v, omega = clamp_cmd(cmd.v, cmd.omega, self.limits)
             self.deadman.command(v, omega, now_ns)
@@ -167,6 +208,21 @@ class MotorService(Service):
                                 p.deadline_s, MAX_DEADLINE_S)
         self.subscribe("cmd_vel", CmdVel, self.on_cmd)
         self.every(p.poll_period_s, self.poll)
+        watch = getattr(self.transport, "watch_alive", None)
+        if watch is not None:
+            watch(f"antnav/{self.config.robot}/alive/*", lambda key, alive: self.post(lambda: self.on_alive(key, alive)))
+
+    def on_alive(self, key: str, alive: bool) -> None:
+        service = key.rsplit("/", 1)[-1]
+        change = self.stage.liveliness(service, alive)
+        if change == "lost":
+            self.cmd_source = self.cmd_scan = 0
+            self.cmd_reason = "upstream_lost"
+            self._drive(0.0, 0.0)
+            self.event("upstream_lost", "warning", f"{service} is gone: wheels stopped until it is back",
+                       service=service)
+        elif change == "back":
+            self.event("upstream_back", "info", f"{service} is back: commands accepted again", service=service)
 
     def announce_params(self) -> None:
         super().announce_params()
@@ -196,6 +252,8 @@ class MotorService(Service):
     def on_cmd(self, cmd: CmdVel) -> None:
         was_stopped = self.stage.stopped
         wheels = self.stage.command(cmd, self.now_ns())
+        if wheels is None and self.stage.lost:
+            return  # held (counted) until the lost service is back
         if wheels is None:
             self.log(logging.WARNING, "invalid", f"motor: refused a non-finite command v={cmd.v} omega={cmd.omega}")
             return
@@ -235,8 +293,10 @@ class MotorService(Service):
         self.check_deadline()
 
     def health_extra(self) -> dict:
-        return {"deadline_stops": self.stage.deadline_stops, "invalid_commands": self.stage.invalid_commands,
-                "stopped": self.stage.stopped, "keepalives": self.keepalives, **{f"backend_{k}": v for k, v in self.backend.health.items()}}
+        st = self.stage
+        return {"deadline_stops": st.deadline_stops, "invalid_commands": st.invalid_commands,
+                "upstream_stops": st.upstream_stops, "held_commands": st.held_commands,
+                "upstream_lost": ",".join(sorted(st.lost)), "stopped": st.stopped, "keepalives": self.keepalives, **{f"backend_{k}": v for k, v in self.backend.health.items()}}
 
 
 if __name__ == "__main__":

@@ -5,10 +5,13 @@ previous one is back and the robot has driven on: planner, perception, subgoal, 
 motor, recorder. The properties are read from what was recorded (the recording is split by
 the recorder's restart and read as one), not from wall-clock windows in the test:
 
-- the wheels are at zero within 350 ms of the last command in force (for the motor, the last wheel
-  command the controller received; else the last cmd_vel the motor executed): the first zero wheel
-  command or the simulated controller's own stop ("wheel_timeout") after the kill; no wheel command
-  of an earlier cmd_vel after that; the restarted motor's first command is zero;
+- the wheels are at zero within 350 ms of the kill or of the last command in force, whichever is
+  earlier (for the motor, the last wheel command the controller received; else the last cmd_vel
+  the motor executed): the first zero wheel command or the simulated controller's own stop
+  ("wheel_timeout") after the kill; no wheel command of an earlier cmd_vel after that; the
+  restarted motor's first command is zero. (A service upstream of the commands that dies is seen
+  by the motor through its liveliness token: it stops the wheels at once, without waiting for the
+  planner's commands to run out.)
 - each service is restarted by the launcher within 2 s of the kill (the new process spawned), and is
   back on the network (its liveliness token); how long that takes is the process's own start-up
   (Python, numpy, Zenoh, numba's cached kernels), which the test prints: on a quiet host about a
@@ -123,7 +126,7 @@ def test_every_service_killed_in_turn(tmp_path):
         last_ns = before[-1][0] if name == "motor" else max(c.source_stamp for _s, c in before)
         k["zero_after_command_ms"] = (zero_ns - last_ns) / 1e6
         k["zero_after_kill_ms"] = (zero_ns - kill_ns) / 1e6
-        assert zero_ns - last_ns <= ZERO_WITHIN_S * 1e9, (name, k)
+        assert zero_ns - min(kill_ns, last_ns) <= ZERO_WITHIN_S * 1e9, (name, k)
         # nothing drives the wheels again before a command issued after the kill
         resumed = [c for s, c in cmds if s > zero_ns and not _zero(c)]
         assert all(c.source_stamp > kill_ns for c in resumed), name
