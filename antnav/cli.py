@@ -21,7 +21,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "plot": ("antnav.tools.plot", "main", "draw the map, trajectory and distance-to-goal of a recording"),
     "import": ("antnav.importers.cli", "main", "convert a laser log (CARMEN) to MCAP"),
     "paper": ("antnav.gridworld.paper", "main", "reproduce the paper's Tables 2 and 3 in the grid world"),
-    "bench": ("antnav.cli", "bench_main", "benchmarks: cycle, transport, codec, sim"),
+    "bench": ("antnav.cli", "bench_main", "benchmarks: cycle, transport, codec, sim, map"),
 }
 
 BENCHES: dict[str, tuple[str, str]] = {
@@ -29,6 +29,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     "transport": ("antnav.bench.transport", "one-hop Scan latency vs raw zenoh, recorder throughput"),
     "codec": ("antnav.bench.codec", "one Scan's build, encode, publish, decode and receive path, warm and cold"),
     "sim": ("antnav.bench.sim", "ray-cast time and lockstep world steps per second"),
+    "map": ("antnav.bench.map", "memory update and goal-distance field p50/p99; --movingai: the reach table"),
 }
 
 

@@ -10,6 +10,7 @@ from .types import (
     Goal,
     Grid,
     Health,
+    Map,
     Odometry,
     Path,
     Scan,
@@ -30,7 +31,7 @@ def decode_any(payload: bytes):
 
 
 __all__ = [
-    "ALL_TYPES", "BY_NAME", "BY_TOPIC", "CmdVel", "Event", "Goal", "Grid", "Health", "MAX_PAYLOAD_BYTES",
+    "ALL_TYPES", "BY_NAME", "BY_TOPIC", "CmdVel", "Event", "Goal", "Grid", "Health", "MAX_PAYLOAD_BYTES", "Map",
     "Message", "MessageError", "Odometry", "Path", "Scan", "SimState", "SubGoal", "WheelCmd", "WheelTicks", "alive_key", "decode_any",
     "param_key", "peek_type", "robot_wildcard", "split_key", "status_key", "topic_key",
 ]

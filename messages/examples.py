@@ -45,4 +45,7 @@ def example_messages(stamp: int = 10, seed: int = 1) -> list:
         t.WheelCmd(stamp=s + 9, source_stamp=s + 6, scan_stamp=s, left=3.2, right=3.4),
         t.SimState(stamp=s + 10, x=1.0, y=2.0, yaw=0.5, distance_to_goal=4.2, collisions=0, path_length=1.5,
                    movers=np.array([[1.0, 2.0], [3.0, 4.0]], np.float32), step=12),
+        t.Map(stamp=s + 11, source_stamp=s, odom_stamp=s + 2, scan_stamp=s, resolution=0.1, origin_x=-20.0,
+              origin_y=-20.0, size=400, row0=190, col0=185, cells=rng.integers(0, 4, (21, 30)).astype(np.int8),
+              x=1.5, y=-2.0, yaw=0.3, scans=7),
     ]

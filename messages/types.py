@@ -222,8 +222,37 @@ class SimState(Message):
     step: int = field("int", "world step counter", default=0, minimum=0)
 
 
+# -- the mapper's memory (services/mapper) ------------------------------------------------------
+
+@message
+class Map(Message):
+    """The mapper's memory: an occupancy map in the odometry frame, the square window of `size` x `size`
+    cells that follows the robot. Codes as in Grid: 0 free, 1 occupied, 2 expanded (within the robot's
+    margin of an occupied cell, unknown cells included), 3 unknown. Window cell (r, c) is centred at
+    (origin_x + c * resolution, origin_y + r * resolution); `cells` holds the window's rows row0.. and
+    columns col0.., the part that is known; every other window cell is unknown."""
+
+    TYPE = "Map"
+    TOPIC = "map"
+    stamp: int = field("int", STAMP, minimum=0)
+    source_stamp: int = field("int", "stamp of the last Scan integrated", minimum=0)
+    odom_stamp: int = field("int", "stamp of the Odometry that Scan was paired with", minimum=0)
+    scan_stamp: int = field("int", "stamp of the last Scan integrated (same as source_stamp)", minimum=0)
+    resolution: float = field("float", "m per cell", minimum=1e-6)
+    origin_x: float = field("float", "world x of the centre of window cell (0, 0), m")
+    origin_y: float = field("float", "world y of the centre of window cell (0, 0), m")
+    size: int = field("int", "side of the window, cells", minimum=1)
+    row0: int = field("int", "window row of cells[0, 0]", minimum=0)
+    col0: int = field("int", "window column of cells[0, 0]", minimum=0)
+    cells: np.ndarray = array("|i1", 2, "cell codes of the known part of the window")
+    x: float = field("float", "robot pose x of the last Scan, m")
+    y: float = field("float", "robot pose y of the last Scan, m")
+    yaw: float = field("float", "robot pose yaw of the last Scan, rad")
+    scans: int = field("int", "scans integrated since the mapper started", minimum=0)
+
+
 ALL_TYPES: tuple[type[Message], ...] = (
-    Scan, WheelTicks, Odometry, Grid, Goal, SubGoal, Path, CmdVel, Event, Health, WheelCmd, SimState,
+    Scan, WheelTicks, Odometry, Grid, Goal, SubGoal, Path, CmdVel, Event, Health, WheelCmd, SimState, Map,
 )
 BY_NAME: dict[str, type[Message]] = {t.TYPE: t for t in ALL_TYPES}
 BY_TOPIC: dict[str, type[Message]] = {t.TOPIC: t for t in ALL_TYPES}

@@ -108,7 +108,8 @@ def run(grid: int = 17, ants: int = 20, iters: int = 30, cycles: int = 500, seed
         expansion_metric="chebyshev",
         max_range=RANGE_MAX,
     )
-    subgoal = SubgoalParams()
+    # The paper's cycle: Euclidean ds, no memory (the memory and its field: `antnav bench map`).
+    subgoal = SubgoalParams(distance="euclidean")
     planner = ImprovedACO(ACOParams(ants=ants, iterations=iters))
     perception_warmup()
     planner.warmup()

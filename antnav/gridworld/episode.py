@@ -17,18 +17,27 @@ row is the top one). The robot occupies one cell and, at every step:
    cells FREE, the rest UNKNOWN, then the obstacles are expanded with
    perception's own routine (paper: the eight neighbours, Chebyshev radius 1)
    into EXPANDED cells.
-3. The sub-goal is chosen with ``antnav.services.subgoal.cost.select_subgoal`` (the
-   paper's Eq. 2-4) for the robot's pose (cell centre, yaw = the heading of
-   its last move).
+3. With ``distance: map`` (the sub-goal default) the seen cells also go into the
+   memory (``antnav.services.mapper.OccupancyMemory``, the mapper service's
+   module: seen obstacles as hits, seen free cells as misses), and the
+   goal-distance field of its map (``antnav.services.common.field``, recomputed
+   when the map changes near the robot, as the sub-goal service does) is handed
+   to the sub-goal. The sub-goal is chosen with
+   ``antnav.services.subgoal.cost.select_subgoal`` (the paper's Eq. 2-4) for the
+   robot's pose (cell centre, yaw = the heading of its last move). With
+   ``distance: euclidean`` (the paper's tables) no memory is kept.
 4. The planner (any ``Planner``) plans from the robot's cell to the sub-goal
    with an rng derived from ``(seed, step)``, so an episode is reproducible and
-   each step's random stream is independent of the planning time.
+   each step's random stream is independent of the planning time. A planner of
+   ``scope = "map"`` (the freespace reference) skips the sub-goal: it plans on
+   the memory's whole map from the robot's cell to the goal.
 5. The robot moves one cell along the sub-path (``follower.grid_step``; paper
    section 3.3, Step 6).
 
 The episode ends when the robot is on the goal cell, when a move would enter
 an obstacle or cut an obstacle's corner (a collision), when no sub-goal or no
-sub-path is found (the planner's typed failure is kept), or at the step limit.
+sub-path is found (the planner's typed failure is kept), when the goal is
+unreachable on the known map, or at the step limit.
 
 Wall-clock time is read only to *measure* planning time for the tables; no
 decision depends on it. Pure numpy; no transport imports.
@@ -42,13 +51,15 @@ from pathlib import Path
 
 import numpy as np
 
+from antnav.services.common.field import FieldCache, blocked_cells
 from antnav.services.common.grid import FREE, OCCUPIED, UNKNOWN, LocalGrid, count_corners, path_length
+from antnav.services.mapper import MapperParams, OccupancyMemory
 from antnav.services.perception.expansion import EXPANSION_METRICS, expand_obstacles
-from antnav.services.planner.base import Planner, PlannerError
+from antnav.services.planner.base import Planner, PlannerError, PlanStatus
 from antnav.services.planner.follower import grid_step
 from antnav.services.sim.movingai import read_map
 from antnav.services.sim.scenario import SCENARIO_DIR
-from antnav.services.subgoal.cost import NoSubgoal, SubgoalParams, select_subgoal
+from antnav.services.subgoal.cost import GoalUnreachable, NoSubgoal, SubgoalParams, select_subgoal
 
 # The paper's simulation map (40 m square, 1.5 m cells) shipped with the simulator,
 # with the start (bottom-left area) and goal (top-right area) used by the tables.
@@ -62,6 +73,7 @@ REACHED = "reached"
 COLLISION = "collision"
 NO_SUBGOAL = "no_subgoal"
 NO_PLAN = "no_plan"
+UNREACHABLE = "unreachable"
 STEP_LIMIT = "step_limit"
 
 
@@ -79,9 +91,11 @@ class EpisodeParams:
     expansion_metric: str = "chebyshev"
     max_steps: int = 300
     start_yaw: float | None = None  # rad; None: facing the goal
+    memory_cells: int = 400  # side of the memory's window, cells (with distance: map)
+    field_near_cells: int = 9  # a change of the map this close to the robot renews the field
 
     def __post_init__(self):
-        for name in ("lidar_radius", "max_steps"):
+        for name in ("lidar_radius", "max_steps", "memory_cells", "field_near_cells"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise EpisodeError(f"EpisodeParams.{name} must be an integer >= 1, got {value!r}")
@@ -108,7 +122,7 @@ class EpisodeResult:
     """What one episode did. Cells are ``(row, col)`` of the map; lengths per ``path_length``."""
 
     reached: bool
-    reason: str  # one of REACHED, COLLISION, NO_SUBGOAL, NO_PLAN, STEP_LIMIT
+    reason: str  # one of REACHED, COLLISION, NO_SUBGOAL, NO_PLAN, UNREACHABLE, STEP_LIMIT
     detail: str  # human-readable cause (the planner's reason for NO_PLAN)
     steps: int  # moves made
     trajectory: np.ndarray  # (steps + 1, 2) int64, start first
@@ -122,6 +136,8 @@ class EpisodeResult:
     plan_time_max_s: float  # slowest single plan() call
     subgoal_time_s: float  # total time inside select_subgoal()
     plan_failures: dict = field(default_factory=dict)  # PlanStatus value -> count
+    map_time_s: float = 0.0  # total time updating the memory and its field
+    field_recomputes: int = 0  # goal-distance fields computed (distance: map, or a map planner)
 
 
 def load_occupancy(path: str | Path) -> np.ndarray:
@@ -180,8 +196,10 @@ class GridLidar:
             return True
         return bool(self._walls[row + r, col + r])
 
-    def local_grid(self, robot: tuple[int, int]) -> LocalGrid:
-        """The expanded ``LocalGrid`` the robot builds at ``robot`` (a map cell)."""
+    def seen(self, robot: tuple[int, int]) -> np.ndarray:
+        """The (2r + 1)-square of cell states around map cell ``robot``, before the expansion:
+        seen obstacles (and the outside of the map) OCCUPIED, seen free cells FREE, the rest
+        UNKNOWN; local cell (r, r) is the robot's."""
         r = self._radius
         row, col = robot
         window = self._walls[row:row + 2 * r + 1, col:col + 2 * r + 1]  # padded indices
@@ -193,12 +211,55 @@ class GridLidar:
         cells = np.full(window.shape, UNKNOWN, dtype=np.int8)
         cells[seen & ~window] = FREE
         cells[(seen & window) | ~inside] = OCCUPIED
+        return cells
+
+    def local_grid(self, robot: tuple[int, int], seen: np.ndarray | None = None) -> LocalGrid:
+        """The expanded ``LocalGrid`` the robot builds at ``robot`` (a map cell); ``seen`` is
+        ``self.seen(robot)`` when the caller has it already."""
+        r = self._radius
+        row, col = robot
+        cells = self.seen(robot) if seen is None else seen
         cells = expand_obstacles(cells, self.params.expansion_cells, self.params.expansion_metric)
         s = self.params.cell_size
         return LocalGrid(
             cells=cells, resolution=s, origin_x=(col - r) * s, origin_y=(row - r) * s,
             robot_row=r, robot_col=r,
         )
+
+
+class GridMemory:
+    """The memory and field of one episode: the mapper's ``OccupancyMemory`` fed with the cells the
+    runner's sensor sees, and the ``FieldCache`` the sub-goal service uses."""
+
+    def __init__(self, params: EpisodeParams, start: tuple[int, int]):
+        s = params.cell_size
+        self.params = params
+        self.memory = OccupancyMemory(
+            MapperParams(resolution=s, size_cells=params.memory_cells, robot_radius=0.0, safety_distance=0.0),
+            pose=(start[1] * s, start[0] * s))
+        self.cache = FieldCache(params.field_near_cells)
+        self.codes: np.ndarray | None = None
+
+    def observe(self, robot: tuple[int, int], seen: np.ndarray) -> None:
+        """Add the cells seen from map cell ``robot`` (``GridLidar.seen``); lattice = map cells."""
+        r = self.params.lidar_radius
+        s = self.params.cell_size
+        offset = np.array([robot[0] - r, robot[1] - r])
+        self.memory.observe(np.argwhere(seen == FREE) + offset, np.argwhere(seen == OCCUPIED) + offset,
+                            (robot[1] * s, robot[0] * s))
+        self.codes = self.memory.codes(self.params.expansion_cells, self.params.expansion_metric)
+
+    def window_cell(self, cell: tuple[int, int]) -> tuple[int, int]:
+        return cell[0] - self.memory.row_base, cell[1] - self.memory.col_base
+
+    def field(self, robot: tuple[int, int], goal_xy: tuple[float, float]):
+        """The goal-distance field of the map, computed again only if the map changed near the robot."""
+        r = self.params.lidar_radius
+        wr, wc = self.window_cell(robot)
+        s = self.params.cell_size
+        m = self.memory
+        return self.cache.field(blocked_cells(self.codes), m.origin_x, m.origin_y, s, goal_xy,
+                                (robot[1] * s, robot[0] * s), keep=(wr - r, wr + r + 1, wc - r, wc + r + 1))
 
 
 def _check_map(occupancy, start, goal) -> tuple[np.ndarray, tuple[int, int], tuple[int, int]]:
@@ -251,28 +312,57 @@ def run_episode(
     here = start
     trajectory = [here]
     subgoals, subpaths = [], []
-    plan_ns = subgoal_ns = plan_ns_max = 0
+    plan_ns = subgoal_ns = plan_ns_max = map_ns = 0
     failures: dict[str, int] = {}
+    on_map = getattr(planner, "scope", "local") == "map"
+    memory = GridMemory(params, start) if on_map or subgoal_params.distance == "map" else None
     reason, detail = STEP_LIMIT, f"goal not reached within {params.max_steps} steps"
     for step in range(params.max_steps):
         if here == goal:
             break
-        grid = lidar.local_grid(here)
+        seen = lidar.seen(here)
+        grid = lidar.local_grid(here, seen)
         pose = (here[1] * s, here[0] * s, yaw)
-        t0 = time.perf_counter_ns()
-        try:
-            sub = select_subgoal(grid, pose, goal_xy, subgoal_params)
-        except NoSubgoal as exc:
-            reason, detail = NO_SUBGOAL, str(exc)
-            break
-        finally:
-            subgoal_ns += time.perf_counter_ns() - t0
-        sub_local = (int(sub.row), int(sub.col))
-        subgoals.append((here[0] + sub_local[0] - r, here[1] + sub_local[1] - r))
         rng = np.random.default_rng(np.random.SeedSequence([int(seed), step]))
-        t0 = time.perf_counter_ns()
-        result = planner.plan(grid.cells, (r, r), sub_local, rng)
-        dt = time.perf_counter_ns() - t0
+        goal_field = None
+        if memory is not None:
+            t0 = time.perf_counter_ns()
+            memory.observe(here, seen)
+            if not on_map:
+                goal_field = memory.field(here, goal_xy)
+            map_ns += time.perf_counter_ns() - t0
+        if on_map:
+            # The reference plans on the whole memory to the goal; its path is in window cells.
+            offset = np.array([memory.memory.row_base, memory.memory.col_base])
+            subgoals.append(goal)
+            t0 = time.perf_counter_ns()
+            result = planner.plan(memory.codes, memory.window_cell(here), memory.window_cell(goal), rng)
+            dt = time.perf_counter_ns() - t0
+            if result.status is PlanStatus.NO_PATH:
+                reason, detail = UNREACHABLE, result.reason
+                subpaths.append(np.zeros((0, 2), dtype=np.int64))
+                break
+            path_map = result.cells + offset
+            local = path_map - np.array([here[0] - r, here[1] - r])
+        else:
+            t0 = time.perf_counter_ns()
+            try:
+                sub = select_subgoal(grid, pose, goal_xy, subgoal_params, goal_field)
+            except GoalUnreachable as exc:
+                reason, detail = UNREACHABLE, exc.reason
+                break
+            except NoSubgoal as exc:
+                reason, detail = NO_SUBGOAL, str(exc)
+                break
+            finally:
+                subgoal_ns += time.perf_counter_ns() - t0
+            sub_local = (int(sub.row), int(sub.col))
+            subgoals.append((here[0] + sub_local[0] - r, here[1] + sub_local[1] - r))
+            t0 = time.perf_counter_ns()
+            result = planner.plan(grid.cells, (r, r), sub_local, rng)
+            dt = time.perf_counter_ns() - t0
+            local = result.cells
+            path_map = result.cells + np.array([here[0] - r, here[1] - r])
         plan_ns += dt
         plan_ns_max = max(plan_ns_max, dt)
         if not result.ok or len(result.cells) < 2:
@@ -282,8 +372,8 @@ def run_episode(
             reason = NO_PLAN
             detail = f"{status}: {result.reason}" if not result.ok else "sub-path has no move"
             break
-        subpaths.append(result.cells + np.array([here[0] - r, here[1] - r]))
-        nr, nc = grid_step(result.cells)
+        subpaths.append(path_map)
+        nr, nc = grid_step(local)
         nxt = (here[0] + nr - r, here[1] + nc - r)
         dr, dc = nxt[0] - here[0], nxt[1] - here[1]
         if max(abs(dr), abs(dc)) != 1:
@@ -320,4 +410,6 @@ def run_episode(
         plan_time_max_s=plan_ns_max * 1e-9,
         subgoal_time_s=subgoal_ns * 1e-9,
         plan_failures=failures,
+        map_time_s=map_ns * 1e-9,
+        field_recomputes=memory.cache.recomputes if memory is not None else 0,
     )

@@ -1,6 +1,6 @@
 """``antnav paper``: the paper's Table 2, Table 3 and Fig. 5 in the grid-world runner.
 
-    antnav paper [--out DIR] [--runs 10] [--json]
+    antnav paper [--out DIR] [--runs 10] [--distance euclidean|map] [--json]
 
 The setup is the paper's simulation (section 4.1): a 40 m square map of 1.5 m
 cells (``services/sim/scenarios/paper40.map``, 27 x 27), a LiDAR radius of four
@@ -22,6 +22,9 @@ Every run is one ``antnav.gridworld.episode.run_episode`` with seed = run index.
   A* and APF ignore the rng, so their runs are identical.
 * Figure ``paths.png`` (like Fig. 5a/5b): the map with each planner's run-0
   trajectory, and the distance to the goal against the step.
+
+The sub-goal uses the paper's Euclidean ds (``distance: euclidean``); ``--distance map`` runs
+the same tables with antnav's default, ds from the memory's goal-distance field (docs/mapping.md).
 
 Writes ``table2.md``, ``table3.md``, ``tables.json`` and ``paths.png`` into
 ``--out`` and prints the tables (or, with ``--json``, the JSON document).
@@ -67,9 +70,9 @@ PLANNERS = {
 }
 
 
-def _subgoal_params(group: str) -> SubgoalParams:
+def _subgoal_params(group: str, distance: str = "euclidean") -> SubgoalParams:
     alpha, beta, omega, _, _ = GROUPS[group]
-    return SubgoalParams(alpha=alpha, beta=beta, omega=omega)
+    return SubgoalParams(alpha=alpha, beta=beta, omega=omega, distance=distance)
 
 
 def _run_record(result: EpisodeResult) -> dict:
@@ -91,12 +94,12 @@ def _stats(values: list[float]) -> dict:
     return {"best": float(min(values)), "worst": float(max(values)), "average": float(np.mean(values))}
 
 
-def run_table2(occ, runs: int, params: EpisodeParams) -> tuple[dict, dict]:
+def run_table2(occ, runs: int, params: EpisodeParams, distance: str = "euclidean") -> tuple[dict, dict]:
     """Table 2: {group: {...stats...}} and each group's run-0 result."""
     table, firsts = {}, {}
     for group, (alpha, beta, omega, delta, zeta) in GROUPS.items():
         planner = make_planner("improved_aco", delta=delta, zeta=zeta)
-        subgoal = _subgoal_params(group)
+        subgoal = _subgoal_params(group, distance)
         results = [run_episode(occ, PAPER40_START, PAPER40_GOAL, planner, subgoal, seed, params)
                    for seed in range(runs)]
         reached = [r for r in results if r.reached]
@@ -112,10 +115,11 @@ def run_table2(occ, runs: int, params: EpisodeParams) -> tuple[dict, dict]:
     return table, firsts
 
 
-def run_table3(occ, runs: int, params: EpisodeParams, optimum_m: float) -> tuple[dict, dict]:
+def run_table3(occ, runs: int, params: EpisodeParams, optimum_m: float,
+               distance: str = "euclidean") -> tuple[dict, dict]:
     """Table 3: {planner label: {...}} and each planner's run-0 result for the figure."""
     table, firsts = {}, {}
-    subgoal = _subgoal_params(TABLE3_GROUP)
+    subgoal = _subgoal_params(TABLE3_GROUP, distance)
     for label, (name, kwargs) in PLANNERS.items():
         planner = make_planner(name, **kwargs)
         results = [run_episode(occ, PAPER40_START, PAPER40_GOAL, planner, subgoal, seed, params)
@@ -234,6 +238,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="antnav paper", description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", default="paper_results", help="output folder (default: paper_results)")
     parser.add_argument("--runs", type=int, default=10, help="runs per configuration, seeds 0..runs-1")
+    parser.add_argument("--distance", choices=("euclidean", "map"), default="euclidean",
+                        help="the sub-goal's ds: the paper's euclidean (default) or antnav's map")
     parser.add_argument("--json", action="store_true", help="print the JSON document instead of the tables")
     return parser
 
@@ -251,8 +257,8 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     optimum_cells_len, optimum_cells = full_map_optimum(occ, PAPER40_START, PAPER40_GOAL, 1, "chebyshev")
     optimum_m = optimum_cells_len * params.cell_size
-    table2, _ = run_table2(occ, args.runs, params)
-    table3, firsts = run_table3(occ, args.runs, params, optimum_m)
+    table2, _ = run_table2(occ, args.runs, params, args.distance)
+    table3, firsts = run_table3(occ, args.runs, params, optimum_m, args.distance)
     elapsed = time.perf_counter() - t0
 
     doc = {
@@ -261,6 +267,7 @@ def main(argv: list[str] | None = None) -> int:
             "cell_size_m": params.cell_size, "start": list(PAPER40_START), "goal": list(PAPER40_GOAL),
             "lidar_radius_cells": params.lidar_radius, "expansion": "chebyshev radius 1 (eight neighbours)",
             "max_steps": params.max_steps, "runs": args.runs, "seeds": list(range(args.runs)),
+            "distance": args.distance,
             "full_map_optimum_m": optimum_m if math.isfinite(optimum_m) else None,
             "elapsed_s": round(elapsed, 2),
         },

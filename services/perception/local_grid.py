@@ -18,7 +18,8 @@ Cell states from one scan:
   reached by invalid beams, and cells beyond R.
 
 Traversal. Each beam is walked exactly with the Amanatides-Woo grid traversal (every cell the
-segment touches, not samples of it), in a numba kernel. A beam ends in the cell of its return,
+segment touches, not samples of it), in a numba kernel shared with the mapper
+(``antnav.services.common.raytrace``). A beam ends in the cell of its return,
 which is not marked free (it is occupied).
 
 Gaps between beams. Far from the robot, adjacent beams can be more than a cell apart, so a cell
@@ -37,6 +38,7 @@ import numpy as np
 from numba import njit
 
 from antnav.services.common.grid import FREE, OCCUPIED, UNKNOWN
+from antnav.services.common.raytrace import nudge_returns, trace_beams
 from antnav.services.perception.errors import PerceptionError
 
 # A cell centre plus half its diagonal bounds every point of the cell.
@@ -70,80 +72,6 @@ def grid_frame(x: float, y: float, resolution: float, n: int) -> tuple[float, fl
     origin_x = (float(np.rint(x / resolution)) - half) * resolution
     origin_y = (float(np.rint(y / resolution)) - half) * resolution
     return origin_x, origin_y, half
-
-
-@njit(cache=True)
-def _trace_beams(u0, v0, ue, ve, is_return, n, crossed, hit_rc):
-    """Walk every beam from the sensor (u0, v0) to its end (ue[i], ve[i]) in cell coordinates.
-
-    Cell coordinates put cell (row, col) at ``[col, col + 1) x [row, row + 1)``. Cells touched
-    before the end get ``crossed = 1``; the end cell too for a no-return beam. The end cell of
-    each return goes into ``hit_rc`` (possibly outside the grid); the count is returned.
-    """
-    n_hits = 0
-    c0 = int(math.floor(u0))
-    r0 = int(math.floor(v0))
-    max_steps = 2 * n + 2  # a monotone walk cannot stay inside an n x n square for longer
-    for i in range(ue.shape[0]):
-        if not (math.isfinite(ue[i]) and math.isfinite(ve[i])):
-            continue  # unreachable after build_grid's checks; keeps the kernel memory-safe
-        cx = c0
-        cy = r0
-        ex = int(math.floor(ue[i]))
-        ey = int(math.floor(ve[i]))
-        if is_return[i]:
-            hit_rc[n_hits, 0] = ey
-            hit_rc[n_hits, 1] = ex
-            n_hits += 1
-        du = ue[i] - u0
-        dv = ve[i] - v0
-        # Parameter t in [0, 1] along the segment at the next vertical / horizontal cell wall.
-        if du > 0.0:
-            sx = 1
-            t_max_x = (cx + 1.0 - u0) / du
-            t_dx = 1.0 / du
-        elif du < 0.0:
-            sx = -1
-            t_max_x = (u0 - cx) / -du
-            t_dx = -1.0 / du
-        else:
-            sx = 0
-            t_max_x = math.inf
-            t_dx = math.inf
-        if dv > 0.0:
-            sy = 1
-            t_max_y = (cy + 1.0 - v0) / dv
-            t_dy = 1.0 / dv
-        elif dv < 0.0:
-            sy = -1
-            t_max_y = (v0 - cy) / -dv
-            t_dy = -1.0 / dv
-        else:
-            sy = 0
-            t_max_y = math.inf
-            t_dy = math.inf
-        # Counting the wall crossings makes the walk end exactly in the end cell even when the
-        # t comparisons round the other way near a corner.
-        nx = abs(ex - cx)
-        ny = abs(ey - cy)
-        inside = True
-        for _ in range(min(nx + ny, max_steps)):
-            crossed[cy, cx] = 1
-            if ny == 0 or (nx > 0 and t_max_x < t_max_y):
-                cx += sx
-                t_max_x += t_dx
-                nx -= 1
-            else:
-                cy += sy
-                t_max_y += t_dy
-                ny -= 1
-            if cx < 0 or cx >= n or cy < 0 or cy >= n:
-                # Each coordinate moves monotonically: a beam that left the square stays out.
-                inside = False
-                break
-        if inside and not is_return[i]:
-            crossed[cy, cx] = 1
-    return n_hits
 
 
 @njit(cache=True)
@@ -213,19 +141,13 @@ def rasterise(
     # whose tie rule can put a robot exactly on a cell wall on the far side of it.
     u0 = min(max((x - origin_x) / resolution + 0.5, centre), np.nextafter(centre + 1.0, 0.0))
     v0 = min(max((y - origin_y) / resolution + 0.5, centre), np.nextafter(centre + 1.0, 0.0))
-    # A return lies on the obstacle's surface; when that surface coincides with a cell wall (maps
-    # whose cells align with the grid), rounding and small pose errors may put the return in the
-    # free cell in front of it. Nudge each return `nudge_cells` further along its beam so that it
-    # lands in the cell behind the surface, where the obstacle is.
-    rel = ends - np.array([x, y])
-    dist = np.hypot(rel[:, 0], rel[:, 1])
-    nudge = np.where(is_return & (dist > 0), nudge_cells * resolution / np.where(dist > 0, dist, 1.0), 0.0)
-    ends = ends + rel * nudge[:, None]
+    ends = nudge_returns(ends, (x, y), is_return, nudge_cells * resolution)
     ue = np.ascontiguousarray((ends[:, 0] - origin_x) / resolution + 0.5)
     ve = np.ascontiguousarray((ends[:, 1] - origin_y) / resolution + 0.5)
     crossed = np.zeros((n, n), dtype=np.uint8)
     hit_rc = np.empty((ue.shape[0], 2), dtype=np.int64)
-    n_hits = _trace_beams(u0, v0, ue, ve, np.ascontiguousarray(is_return), n, crossed, hit_rc)
+    touched = np.empty(n * n, dtype=np.int64)
+    n_hits, _ = trace_beams(u0, v0, ue, ve, np.ascontiguousarray(is_return), n, crossed, hit_rc, touched)
     hit_rc = hit_rc[:n_hits]
 
     cells = np.full((n, n), UNKNOWN, dtype=np.int8)

@@ -21,6 +21,7 @@ _ENTRIES: dict[str, tuple[str, str, str]] = {
     "astar": ("antnav.services.planner.astar", "AStar", "AStarParams"),
     "apf": ("antnav.services.planner.apf", "APF", "APFParams"),
     "bfo": ("antnav.services.planner.bfo", "BFO", "BFOParams"),
+    "freespace": ("antnav.services.planner.freespace", "FreespacePlanner", "FreespaceParams"),
 }
 
 PLANNER_NAMES: tuple[str, ...] = tuple(_ENTRIES)

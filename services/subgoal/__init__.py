@@ -5,10 +5,11 @@ Pure modules (numpy and numba, no transport); ``service.py`` wires them to Zenoh
 docs/perception_and_subgoal.md.
 """
 from antnav.services.subgoal.cost import SubgoalParams, SubgoalResult, select_subgoal, warmup
-from antnav.services.subgoal.errors import NoSubgoal, SubgoalError
+from antnav.services.subgoal.errors import GoalUnreachable, NoSubgoal, SubgoalError
 from antnav.services.subgoal.frontier import frontier, reachable
 
 __all__ = [
+    "GoalUnreachable",
     "NoSubgoal",
     "SubgoalError",
     "SubgoalParams",

@@ -30,6 +30,18 @@ every candidate), and Eq. 4 takes ``F = beta nor(theta1) + alpha nor(ds) + omega
 (relative) of the minimum tie; ties go to the lowest ds, then the lowest row, then the lowest
 column, so the choice is deterministic. If the goal itself lies in a reachable FREE cell of the
 square, that cell is the sub-goal.
+
+``distance`` (``SubgoalParams``) chooses what ds measures:
+
+* ``"euclidean"``: the paper's straight-line ds above (used for the paper's tables);
+* ``"map"`` (default): ds is the length of the shortest way from the robot to the goal through
+  the cell, on what the robot has seen: the local path cost from the robot's cell to the cell
+  inside the grid plus the goal-distance field of the memory's map at the cell
+  (``antnav.services.common.field``, unknown cells assumed free), as D* Lite ranks its moves. The
+  angle terms then only break ties: the cell is chosen by Eq. 4 among the candidates whose ds is
+  within ``map_slack_cells`` of the least ds, and theta2 defaults to the turn onto the field's way
+  down at the cell (``theta2_mode="field"``). docs/mapping.md gives the argument that with this
+  choice a robot in a static world reaches every goal it can reach.
 """
 from __future__ import annotations
 
@@ -38,11 +50,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from antnav.services.common.field import GoalField, goal_distance
 from antnav.services.common.grid import EXPANDED, FREE, LocalGrid
-from antnav.services.subgoal.errors import NoSubgoal, SubgoalError
+from antnav.services.subgoal.errors import GoalUnreachable, NoSubgoal, SubgoalError
 from antnav.services.subgoal.frontier import frontier, reachable
 
-THETA2_MODES = ("cell_to_goal", "goal_bearing", "literal")
+DISTANCES = ("map", "euclidean")
+THETA2_MODES = ("cell_to_goal", "goal_bearing", "literal", "field")
 
 # Relative tolerance under which two costs count as equal for the tie-break.
 _TIE_RTOL = 1e-12
@@ -50,22 +64,44 @@ _TIE_RTOL = 1e-12
 
 @dataclass(frozen=True)
 class SubgoalParams:
-    """Weights of Eq. 4 (the paper's Table 1 group 1 by default) and the theta2 reading."""
+    """Weights of Eq. 4 (the paper's Table 1 group 1 by default), what ds measures, and theta2.
+
+    distance: "map" (default) or "euclidean" (the paper's), see the module docstring.
+    theta2_mode: one of ``THETA2_MODES``; None means "field" with ``distance="map"`` and
+        "cell_to_goal" with "euclidean". "field" needs ``distance="map"``.
+    map_slack_cells: with "map", the candidates whose ds exceeds the least ds by at most this many
+        cells of the grid compete on the full Eq. 4 cost; the others are out. Below 1 the robot
+        still gains on the goal at every step (docs/mapping.md).
+    """
 
     alpha: float = 4.0  # weight of nor(ds)
     beta: float = 1.8  # weight of nor(theta1)
     omega: float = 1.0  # weight of nor(theta2)
-    theta2_mode: str = "cell_to_goal"
+    theta2_mode: str | None = None
+    distance: str = "map"
+    map_slack_cells: float = 0.0
+    map_candidates: str = "frontier"
 
     def __post_init__(self) -> None:
-        for name in ("alpha", "beta", "omega"):
+        for name in ("alpha", "beta", "omega", "map_slack_cells"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
                 raise SubgoalError(f"{name} must be a number, got {value!r}")
             if not (math.isfinite(value) and value >= 0):
                 raise SubgoalError(f"{name} must be finite and >= 0, got {value}")
-        if self.theta2_mode not in THETA2_MODES:
+        if self.distance not in DISTANCES:
+            raise SubgoalError(f"distance must be one of {DISTANCES}, got {self.distance!r}")
+        if self.theta2_mode is not None and self.theta2_mode not in THETA2_MODES:
             raise SubgoalError(f"theta2_mode must be one of {THETA2_MODES}, got {self.theta2_mode!r}")
+        if self.theta2_mode == "field" and self.distance != "map":
+            raise SubgoalError('theta2_mode "field" reads the map\'s distance field: it needs distance "map"')
+
+    @property
+    def theta2(self) -> str:
+        """The theta2 reading in force (``theta2_mode`` with its default resolved)."""
+        if self.theta2_mode is not None:
+            return self.theta2_mode
+        return "field" if self.distance == "map" else "cell_to_goal"
 
 
 @dataclass(frozen=True)
@@ -106,9 +142,15 @@ def wrap(angle):
 def cost_terms(
     xs: np.ndarray, ys: np.ndarray, pose, goal, theta2_mode: str = "cell_to_goal"
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(ds, theta1, theta2)`` of cells centred at ``(xs, ys)`` (the terms of Eq. 2)."""
+    """``(ds, theta1, theta2)`` of cells centred at ``(xs, ys)`` (the terms of Eq. 2, Euclidean ds).
+
+    ``theta2_mode`` "field" is read here as "cell_to_goal" (without a map, the way down the
+    free-space field is the way to the goal).
+    """
     if theta2_mode not in THETA2_MODES:
         raise SubgoalError(f"theta2_mode must be one of {THETA2_MODES}, got {theta2_mode!r}")
+    if theta2_mode == "field":
+        theta2_mode = "cell_to_goal"
     x, y, yaw = pose
     gx, gy = goal
     xs = np.asarray(xs, dtype=np.float64)
@@ -136,6 +178,27 @@ def normalise(term: np.ndarray) -> np.ndarray:
     return t / total
 
 
+def map_distance(grid: LocalGrid, reach: np.ndarray, rows: np.ndarray, cols: np.ndarray, xs: np.ndarray,
+                 ys: np.ndarray, goal, field: GoalField | None) -> np.ndarray:
+    """ds of ``distance: map``, m: the shortest path from the robot's cell to each cell inside the
+    grid (through ``reach``) plus the goal-distance field at the cell; inf where the field has no
+    way on. Without a field (no map yet) the field is the free-space one, the octile distance."""
+    seeds = np.full(reach.shape, np.inf)
+    seeds[int(grid.robot_row), int(grid.robot_col)] = 0.0
+    local = goal_distance(reach, seeds)[rows, cols] * grid.resolution
+    if field is not None:
+        return local + field.value(xs, ys), local
+    dx, dy = np.abs(goal[0] - xs), np.abs(goal[1] - ys)
+    return local + np.maximum(dx, dy) + (math.sqrt(2.0) - 1.0) * np.minimum(dx, dy), local
+
+
+def _unreachable_reason(field: GoalField | None, goal) -> str:
+    where = f"({goal[0]:.2f}, {goal[1]:.2f})"
+    if field is not None and field.goal_blocked:
+        return f"the goal {where} lies in an obstacle or its safety margin on the known map"
+    return f"no way to the goal {where} on the known map: it is walled off from the robot"
+
+
 def _check_point(value, what: str, size: int) -> tuple[float, ...]:
     try:
         out = tuple(float(v) for v in value)
@@ -147,13 +210,15 @@ def _check_point(value, what: str, size: int) -> tuple[float, ...]:
 
 
 def select_subgoal(
-    grid: LocalGrid, pose, goal, params: SubgoalParams = SubgoalParams()
+    grid: LocalGrid, pose, goal, params: SubgoalParams = SubgoalParams(), field: GoalField | None = None
 ) -> SubgoalResult:
     """Eq. 4: the candidate cell of least cost, or the goal cell if it is reachable and FREE.
 
-    ``pose`` = (x, y, yaw) and ``goal`` = (gx, gy) are in the world frame. Raises ``NoSubgoal``
-    (with a ``reason``) when the robot's cell is occupied or no candidate exists, and
-    ``SubgoalError`` for malformed input.
+    ``pose`` = (x, y, yaw) and ``goal`` = (gx, gy) are in the world frame. ``field`` is the
+    goal-distance field of the memory's map for ``distance: map`` (None: nothing is known beyond
+    the grid). Raises ``NoSubgoal`` (with a ``reason``) when the robot's cell is occupied or no
+    candidate exists, its subclass ``GoalUnreachable`` when, with ``distance: map``, no candidate
+    has a way to the goal on the map, and ``SubgoalError`` for malformed input.
     """
     if not isinstance(params, SubgoalParams):
         raise SubgoalError(f"params must be a SubgoalParams, got {type(params).__name__}")
@@ -172,12 +237,27 @@ def select_subgoal(
     if cells[r0, c0] not in (FREE, EXPANDED):
         raise NoSubgoal(f"the robot's cell {(r0, c0)} is not traversable (code {int(cells[r0, c0])})")
 
+    if field is not None and not isinstance(field, GoalField):
+        raise SubgoalError(f"field must be a GoalField or None, got {type(field).__name__}")
     free = cells == FREE
     reach = reachable(free, (r0, c0))
-    cand = frontier(cells, reach, (r0, c0))
+    by_map = params.distance == "map"
+    if by_map and params.map_candidates == "reachable":
+        cand = reach & free
+        cand[r0, c0] = False
+    else:
+        cand = frontier(cells, reach, (r0, c0))
     rows, cols = np.nonzero(cand)
     xs, ys = grid.cell_center(rows, cols)
-    ds, theta1, theta2 = cost_terms(xs, ys, pose_t, goal_t, params.theta2_mode)
+    ds, theta1, theta2 = cost_terms(xs, ys, pose_t, goal_t, params.theta2)
+    local = np.zeros(rows.size)
+    if by_map:
+        ds, local = map_distance(grid, reach, rows, cols, xs, ys, goal_t, field)
+        if params.theta2 == "field" and field is not None:
+            theta2 = field.descent_turn(xs, ys, np.arctan2(ys - pose_t[1], xs - pose_t[0]))
+        keep = np.isfinite(ds)  # a cell with no way on to the goal is no candidate
+        rows, cols, xs, ys = rows[keep], cols[keep], xs[keep], ys[keep]
+        ds, theta1, theta2, local = ds[keep], theta1[keep], theta2[keep], local[keep]
     n_ds, n_t1, n_t2 = normalise(ds), normalise(theta1), normalise(theta2)
     cost = params.beta * n_t1 + params.alpha * n_ds + params.omega * n_t2  # Eq. 4
 
@@ -188,17 +268,28 @@ def select_subgoal(
     goal_ok = 0 <= grow_f < cells.shape[0] and 0 <= gcol_f < cells.shape[1]
     grow, gcol = (int(grow_f), int(gcol_f)) if goal_ok else (-1, -1)
     goal_ok = goal_ok and bool(reach[grow, gcol]) and bool(free[grow, gcol])
+    if goal_ok and by_map and params.map_candidates == "reachable":
+        goal_ok = False
     if goal_ok:
         hit = np.flatnonzero((rows == grow) & (cols == gcol))
         index = int(hit[0]) if hit.size else -1
         row, col = grow, gcol
     elif rows.size:
-        best = float(np.min(cost))
-        tied = np.flatnonzero(cost <= best + _TIE_RTOL * max(1.0, abs(best)))
-        # lexsort sorts by the last key first: ds, then row, then column.
-        order = np.lexsort((cols[tied], rows[tied], ds[tied]))
+        # With "map", only the candidates within the slack of the least ds compete (Eq. 4 among them).
+        pool = np.ones(rows.size, dtype=bool)
+        if by_map:
+            least = float(np.min(ds))
+            pool = ds <= least + params.map_slack_cells * grid.resolution + _TIE_RTOL * max(1.0, least)
+        best = float(np.min(cost[pool]))
+        tied = np.flatnonzero(pool & (cost <= best + _TIE_RTOL * max(1.0, abs(best))))
+        # lexsort sorts by the last key first: ds, then the farthest, then row, then column.
+        order = np.lexsort((cols[tied], rows[tied], -local[tied], ds[tied]))
         index = int(tied[order[0]])
         row, col = int(rows[index]), int(cols[index])
+        if by_map and params.map_candidates == "reachable" and (row, col) == (grow, gcol):
+            goal_ok = True
+    elif by_map and np.any(cand):
+        raise GoalUnreachable(_unreachable_reason(field, goal_t))
     else:
         raise NoSubgoal(
             f"no reachable frontier cell: the robot is boxed in "

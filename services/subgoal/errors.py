@@ -16,3 +16,8 @@ class NoSubgoal(SubgoalError):
     def __init__(self, reason: str):
         super().__init__(reason)
         self.reason = reason
+
+
+class GoalUnreachable(NoSubgoal):
+    """With ``distance: map``: no candidate has a path to the goal on the known map (the goal is
+    walled off, or lies in an obstacle's margin); ``reason`` says which."""

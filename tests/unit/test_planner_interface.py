@@ -36,7 +36,7 @@ def planner(request):
 
 
 def test_names():
-    assert set(PLANNER_NAMES) == {"improved_aco", "aco", "astar", "apf", "bfo"}
+    assert set(PLANNER_NAMES) == {"improved_aco", "aco", "astar", "apf", "bfo", "freespace"}
     assert DEFAULT_PLANNER == "improved_aco"
 
 
@@ -85,6 +85,10 @@ def test_goal_blocked(planner, code):
     cells = np.zeros((7, 7), dtype=np.int8)
     cells[6, 6] = code
     r = planner.plan(cells, (3, 3), (6, 6), np.random.default_rng(0))
+    if code == UNKNOWN and getattr(planner, "scope", "local") == "map":
+        # a planner on the memory's map assumes unknown cells free, the goal's too (freespace)
+        assert r.status is PlanStatus.OK and tuple(r.cells[-1]) == (6, 6)
+        return
     assert r.status is PlanStatus.GOAL_BLOCKED and r.reason
     assert r.cells.shape == (0, 2)
 

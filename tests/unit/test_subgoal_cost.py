@@ -9,6 +9,9 @@ from antnav.services.perception import PerceptionParams, build_grid
 from antnav.services.subgoal import NoSubgoal, SubgoalError, SubgoalParams, reachable, select_subgoal
 from antnav.services.subgoal.cost import normalise, wrap
 
+# The paper's cost (Euclidean ds); distance: map is tested in test_subgoal_map.py.
+EU = SubgoalParams(distance="euclidean")
+
 PI = math.pi
 F, O, E, U = FREE, OCCUPIED, EXPANDED, UNKNOWN
 
@@ -29,7 +32,7 @@ DS = [math.sqrt(10.0), 2.0, math.sqrt(5.0)]
 
 
 def test_candidates_and_distance_term():
-    res = select_subgoal(TINY, (0.0, 0.0, 0.0), GOAL)
+    res = select_subgoal(TINY, (0.0, 0.0, 0.0), GOAL, EU)
     assert list(zip(res.rows.tolist(), res.cols.tolist())) == [(0, 1), (1, 2), (2, 2)]
     np.testing.assert_allclose(res.ds, DS)
 
@@ -43,7 +46,7 @@ def test_candidates_and_distance_term():
     ],
 )
 def test_theta1_is_the_turn_from_the_heading(yaw, expected):
-    res = select_subgoal(TINY, (0.0, 0.0, yaw), GOAL)
+    res = select_subgoal(TINY, (0.0, 0.0, yaw), GOAL, EU)
     np.testing.assert_allclose(res.theta1, np.abs(expected), atol=1e-12)
 
 
@@ -60,12 +63,12 @@ def test_theta1_is_the_turn_from_the_heading(yaw, expected):
 )
 def test_theta2_modes(mode, expected):
     # yaw = pi / 2 so that theta1 differs from the literal theta2.
-    res = select_subgoal(TINY, (0.0, 0.0, PI / 2), GOAL, SubgoalParams(theta2_mode=mode))
+    res = select_subgoal(TINY, (0.0, 0.0, PI / 2), GOAL, SubgoalParams(distance="euclidean", theta2_mode=mode))
     np.testing.assert_allclose(res.theta2, expected, atol=1e-12)
 
 
 def test_normalised_cost_by_hand():
-    res = select_subgoal(TINY, (0.0, 0.0, PI / 2), GOAL)
+    res = select_subgoal(TINY, (0.0, 0.0, PI / 2), GOAL, EU)
     nor_t1 = np.array([4, 2, 1]) / 7.0  # theta1 = pi, pi/2, pi/4
     nor_ds = np.array(DS) / sum(DS)
     # theta2 sums to pi because atan(1/3) + atan(1/2) = pi/4.
@@ -81,7 +84,8 @@ def test_normalised_cost_by_hand():
 
 def test_weights_change_the_winner():
     # beta weighs theta1: with a heavy beta the cell at 45 deg from the heading wins.
-    res = select_subgoal(TINY, (0.0, 0.0, PI / 2), GOAL, SubgoalParams(alpha=1.0, beta=10.0, omega=0.0))
+    res = select_subgoal(TINY, (0.0, 0.0, PI / 2), GOAL,
+                         SubgoalParams(distance="euclidean", alpha=1.0, beta=10.0, omega=0.0))
     # F(1,2) = 10 * 2/7 + 0.2703 = 3.127; F(2,2) = 10 * 1/7 + 0.3022 = 1.731.
     assert (res.row, res.col) == (2, 2)
 
@@ -94,7 +98,7 @@ def test_normalise_zero_sum_is_zero():
 def test_zero_sum_terms_in_the_cost():
     # One candidate straight ahead on the way to the goal: theta1 = theta2 = 0 for all.
     grid = grid_of([[O, O, O], [O, F, F], [O, O, O]])
-    res = select_subgoal(grid, (0.0, 0.0, 0.0), GOAL)
+    res = select_subgoal(grid, (0.0, 0.0, 0.0), GOAL, EU)
     assert res.nor_theta1.tolist() == [0.0] and res.nor_theta2.tolist() == [0.0]
     assert res.nor_ds.tolist() == [1.0]
     assert res.cost.tolist() == [4.0]  # alpha * 1
@@ -102,10 +106,10 @@ def test_zero_sum_terms_in_the_cost():
 
 def test_goal_inside_the_square_is_the_subgoal():
     grid = grid_of([[F] * 5] * 5)
-    res = select_subgoal(grid, (0.0, 0.0, 0.0), (1.2, 0.9))
+    res = select_subgoal(grid, (0.0, 0.0, 0.0), (1.2, 0.9), EU)
     assert res.is_goal and (res.row, res.col) == (3, 3) and (res.x, res.y) == (1.0, 1.0)
     assert res.index == -1  # an interior cell, not a frontier candidate
-    on_border = select_subgoal(grid, (0.0, 0.0, 0.0), (2.0, -2.0))
+    on_border = select_subgoal(grid, (0.0, 0.0, 0.0), (2.0, -2.0), EU)
     assert on_border.is_goal and (on_border.row, on_border.col) == (0, 4)
     assert (on_border.rows[on_border.index], on_border.cols[on_border.index]) == (0, 4)
 
@@ -114,7 +118,7 @@ def test_goal_inside_the_square_is_the_subgoal():
 def test_goal_in_a_non_free_cell_is_not_the_subgoal(code):
     rows = [[F] * 5 for _ in range(5)]
     rows[3][3] = code
-    res = select_subgoal(grid_of(rows), (0.0, 0.0, 0.0), (1.0, 1.0))
+    res = select_subgoal(grid_of(rows), (0.0, 0.0, 0.0), (1.0, 1.0), EU)
     assert not res.is_goal
     assert (res.row, res.col) != (3, 3)
 
@@ -130,16 +134,16 @@ def test_goal_in_an_unreachable_free_cell_is_not_the_subgoal():
 
 def test_boxed_in_robot_raises_no_subgoal():
     with pytest.raises(NoSubgoal, match="boxed in") as info:
-        select_subgoal(grid_of([[O, O, O], [O, F, O], [O, O, O]]), (0.0, 0.0, 0.0), GOAL)
+        select_subgoal(grid_of([[O, O, O], [O, F, O], [O, O, O]]), (0.0, 0.0, 0.0), GOAL, EU)
     assert "boxed in" in info.value.reason
     with pytest.raises(NoSubgoal):  # the margin is not a way out either
-        select_subgoal(grid_of([[E, E, E], [E, F, E], [E, E, E]]), (0.0, 0.0, 0.0), GOAL)
+        select_subgoal(grid_of([[E, E, E], [E, F, E], [E, E, E]]), (0.0, 0.0, 0.0), GOAL, EU)
     with pytest.raises(NoSubgoal, match="not traversable"):
-        select_subgoal(grid_of([[F, F, F], [F, O, F], [F, F, F]]), (0.0, 0.0, 0.0), GOAL)
+        select_subgoal(grid_of([[F, F, F], [F, O, F], [F, F, F]]), (0.0, 0.0, 0.0), GOAL, EU)
 
 
 def test_robot_in_the_margin_still_gets_a_subgoal():
-    res = select_subgoal(grid_of([[O, O, O], [O, E, F], [O, O, O]]), (0.0, 0.0, 0.0), GOAL)
+    res = select_subgoal(grid_of([[O, O, O], [O, E, F], [O, O, O]]), (0.0, 0.0, 0.0), GOAL, EU)
     assert (res.row, res.col) == (1, 2)
 
 
@@ -147,7 +151,7 @@ def test_ties_break_by_distance_then_row():
     rows = [[F] * 5 for _ in range(5)]
     rows[2][4] = O
     grid = grid_of(rows)
-    only_theta1 = SubgoalParams(alpha=0.0, beta=1.0, omega=0.0)
+    only_theta1 = SubgoalParams(distance="euclidean", alpha=0.0, beta=1.0, omega=0.0)
     # (1, 4) and (3, 4) are mirror images: same theta1 and the same distance to (10, 0).
     tie = select_subgoal(grid, (0.0, 0.0, 0.0), (10.0, 0.0), only_theta1)
     assert (tie.row, tie.col) == (1, 4)
@@ -161,8 +165,8 @@ def test_same_input_same_result():
     cells = rng.choice([F, F, F, O, U], size=(17, 17)).astype(np.int8)
     cells[8, 8] = F
     grid = LocalGrid(cells=cells, resolution=0.1, origin_x=0.0, origin_y=0.0, robot_row=8, robot_col=8)
-    a = select_subgoal(grid, (0.8, 0.8, 0.3), (5.0, -2.0))
-    b = select_subgoal(grid, (0.8, 0.8, 0.3), (5.0, -2.0))
+    a = select_subgoal(grid, (0.8, 0.8, 0.3), (5.0, -2.0), EU)
+    b = select_subgoal(grid, (0.8, 0.8, 0.3), (5.0, -2.0), EU)
     assert (a.row, a.col) == (b.row, b.col)
     np.testing.assert_array_equal(a.cost, b.cost)
 
@@ -192,7 +196,7 @@ def test_params_are_validated(kwargs):
 )
 def test_malformed_input(grid, pose, goal):
     with pytest.raises(SubgoalError):
-        select_subgoal(grid, pose, goal)
+        select_subgoal(grid, pose, goal, EU)
 
 
 def test_subgoal_of_real_scans_is_a_reachable_free_frontier_cell():
@@ -208,7 +212,7 @@ def test_subgoal_of_real_scans_is_a_reachable_free_frontier_cell():
         pose = (float(rng.uniform(-5, 5)), float(rng.uniform(-5, 5)), float(rng.uniform(-PI, PI)))
         goal = (pose[0] + 6.0, pose[1] - 3.0)
         grid = build_grid(ranges, a0, da, 0.05, 1.25, pose, params).grid
-        res = select_subgoal(grid, pose, goal)
+        res = select_subgoal(grid, pose, goal, EU)
         reach = reachable(grid.cells == FREE, (grid.robot_row, grid.robot_col))
         assert grid.cells[res.row, res.col] == FREE and reach[res.row, res.col]
         assert not res.is_goal and res.cost[res.index] == res.cost.min()
@@ -216,5 +220,5 @@ def test_subgoal_of_real_scans_is_a_reachable_free_frontier_cell():
 
 def test_goal_far_outside_the_square_points_the_way():
     grid = grid_of([[F] * 5] * 5)
-    res = select_subgoal(grid, (0.0, 0.0, 0.0), (1e300, 0.0))
+    res = select_subgoal(grid, (0.0, 0.0, 0.0), (1e300, 0.0), EU)
     assert not res.is_goal and (res.row, res.col) == (2, 4)  # straight ahead, towards +x

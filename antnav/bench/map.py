@@ -1,0 +1,174 @@
+"""``antnav bench map``: what the memory of the map costs, and whether it reaches the goal.
+
+Timing (the default): the memory update from one 720-beam scan into a 400 x 400 window at 0.1 m
+(``OccupancyMemory.integrate_scan``, the box world and scans of ``antnav bench cycle``: 80 boxes
+in a 20 m square, beams ray-cast to 8 m), the map the mapper publishes (``codes()``, the margin
+included), and the goal-distance field on a 400 x 400 map (``field_on_map``: a 40 m square of
+320 boxes with the 0.4 m margin, the goal and the robot at random free cells, the whole window
+in the field's region). Warmed up, pinned to one core where the platform allows, p50 / p99 / max
+per stage against the targets (update p50 <= 1 ms, field p50 <= 5 ms).
+
+``--movingai``: the acceptance table of docs/mapping.md instead (``antnav.gridworld.movingai``):
+every Moving AI map of ``--data`` with antnav's ``map`` and ``euclidean`` sub-goal and the
+freespace reference.
+
+    antnav bench map [--scans N] [--fields N] [--seed S] [--no-pin] [--json]
+    antnav bench map --movingai [--data DIR] [--maps NAME ...] [--count 20] [--json]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from antnav.bench.cycle import N_BEAMS, RANGE_MAX, RANGE_MIN, _pin_one_core, make_cycles
+from antnav.services.common.expansion import expand_obstacles
+from antnav.services.common.field import blocked_cells, field_on_map
+from antnav.services.common.field import warmup as field_warmup
+from antnav.services.common.grid import FREE, OCCUPIED
+from antnav.services.mapper import MapperParams, OccupancyMemory
+from antnav.services.mapper import warmup as mapper_warmup
+
+TARGETS_MS = {"update": 1.0, "field": 5.0}  # p50, one core
+WINDOW = 400
+RESOLUTION = 0.1
+FIELD_BOXES = 120
+WARMUP = 10
+
+
+def _stats(ns: list[int]) -> dict:
+    v = np.asarray(ns, dtype=np.float64) / 1e6
+    return {"p50_ms": float(np.percentile(v, 50)), "p99_ms": float(np.percentile(v, 99)), "max_ms": float(v.max())}
+
+
+def field_map(rng: np.random.Generator, params: MapperParams) -> np.ndarray:
+    """A 400 x 400 map of grid codes: boxes over the whole 40 m window with the robot's margin."""
+    codes = np.full((WINDOW, WINDOW), FREE, dtype=np.int8)
+    for _ in range(FIELD_BOXES):
+        r, c = rng.integers(0, WINDOW, 2)
+        h, w = rng.integers(3, 15, 2)
+        codes[r:r + h, c:c + w] = OCCUPIED
+    codes[0, :] = codes[-1, :] = codes[:, 0] = codes[:, -1] = OCCUPIED
+    margin = math.ceil((params.robot_radius + params.safety_distance) / RESOLUTION - 1e-9)
+    return expand_obstacles(codes, margin, params.expansion_metric, into_unknown=True)
+
+
+def run(scans: int = 500, fields: int = 100, seed: int = 0, pin: bool = True) -> dict:
+    cpu = _pin_one_core() if pin else None
+    params = MapperParams(resolution=RESOLUTION, size_cells=WINDOW)
+    mapper_warmup()
+    field_warmup()
+    samples = make_cycles(WARMUP + scans, seed)
+    memory = OccupancyMemory(params, (0.0, 0.0))
+    increment = 2 * math.pi / N_BEAMS
+    update_ns, codes_ns = [], []
+    for i, (ranges, pose, _goal) in enumerate(samples):
+        t0 = time.perf_counter_ns()
+        memory.integrate_scan(ranges, -math.pi, increment, RANGE_MIN, RANGE_MAX, pose)
+        t1 = time.perf_counter_ns()
+        if i >= WARMUP:
+            update_ns.append(t1 - t0)
+        if i >= WARMUP and i % 5 == 0:
+            t1 = time.perf_counter_ns()
+            memory.codes()
+            codes_ns.append(time.perf_counter_ns() - t1)
+    known = memory.known_box()
+
+    rng = np.random.default_rng(seed)
+    blocked = blocked_cells(field_map(rng, params))
+    free = np.argwhere(~blocked)
+    field_ns, reached = [], 0
+    for i in range(WARMUP + fields):
+        (gr, gc), (rr, rc) = free[rng.integers(len(free), size=2)]
+        goal = (gc * RESOLUTION, gr * RESOLUTION)
+        t0 = time.perf_counter_ns()
+        field = field_on_map(blocked, 0.0, 0.0, RESOLUTION, goal, keep=(rr - 10, rr + 11, rc - 10, rc + 11))
+        t1 = time.perf_counter_ns()
+        if i >= WARMUP:
+            field_ns.append(t1 - t0)
+            reached += bool(np.isfinite(field.dist[rr - field.row0, rc - field.col0]))
+    stages = {"update": _stats(update_ns), "codes": _stats(codes_ns), "field": _stats(field_ns)}
+    targets = {k: {"p50_ms": t, "met": stages[k]["p50_ms"] <= t} for k, t in TARGETS_MS.items()}
+    return {"window": WINDOW, "resolution_m": RESOLUTION, "beams": N_BEAMS, "range_max_m": RANGE_MAX,
+            "scans": scans, "fields": fields, "seed": seed, "cpu": cpu, "stages": stages, "targets": targets,
+            "known_cells": None if known is None else [known[1] - known[0], known[3] - known[2]],
+            "field_region_cells": [int(field.dist.shape[0]), int(field.dist.shape[1])],
+            "robots_with_a_way": reached}
+
+
+def _report(r: dict) -> str:
+    lines = [f"map benchmark: {r['window']}x{r['window']} window at {r['resolution_m']} m, {r['beams']}-beam scans "
+             f"to {r['range_max_m']} m, {r['scans']} scans, {r['fields']} fields, seed {r['seed']}, "
+             f"cpu {r['cpu'] if r['cpu'] is not None else 'not pinned'}",
+             f"{'stage':<34}{'p50 ms':>10}{'p99 ms':>10}{'max ms':>10}"]
+    names = {"update": "memory update (one scan)", "codes": "map with margin (codes)",
+             "field": f"goal-distance field ({r['field_region_cells'][0]}x{r['field_region_cells'][1]})"}
+    for key, label in names.items():
+        st = r["stages"][key]
+        lines.append(f"{label:<34}{st['p50_ms']:>10.3f}{st['p99_ms']:>10.3f}{st['max_ms']:>10.3f}")
+    for key, t in r["targets"].items():
+        lines.append(f"target {key} p50 <= {t['p50_ms']} ms: {'met' if t['met'] else 'not met'}")
+    return "\n".join(lines)
+
+
+def _default_data() -> Path | None:
+    env = os.environ.get("ANTNAV_SHARED_DATA")
+    repo = Path(__file__).resolve().parents[2]
+    for base in ([Path(env)] if env else []) + [repo.parent / "shared" / "data", Path("/work/shared/data")]:
+        if (base / "movingai").is_dir():
+            return base / "movingai"
+    return None
+
+
+def movingai_main(args) -> int:
+    from antnav.gridworld import movingai
+
+    data = Path(args.data) if args.data else _default_data()
+    if data is None or not data.is_dir():
+        print("antnav bench map: no Moving AI folder found; give --data DIR", file=sys.stderr)
+        return 2
+    maps = movingai.default_maps(data)
+    if args.maps:
+        wanted = set(args.maps)
+        unknown = wanted - {p.stem for p in maps}
+        if unknown:
+            print(f"antnav bench map: no map(s) {', '.join(sorted(unknown))} in {data}", file=sys.stderr)
+            return 2
+        maps = [p for p in maps if p.stem in wanted]
+    say = None if args.json else (lambda text: print(f"[bench map] {text}", file=sys.stderr, flush=True))
+    runs = movingai.run_maps(maps, count=args.count, progress=say)
+    table = movingai.table(runs)
+    print(json.dumps({"table": table, "runs": runs}) if args.json else movingai.render(table))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="antnav bench map", description=__doc__.splitlines()[0])
+    ap.add_argument("--movingai", action="store_true", help="the Moving AI acceptance table instead of timing")
+    ap.add_argument("--data", default=None, help="folder of Moving AI .map/.scen files (with --movingai)")
+    ap.add_argument("--maps", nargs="*", default=None, help="only these maps (file stems), with --movingai")
+    ap.add_argument("--count", type=int, default=20, help="scenarios per map, with --movingai")
+    ap.add_argument("--scans", type=int, default=500)
+    ap.add_argument("--fields", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-pin", action="store_true", help="do not pin the process to one core")
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    args = ap.parse_args(argv)
+    if min(args.scans, args.fields, args.count) < 1:
+        print("antnav bench map: --scans, --fields and --count must be >= 1", file=sys.stderr)
+        return 2
+    if args.movingai:
+        return movingai_main(args)
+    result = run(args.scans, args.fields, args.seed, pin=not args.no_pin)
+    print(json.dumps(result) if args.json else _report(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

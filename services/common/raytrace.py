@@ -1,0 +1,110 @@
+"""Beams walked through a square grid: the traversal shared by perception and the mapper.
+
+Pure numpy and numba; no transport imports. Each beam is walked with the exact Amanatides-Woo
+grid traversal (every cell the segment touches, not samples of it); see
+docs/perception_and_subgoal.md ("The local grid") for how perception uses it and
+docs/mapping.md for the mapper.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+def nudge_returns(ends: np.ndarray, origin, is_return: np.ndarray, nudge: float) -> np.ndarray:
+    """The beam end points with every return moved ``nudge`` metres further along its beam.
+
+    A return lies on the obstacle's surface; when that surface coincides with a cell wall (maps
+    whose cells align with the grid), rounding and small pose errors may put the return in the
+    free cell in front of it. The nudge puts it in the cell behind the surface, where the
+    obstacle is. ``origin`` = (x, y) is the sensor.
+    """
+    rel = ends - np.array([float(origin[0]), float(origin[1])])
+    dist = np.hypot(rel[:, 0], rel[:, 1])
+    scale = np.where(is_return & (dist > 0), nudge / np.where(dist > 0, dist, 1.0), 0.0)
+    return ends + rel * scale[:, None]
+
+
+@njit(cache=True)
+def trace_beams(u0, v0, ue, ve, is_return, n, crossed, hit_rc, touched):
+    """Walk every beam from the sensor (u0, v0) to its end (ue[i], ve[i]) in cell coordinates.
+
+    Cell coordinates put cell (row, col) at ``[col, col + 1) x [row, row + 1)`` of an n x n
+    square. Cells touched before the end get ``crossed = 1``; the end cell too for a no-return
+    beam. The end cell of each return goes into ``hit_rc`` (possibly outside the square). Each
+    cell whose ``crossed`` goes from 0 to 1 is listed once in ``touched`` (flat index
+    ``row * n + col``), so a caller can visit the crossed cells without scanning the square.
+    Returns ``(number of returns, number of cells listed in touched)``.
+    """
+    n_hits = 0
+    n_touched = 0
+    c0 = int(math.floor(u0))
+    r0 = int(math.floor(v0))
+    max_steps = 2 * n + 2  # a monotone walk cannot stay inside an n x n square for longer
+    for i in range(ue.shape[0]):
+        if not (math.isfinite(ue[i]) and math.isfinite(ve[i])):
+            continue  # unreachable after build_grid's checks; keeps the kernel memory-safe
+        cx = c0
+        cy = r0
+        ex = int(math.floor(ue[i]))
+        ey = int(math.floor(ve[i]))
+        if is_return[i]:
+            hit_rc[n_hits, 0] = ey
+            hit_rc[n_hits, 1] = ex
+            n_hits += 1
+        du = ue[i] - u0
+        dv = ve[i] - v0
+        # Parameter t in [0, 1] along the segment at the next vertical / horizontal cell wall.
+        if du > 0.0:
+            sx = 1
+            t_max_x = (cx + 1.0 - u0) / du
+            t_dx = 1.0 / du
+        elif du < 0.0:
+            sx = -1
+            t_max_x = (u0 - cx) / -du
+            t_dx = -1.0 / du
+        else:
+            sx = 0
+            t_max_x = math.inf
+            t_dx = math.inf
+        if dv > 0.0:
+            sy = 1
+            t_max_y = (cy + 1.0 - v0) / dv
+            t_dy = 1.0 / dv
+        elif dv < 0.0:
+            sy = -1
+            t_max_y = (v0 - cy) / -dv
+            t_dy = -1.0 / dv
+        else:
+            sy = 0
+            t_max_y = math.inf
+            t_dy = math.inf
+        # Counting the wall crossings makes the walk end exactly in the end cell even when the
+        # t comparisons round the other way near a corner.
+        nx = abs(ex - cx)
+        ny = abs(ey - cy)
+        inside = True
+        for _ in range(min(nx + ny, max_steps)):
+            if crossed[cy, cx] == 0:
+                crossed[cy, cx] = 1
+                touched[n_touched] = cy * n + cx
+                n_touched += 1
+            if ny == 0 or (nx > 0 and t_max_x < t_max_y):
+                cx += sx
+                t_max_x += t_dx
+                nx -= 1
+            else:
+                cy += sy
+                t_max_y += t_dy
+                ny -= 1
+            if cx < 0 or cx >= n or cy < 0 or cy >= n:
+                # Each coordinate moves monotonically: a beam that left the square stays out.
+                inside = False
+                break
+        if inside and not is_return[i] and crossed[cy, cx] == 0:
+            crossed[cy, cx] = 1
+            touched[n_touched] = cy * n + cx
+            n_touched += 1
+    return n_hits, n_touched
