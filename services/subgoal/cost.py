@@ -81,9 +81,10 @@ class SubgoalParams:
     distance: str = "map"
     map_slack_cells: float = 0.0
     map_candidates: str = "frontier"
+    unknown_cost: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("alpha", "beta", "omega", "map_slack_cells"):
+        for name in ("alpha", "beta", "omega", "map_slack_cells", "unknown_cost"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
                 raise SubgoalError(f"{name} must be a number, got {value!r}")
