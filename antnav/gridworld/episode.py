@@ -252,15 +252,14 @@ class GridMemory:
     def window_cell(self, cell: tuple[int, int]) -> tuple[int, int]:
         return cell[0] - self.memory.row_base, cell[1] - self.memory.col_base
 
-    def field(self, robot: tuple[int, int], goal_xy: tuple[float, float], unknown_cost: float = 0.0):
+    def field(self, robot: tuple[int, int], goal_xy: tuple[float, float]):
         """The goal-distance field of the map, computed again only if the map changed near the robot."""
         r = self.params.lidar_radius
         wr, wc = self.window_cell(robot)
         s = self.params.cell_size
         m = self.memory
         return self.cache.field(blocked_cells(self.codes), m.origin_x, m.origin_y, s, goal_xy,
-                                (robot[1] * s, robot[0] * s), keep=(wr - r, wr + r + 1, wc - r, wc + r + 1),
-                                unknown=self.codes == UNKNOWN, unknown_cost=unknown_cost)
+                                (robot[1] * s, robot[0] * s), keep=(wr - r, wr + r + 1, wc - r, wc + r + 1))
 
 
 def _check_map(occupancy, start, goal) -> tuple[np.ndarray, tuple[int, int], tuple[int, int]]:
@@ -330,7 +329,7 @@ def run_episode(
             t0 = time.perf_counter_ns()
             memory.observe(here, seen)
             if not on_map:
-                goal_field = memory.field(here, goal_xy, subgoal_params.unknown_cost)
+                goal_field = memory.field(here, goal_xy)
             map_ns += time.perf_counter_ns() - t0
         if on_map:
             # The reference plans on the whole memory to the goal; its path is in window cells.

@@ -9,6 +9,7 @@ SERVICES: dict[str, str] = {
     "motor": "antnav.services.motor.service:MotorService",
     "odometry": "antnav.services.odometry.service:OdometryService",
     "perception": "antnav.services.perception.service:PerceptionService",
+    "mapper": "antnav.services.mapper.service:MapperService",
     "subgoal": "antnav.services.subgoal.service:SubgoalService",
     "planner": "antnav.services.planner.service:PlannerService",
     "sim": "antnav.services.sim.service:SimService",

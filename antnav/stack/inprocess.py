@@ -1,7 +1,7 @@
 """The whole stack in one process, in lockstep: the same stages and parameters as `antnav sim --lockstep`.
 
 No transport: each stage's algorithm is called in the order the messages would flow
-(sim -> motor ticks -> odometry -> perception -> subgoal -> planner -> motor -> sim), with
+(sim -> motor ticks -> odometry -> perception and mapper -> subgoal -> planner -> motor -> sim), with
 `now` = the newest stamp, exactly as the services see it under `--clock stamps`. A lockstep run
 over Zenoh must give the same trajectory; the tests hold the two to that.
 """
@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from antnav.messages import WheelTicks
+from antnav.services.mapper.service import stage_from_params as mapper_stage
 from antnav.services.motor.service import MotorParams, MotorStage
 from antnav.services.odometry.service import stage_from_params as odometry_stage
 from antnav.services.perception.service import stage_from_params as perception_stage
@@ -26,7 +27,7 @@ from .profile import stack_params
 class InProcessRun:
     summary: dict
     states: list = field(default_factory=list)  # SimState per cycle, as the sim service publishes them
-    outputs: dict = field(default_factory=dict)  # topic -> list of messages (grid, subgoal, path, cmd_vel)
+    outputs: dict = field(default_factory=dict)  # topic -> list of messages (grid, map, subgoal, path, cmd_vel)
 
 
 def run_inprocess(scenario: Scenario | str, planner: str = "improved_aco", seed: int = 0,
@@ -40,9 +41,10 @@ def run_inprocess(scenario: Scenario | str, planner: str = "improved_aco", seed:
     motor = MotorStage(build_params(MotorParams, params["motor"], "motor"))
     odo = odometry_stage(params["odometry"])
     per = perception_stage(params["perception"])
+    mapper = mapper_stage(params["mapper"])
     sub = subgoal_stage(params["subgoal"])
     plan = planner_stage(params["planner"], seed)
-    run = InProcessRun(summary={}, outputs={"grid": [], "subgoal": [], "path": [], "cmd_vel": []})
+    run = InProcessRun(summary={}, outputs={"grid": [], "map": [], "subgoal": [], "path": [], "cmd_vel": []})
     cycles = 0
     while True:
         stamp = core.sim_stamp()
@@ -53,17 +55,24 @@ def run_inprocess(scenario: Scenario | str, planner: str = "improved_aco", seed:
         sub.add_goal(core.goal_msg(stamp))
         scan = core.scan_msg(stamp)
         grids = (per.add_odom(odom, stamp) if odom is not None else []) + per.add_scan(scan, stamp)
-        wheels = None
+        maps = (mapper.add_odom(odom, stamp) if odom is not None else []) + mapper.add_scan(scan, stamp)
+        run.outputs["map"] += maps
+        subgoals = [sg for m in maps for sg in sub.add_map(m, stamp)]
+        outputs = []
         for grid in grids:
             run.outputs["grid"].append(grid)
-            sg = sub.add_grid(grid, stamp)
+            subgoals += sub.add_grid(grid, stamp)
+            outputs += plan.add_grid(grid, stamp)
+        for sg in subgoals:
             run.outputs["subgoal"].append(sg)
-            for path, cmd in plan.add_grid(grid, stamp) + plan.add_subgoal(sg, stamp):
-                run.outputs["path"].append(path)
-                run.outputs["cmd_vel"].append(cmd)
-                if motor.expired(stamp):
-                    core.wheels = (0.0, 0.0)
-                wheels = motor.command(cmd, stamp)
+            outputs += plan.add_subgoal(sg, stamp)
+        wheels = None
+        for path, cmd in outputs:
+            run.outputs["path"].append(path)
+            run.outputs["cmd_vel"].append(cmd)
+            if motor.expired(stamp):
+                core.wheels = (0.0, 0.0)
+            wheels = motor.command(cmd, stamp)
         if wheels is not None:
             core.wheels = wheels
         core.advance(core.scan_period)

@@ -3,8 +3,8 @@
 `antnav sim` writes this profile and launches it; the in-process runner builds the very same
 stages from the very same parameter blocks, so both run identical algorithms.
 
-A scenario's `stack` block may hold per-service overrides: `perception`, `subgoal`, `follower`,
-`motor`, and `planners: {<name>: {...}}` (the parameter block of each planner).
+A scenario's `stack` block may hold per-service overrides: `perception`, `mapper`, `subgoal`,
+`follower`, `motor`, and `planners: {<name>: {...}}` (the parameter block of each planner).
 
 With `emulate_devices` (real time only) the simulator hosts an RPLIDAR and a ROSArduinoBridge
 controller on ptys under `device_dir`, and the lidar and motor services use their serial
@@ -16,7 +16,7 @@ from typing import Any
 
 from antnav.services.sim.scenario import Scenario
 
-PIPELINE = ("lidar", "motor", "odometry", "perception", "subgoal", "planner")
+PIPELINE = ("lidar", "motor", "odometry", "perception", "mapper", "subgoal", "planner")
 
 
 def stack_params(scenario: Scenario, planner: str = "improved_aco", lockstep: bool = False,
@@ -59,9 +59,26 @@ def stack_params(scenario: Scenario, planner: str = "improved_aco", lockstep: bo
                      "ticks_per_rev": float(robot.ticks_per_rev),
                      "initial_pose": [scenario.start.x, scenario.start.y, scenario.start.yaw]},
         "perception": perception,
-        "subgoal": dict(stack.get("subgoal") or {}),
+        "mapper": mapper_params(perception, stack, lockstep),
+        "subgoal": subgoal_params(stack, lockstep),
         "planner": {"planner": planner, "planner_params": dict(planners.get(planner) or {}), "follower": follower},
     }
+
+
+# -- the mapper and the sub-goal's map input (docs/mapping.md) ---------------------------------
+# The mapper's memory shares perception's lattice and margin; in lockstep it publishes a map per
+# scan and the sub-goal waits for the map of each grid's scan (exact), in real time it publishes
+# at 2 Hz and the sub-goal uses the newest map.
+_SHARED_WITH_PERCEPTION = ("resolution", "robot_radius", "safety_distance", "expansion_metric", "max_range")
+
+
+def mapper_params(perception: dict, stack: dict, lockstep: bool) -> dict[str, Any]:
+    shared = {k: perception[k] for k in _SHARED_WITH_PERCEPTION if k in perception}
+    return {**shared, "publish_period_s": 0.0 if lockstep else 0.5, **dict(stack.get("mapper") or {})}
+
+
+def subgoal_params(stack: dict, lockstep: bool) -> dict[str, Any]:
+    return {"map_pairing": "wait" if lockstep else "latest", **dict(stack.get("subgoal") or {})}
 
 
 def sim_profile(scenario: Scenario, planner: str, lockstep: bool, seed: int, record_path: str, port: int,

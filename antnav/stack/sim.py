@@ -3,7 +3,9 @@
 Starts the simulator and every service (lidar, odometry, perception, subgoal, planner, motor,
 recorder) with the launcher, waits until the goal is reached, a collision, or the time limit,
 stops everything, and prints a summary (with --json, one JSON object). The exit code is 0 only
-if the goal was reached without collision. With no arguments it runs the default scenario and
+if the goal was reached without collision. When the sub-goal stage finds the goal unreachable on
+the known map (an `Event` of kind `goal_unreachable`), the run stops there: a line on stderr says
+why and the exit code is 3. With no arguments it runs the default scenario and
 writes the recording and the plot to the current folder.
 
 With --emulate-devices (real time only) the simulator also hosts an RPLIDAR and a motor
@@ -70,6 +72,9 @@ class RunWatch:
             return
         if ev.kind == "run_finished" and not self.finished.is_set():
             self.result = dict(ev.data)
+            self.finished.set()
+        elif ev.kind == "goal_unreachable" and not self.finished.is_set():
+            self.result = {"reached": False, "reason": "goal_unreachable", "unreachable": ev.text}
             self.finished.set()
         elif ev.kind in ("collision", "deadline_stop") and self.progress:
             self.progress(f"{ev.source}: {ev.kind}: {ev.text}")
@@ -157,6 +162,8 @@ def run(args) -> dict:
     except Exception as exc:  # a recording that cannot be read is reported, not hidden
         summary.update({"reached": bool(result.get("reached")), "collisions": int(result.get("collisions", 0)),
                         "recording_error": repr(exc)})
+    if result.get("reason") == "goal_unreachable":  # the run was stopped, the simulator never finished it
+        summary.update({"reached": False, "reason": "goal_unreachable", "unreachable": result["unreachable"]})
     summary["wall_time_s"] = stack.wall
     summary["recording"] = record
     summary["slowest_service"] = slowest
@@ -193,6 +200,8 @@ def render(s: dict) -> str:
     ]
     if s.get("plot"):
         lines.append(f"plot          {s['plot']}")
+    if s.get("unreachable"):
+        lines.insert(2, f"unreachable   {s['unreachable']}")
     for key in ("recording_error", "plot_error"):
         if s.get(key):
             lines.append(f"{key:13s} {s[key]}")
@@ -202,7 +211,7 @@ def render(s: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="antnav sim", description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", default="default", help="a shipped scenario name or a YAML file")
-    parser.add_argument("--planner", default="improved_aco", help="improved_aco, aco, astar, apf, bfo")
+    parser.add_argument("--planner", default="improved_aco", help="improved_aco, aco, astar, apf, bfo, freespace")
     parser.add_argument("--lockstep", action="store_true", help="deterministic: step the world per answered scan")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--record", default=None, help="MCAP output (default: antnav-<scenario>.mcap here)")
@@ -231,6 +240,9 @@ def main(argv: list[str] | None = None) -> int:
     args.plot = None if args.no_plot else (args.plot or f"antnav-{scenario.name}.png")
     summary = run(args)
     print(json.dumps(summary, default=str) if args.json else render(summary))
+    if summary.get("reason") == "goal_unreachable":
+        print(f"antnav sim: goal unreachable: {summary['unreachable']}", file=sys.stderr)
+        return 3
     return 0 if summary.get("reached") and summary.get("collisions", 1) == 0 else 1
 
 

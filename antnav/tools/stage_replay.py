@@ -1,4 +1,4 @@
-"""`antnav replay FILE --stage perception|subgoal|planner [--json]`: re-run one stage on its recorded inputs.
+"""`antnav replay FILE --stage perception|mapper|subgoal|planner [--json]`: re-run one stage on its recorded inputs.
 
 The stage's algorithm runs in this process on the inputs it received in the recording, matched
 through the source stamps each output carries (a Grid names its Scan and Odometry, a SubGoal its
@@ -6,6 +6,10 @@ Grid, a Path its SubGoal), with the parameters recorded in the file's metadata (
 profile), optionally overridden with --param KEY=VALUE or --profile FILE. Every output is
 compared with the recorded one, field by field; the command prints matches and mismatches (with
 the first difference) and exits 0 only if every output matched.
+
+The mapper and the sub-goal stages keep state (the memory, the goal-distance field), so they are
+replayed from the start of the recording over all of their inputs in order: the mapper over every
+recorded scan, each paired with odometry by its stamp as the service pairs it.
 """
 from __future__ import annotations
 
@@ -23,7 +27,7 @@ from antnav.messages.codec import MessageError
 from antnav.services.runtime.config import ConfigError, parse_param
 from antnav.services.runtime.mcapfile import iter_messages, read_metadata, read_summary
 
-STAGES = ("perception", "subgoal", "planner")
+STAGES = ("perception", "mapper", "subgoal", "planner")
 # Fields that measure the machine, not the algorithm.
 TIMING_FIELDS = {"plan_time_us"}
 
@@ -112,12 +116,39 @@ def replay_perception(rec: dict, params: dict, _seed: int):
         yield grid, grid_message(scan, odom, stage.params, grid.stamp), None
 
 
+def replay_mapper(rec: dict, params: dict, _seed: int):
+    from antnav.services.mapper.errors import MapperError
+    from antnav.services.mapper.service import stage_from_params
+
+    stage = stage_from_params(params)
+    recorded = {m.scan_stamp: m for _t, m in rec.get("map", [])}
+    odoms = sorted((o for _t, o in rec.get("odom", [])), key=lambda o: o.stamp)
+    k = 0
+    for scan in sorted((sc for _t, sc in rec.get("scan", [])), key=lambda sc: sc.stamp):
+        while k < len(odoms) and odoms[k].stamp < scan.stamp:
+            k += 1
+        if k == len(odoms):
+            break  # no odometry at or after this scan: the service could not have used it either
+        want = recorded.pop(scan.stamp, None)
+        try:
+            out = stage.integrate(scan, odoms[k], want.stamp if want is not None else scan.stamp)
+        except MapperError:
+            out = None
+        if want is not None:
+            yield want, out, None if out is not None else "the replayed mapper published no map for this scan"
+        elif out is not None:
+            yield out, None, f"the replayed mapper published a map for scan {scan.stamp} that was not recorded"
+    for want in recorded.values():
+        yield want, None, "its scan or odometry is not in the recording"
+
+
 def replay_subgoal(rec: dict, params: dict, _seed: int):
-    from antnav.services.subgoal.service import subgoal_message, stage_from_params
+    from antnav.services.subgoal.service import stage_from_params
 
     stage = stage_from_params(params)
     grids = by_stamp(rec.get("grid", []))
     goals = rec.get("goal", [])
+    maps = rec.get("map", [])
     for t, sg in rec.get("subgoal", []):
         grid = grids.get(sg.source_stamp)
         if grid is None:
@@ -129,7 +160,24 @@ def replay_subgoal(rec: dict, params: dict, _seed: int):
             if tg > t:
                 break
             goal = g
-        yield sg, subgoal_message(grid, goal, stage.params, sg.stamp), None
+        if goal is not None:
+            stage.add_goal(goal)
+        yield sg, stage.compute(grid, paired_map(stage, maps, grid, t), sg.stamp), None
+
+
+def paired_map(stage, maps: list, grid, t: int):
+    """The map the sub-goal stage used for a grid: with "wait", the newest of a scan at or before the
+    grid's; with "latest", the newest recorded before the sub-goal (log time ``t``)."""
+    if not stage.uses_map:
+        return None
+    scan = grid.scan_stamp or grid.source_stamp
+    best = None
+    for tm, m in maps:
+        if stage.stage.map_pairing == "wait" and m.scan_stamp <= scan:
+            best = m
+        elif stage.stage.map_pairing == "latest" and tm <= t:
+            best = m
+    return best
 
 
 def replay_planner(rec: dict, params: dict, seed: int):
@@ -150,7 +198,8 @@ def replay_planner(rec: dict, params: dict, seed: int):
             yield cmds[sg.stamp], new_cmd, None
 
 
-REPLAYS = {"perception": replay_perception, "subgoal": replay_subgoal, "planner": replay_planner}
+REPLAYS = {"perception": replay_perception, "mapper": replay_mapper, "subgoal": replay_subgoal,
+           "planner": replay_planner}
 
 
 def run_stage(path: str, stage: str, profile: str | None = None, overrides: list[str] | None = None) -> dict:

@@ -44,11 +44,9 @@ _MOVES = np.ascontiguousarray(MOVES)
 
 
 @njit(cache=True)
-def _dial(passable, seed_flat, seed_value, moves, scale, unknown_factor):
+def _dial(passable, seed_flat, seed_value, moves, scale):
     """Distances (cells) from the seed cells through passable cells; inf where unreachable.
 
-    ``passable`` is 0 for a blocked cell, 1 for a passable one and 2 for a passable cell whose
-    entry costs ``unknown_factor`` times the move (an unknown cell, see ``field_on_map``).
     ``seed_flat`` are the flat indices of the source cells and ``seed_value`` their initial
     distances, sorted by increasing distance, so that a source joins the queue when the sweep
     reaches its bucket; the result is multiplied by ``scale`` (the cell size). The map is copied
@@ -62,7 +60,8 @@ def _dial(passable, seed_flat, seed_value, moves, scale, unknown_factor):
     for r in range(n_rows):
         base = (r + 1) * w2 + 1
         for c in range(n_cols):
-            free[base + c] = passable[r, c]
+            if passable[r, c]:
+                free[base + c] = 1
     off = np.empty(8, dtype=np.int64)
     side_r = np.zeros(8, dtype=np.int64)  # the two orthogonal cells a diagonal move passes
     side_c = np.zeros(8, dtype=np.int64)
@@ -78,11 +77,8 @@ def _dial(passable, seed_flat, seed_value, moves, scale, unknown_factor):
     dist = np.full(size, np.inf)
     queued = np.full(size, -1, dtype=np.int32)  # the bucket a cell waits in; -1 none, -2 done
     n = n_rows * n_cols
-    # A move adds less than ring - 1 to a distance, so the buckets in use never wrap onto the
-    # one being emptied: 3 for the plain costs (1 and sqrt 2).
-    ring = int(math.floor(1.4142135623730951 * max(1.0, unknown_factor))) + 2
-    buckets = np.empty((ring, n), dtype=np.int32)
-    counts = np.zeros(ring, dtype=np.int64)
+    buckets = np.empty((3, n), dtype=np.int32)
+    counts = np.zeros(3, dtype=np.int64)
     n_seeds = seed_flat.shape[0]
     where = np.empty(n_seeds, dtype=np.int64)
     for i in range(n_seeds):
@@ -104,12 +100,12 @@ def _dial(passable, seed_flat, seed_value, moves, scale, unknown_factor):
             j = where[next_seed]
             next_seed += 1
             if free[j] and queued[j] != -2 and queued[j] != k and int(math.floor(dist[j])) == k:
-                slot = k % ring
+                slot = k % 3
                 buckets[slot, counts[slot]] = j
                 counts[slot] += 1
                 queued[j] = k
                 pending += 1
-        slot = k % ring
+        slot = k % 3
         for i in range(counts[slot]):
             idx = buckets[slot, i]
             if queued[idx] != k:
@@ -122,13 +118,13 @@ def _dial(passable, seed_flat, seed_value, moves, scale, unknown_factor):
                     continue
                 if diagonal[m] and (free[idx + side_r[m]] == 0 or free[idx + side_c[m]] == 0):
                     continue  # no corner cutting
-                nd = d + cost[m] * (unknown_factor if free[nb] == 2 else 1.0)
+                nd = d + cost[m]
                 # a cell already done holds its final distance, which nd cannot beat
                 if nd < dist[nb]:
                     dist[nb] = nd
                     b = int(nd)
                     if queued[nb] != b:  # a cell already waiting in bucket b is read anew
-                        s2 = b % ring
+                        s2 = b % 3
                         buckets[s2, counts[s2]] = nb
                         counts[s2] += 1
                         queued[nb] = b
@@ -168,13 +164,11 @@ def goal_distance(passable: np.ndarray, seeds: np.ndarray) -> np.ndarray:
     return _distances(mask, flat, s.flat[flat])
 
 
-def _distances(passable: np.ndarray, flat: np.ndarray, values: np.ndarray, scale: float = 1.0,
-               unknown_factor: float = 1.0) -> np.ndarray:
-    """The kernel on sources given as flat indices and initial distances (any order), times ``scale``;
-    ``passable`` bool, or uint8 classes as ``_dial`` reads them."""
+def _distances(passable: np.ndarray, flat: np.ndarray, values: np.ndarray, scale: float = 1.0) -> np.ndarray:
+    """The kernel on sources given as flat indices and initial distances (any order), times ``scale``."""
     order = np.argsort(values, kind="stable")
-    return _dial(np.ascontiguousarray(passable, dtype=np.uint8), np.ascontiguousarray(flat[order], dtype=np.int64),
-                 np.ascontiguousarray(values[order], dtype=np.float64), _MOVES, float(scale), float(unknown_factor))
+    return _dial(np.ascontiguousarray(passable), np.ascontiguousarray(flat[order], dtype=np.int64),
+                 np.ascontiguousarray(values[order], dtype=np.float64), _MOVES, float(scale))
 
 
 def octile(dr, dc):
@@ -211,8 +205,6 @@ class GoalField:
     reached. ``goal_cell`` is the goal's map cell, or None when the goal lies outside the map (then
     the field leads to the map's edge towards it: the cells of the region's border start with
     their octile distance to the goal). ``goal_blocked`` says the goal's own cell is blocked.
-    ``passable`` holds each cell's class: 0 blocked, 1 passable, 2 passable at ``unknown_factor``
-    times the cost of a move into it.
     """
 
     dist: np.ndarray
@@ -225,11 +217,6 @@ class GoalField:
     goal: tuple[float, float]
     goal_cell: tuple[int, int] | None
     goal_blocked: bool
-    unknown_factor: float = 1.0
-
-    def move_cost(self, i: int, j: int, diagonal: bool) -> float:
-        """The cost, in cells, of a move into region cell (i, j)."""
-        return (SQRT2 if diagonal else 1.0) * (self.unknown_factor if self.passable[i, j] == 2 else 1.0)
 
     @property
     def box(self) -> tuple[int, int, int, int]:
@@ -272,7 +259,7 @@ class GoalField:
         gy = (self.goal[1] - self.origin_y) / self.resolution - self.row0
         return _descent_turns(self.dist / self.resolution, self.passable, np.ascontiguousarray(i.ravel()),
                               np.ascontiguousarray(j.ravel()), np.ascontiguousarray(inside.ravel()),
-                              heads.ravel(), gx, gy, _MOVES, self.unknown_factor).reshape(np.shape(i))
+                              heads.ravel(), gx, gy, _MOVES).reshape(np.shape(i))
 
 
 @njit(cache=True)
@@ -283,7 +270,7 @@ def _wrap_abs(a):
 
 
 @njit(cache=True)
-def _descent_turns(dist, passable, ii, jj, inside, headings, gx, gy, moves, unknown_factor):
+def _descent_turns(dist, passable, ii, jj, inside, headings, gx, gy, moves):
     """The kernel of ``GoalField.descent_turn``; ``dist`` in cells, goal at (gx, gy) in region cells."""
     h, w = dist.shape
     out = np.zeros(ii.shape[0])
@@ -308,8 +295,7 @@ def _descent_turns(dist, passable, ii, jj, inside, headings, gx, gy, moves, unkn
             diagonal = dr != 0 and dc != 0
             if diagonal and not (passable[r + dr, c] and passable[r, c + dc]):
                 continue
-            cost = dist[rr, cc] + (1.4142135623730951 if diagonal else 1.0) * (
-                unknown_factor if passable[rr, cc] == 2 else 1.0)
+            cost = dist[rr, cc] + (1.4142135623730951 if diagonal else 1.0)
             t = _wrap_abs(math.atan2(dr, dc) - headings[k])
             if cost < best - tol:
                 best = cost
@@ -330,8 +316,6 @@ def field_on_map(
     resolution: float,
     goal,
     keep: tuple[int, int, int, int] | None = None,
-    unknown: np.ndarray | None = None,
-    unknown_cost: float = 0.0,
 ) -> GoalField:
     """The goal-distance field on a map whose cells ``blocked`` may not be entered.
 
@@ -340,9 +324,6 @@ def field_on_map(
     the caller will read (e.g. the robot's local grid); the field is computed on the bounding box
     of the blocked cells, the goal and ``keep``, widened by two cells and clipped to the map.
     A goal outside the map is approached through the region's border (see ``GoalField``).
-    ``unknown`` (bool, the shape of ``blocked``) marks the cells never seen; a move into one costs
-    ``1 + unknown_cost`` times its length, so that of two ways equally short on the map the one
-    through seen cells wins (0: the plain freespace assumption).
     """
     mask = np.asarray(blocked)
     if mask.ndim != 2 or mask.dtype != np.bool_ or mask.size == 0:
@@ -355,10 +336,6 @@ def field_on_map(
         raise FieldError(f"goal must be an (x, y) pair, got {goal!r}") from None
     if not (math.isfinite(gx) and math.isfinite(gy)):
         raise FieldError(f"goal must be finite, got {goal!r}")
-    if not (isinstance(unknown_cost, (int, float)) and math.isfinite(unknown_cost) and unknown_cost >= 0):
-        raise FieldError(f"unknown_cost must be a finite number >= 0, got {unknown_cost!r}")
-    if unknown is not None and np.shape(unknown) != mask.shape:
-        raise FieldError(f"unknown must have the shape {mask.shape} of blocked, got {np.shape(unknown)}")
     n_rows, n_cols = mask.shape
     g_col_f = round((gx - origin_x) / resolution)
     g_row_f = round((gy - origin_y) / resolution)
@@ -381,9 +358,7 @@ def field_on_map(
     r1 = min(n_rows, hi_r + 1 + _CROP_MARGIN)
     c0 = max(0, lo_c - _CROP_MARGIN)
     c1 = min(n_cols, hi_c + 1 + _CROP_MARGIN)
-    passable = (~mask[r0:r1, c0:c1]).astype(np.uint8)
-    if unknown is not None and unknown_cost > 0:
-        passable[np.asarray(unknown, dtype=bool)[r0:r1, c0:c1] & (passable == 1)] = 2
+    passable = ~mask[r0:r1, c0:c1]
     h, w = passable.shape
     if goal_inside:
         flat, values = np.array([(gr - r0) * w + gc - c0]), np.zeros(1)
@@ -395,12 +370,11 @@ def field_on_map(
         rr, cc = np.nonzero(border)
         flat, values = rr * w + cc, octile(g_row_f - (rr + r0), g_col_f - (cc + c0))
         goal_blocked = False
-    dist = _distances(passable, flat, values, resolution, 1.0 + unknown_cost)
+    dist = _distances(passable, flat, values, resolution)
     return GoalField(
         dist=dist, passable=passable, row0=r0, col0=c0, resolution=float(resolution),
         origin_x=float(origin_x), origin_y=float(origin_y), goal=(gx, gy),
         goal_cell=(gr, gc) if goal_inside else None, goal_blocked=goal_blocked,
-        unknown_factor=1.0 + float(unknown_cost),
     )
 
 
@@ -423,21 +397,16 @@ class FieldCache:
         self._frame: tuple | None = None
 
     def field(self, blocked: np.ndarray, origin_x: float, origin_y: float, resolution: float, goal,
-              robot, keep: tuple[int, int, int, int] | None = None, unknown: np.ndarray | None = None,
-              unknown_cost: float = 0.0) -> GoalField:
-        """The field for this map and goal; ``robot`` = (x, y); ``keep``, ``unknown`` and
-        ``unknown_cost`` as in ``field_on_map`` (with an unknown cost, a cell seen for the first
-        time near the robot is a change too)."""
+              robot, keep: tuple[int, int, int, int] | None = None) -> GoalField:
+        """The field for this map and goal; ``robot`` = (x, y); ``keep`` as in ``field_on_map``."""
         mask = np.asarray(blocked)
-        classes = mask if unknown is None or unknown_cost <= 0 else mask.astype(np.uint8) + 2 * np.asarray(unknown)
-        frame = (mask.shape, float(origin_x), float(origin_y), float(resolution), tuple(float(v) for v in goal),
-                 float(unknown_cost))
+        frame = (mask.shape, float(origin_x), float(origin_y), float(resolution), tuple(float(v) for v in goal))
         old = self._field
         if old is not None and self._frame == frame and self._inside(old, keep) \
-                and not self._changed_near(classes, robot, origin_x, origin_y, resolution):
+                and not self._changed_near(mask, robot, origin_x, origin_y, resolution):
             return old
-        self._field = field_on_map(mask, origin_x, origin_y, resolution, goal, keep, unknown, unknown_cost)
-        self._blocked = classes.copy()
+        self._field = field_on_map(mask, origin_x, origin_y, resolution, goal, keep)
+        self._blocked = mask.copy()
         self._frame = frame
         self.recomputes += 1
         return self._field

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from antnav.services.common.field import field_on_map
+from antnav.services.common.field import SQRT2, field_on_map
 from antnav.services.common.grid import CELL_NAMES, EXPANDED, FREE, MOVES, OCCUPIED
 from antnav.services.planner.base import PlanResult, PlanStatus, _as_cell, check_grid
 
@@ -88,7 +88,7 @@ def descend(field, start: tuple[int, int]) -> np.ndarray | None:
                 continue
             if dr and dc and not (passable[r + dr, c] and passable[r, c + dc]):
                 continue
-            if dist[rr, cc] + field.move_cost(rr, cc, bool(dr and dc)) <= d + _TIE_RTOL * max(1.0, d):
+            if dist[rr, cc] + (SQRT2 if dr and dc else 1.0) <= d + _TIE_RTOL * max(1.0, d):
                 r, c = rr, cc
                 break
         else:  # unreachable for a field computed by goal_distance; keeps the loop finite

@@ -37,11 +37,15 @@ square, that cell is the sub-goal.
 * ``"map"`` (default): ds is the length of the shortest way from the robot to the goal through
   the cell, on what the robot has seen: the local path cost from the robot's cell to the cell
   inside the grid plus the goal-distance field of the memory's map at the cell
-  (``antnav.services.common.field``, unknown cells assumed free), as D* Lite ranks its moves. The
-  angle terms then only break ties: the cell is chosen by Eq. 4 among the candidates whose ds is
-  within ``map_slack_cells`` of the least ds, and theta2 defaults to the turn onto the field's way
-  down at the cell (``theta2_mode="field"``). docs/mapping.md gives the argument that with this
-  choice a robot in a static world reaches every goal it can reach.
+  (``antnav.services.common.field``, unknown cells assumed free), as D* Lite ranks its moves.
+  Every reachable FREE cell of the grid is a candidate (``map_candidates="reachable"``; the goal
+  among them), and the angle terms only break ties: the sub-goal is chosen by Eq. 4 among the
+  candidates whose ds is within ``map_slack_cells`` of the least ds, preferring the farthest one
+  straight along a grid axis from the robot (``straight_first``), and theta2 defaults to the turn onto the
+  field's way down at the cell (``theta2_mode="field"``); the bearings of theta1 and theta2 are
+  measured from the centre of the robot's cell. Remaining ties go to the cell farthest along the
+  local path. docs/mapping.md gives the argument that with this choice a robot in a
+  static world reaches every goal it can reach, and the measurements behind each choice.
 """
 from __future__ import annotations
 
@@ -57,6 +61,7 @@ from antnav.services.subgoal.frontier import frontier, reachable
 
 DISTANCES = ("map", "euclidean")
 THETA2_MODES = ("cell_to_goal", "goal_bearing", "literal", "field")
+MAP_CANDIDATES = ("reachable", "frontier")
 
 # Relative tolerance under which two costs count as equal for the tie-break.
 _TIE_RTOL = 1e-12
@@ -69,6 +74,13 @@ class SubgoalParams:
     distance: "map" (default) or "euclidean" (the paper's), see the module docstring.
     theta2_mode: one of ``THETA2_MODES``; None means "field" with ``distance="map"`` and
         "cell_to_goal" with "euclidean". "field" needs ``distance="map"``.
+    map_candidates: with "map", "reachable" (default): every reachable FREE cell but the robot's
+        own; "frontier": the paper's candidates (the frontier), the goal cell first if reachable.
+    straight_first: with "map", among the least-ds candidates the farthest one in the robot's row
+        or column wins if it is at least ``straight_min_m`` away (of the shortest ways, the one
+        that moves straight first, as far as it stays shortest). The minimum keeps a robot on a
+        fine lattice from turning for a straight stretch of a cell or two; on cells of 0.5 m or
+        more every straight stretch counts.
     map_slack_cells: with "map", the candidates whose ds exceeds the least ds by at most this many
         cells of the grid compete on the full Eq. 4 cost; the others are out. Below 1 the robot
         still gains on the goal at every step (docs/mapping.md).
@@ -79,12 +91,13 @@ class SubgoalParams:
     omega: float = 1.0  # weight of nor(theta2)
     theta2_mode: str | None = None
     distance: str = "map"
+    map_candidates: str = "reachable"
+    straight_first: bool = True
+    straight_min_m: float = 0.5
     map_slack_cells: float = 0.0
-    map_candidates: str = "frontier"
-    unknown_cost: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("alpha", "beta", "omega", "map_slack_cells", "unknown_cost"):
+        for name in ("alpha", "beta", "omega", "map_slack_cells", "straight_min_m"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
                 raise SubgoalError(f"{name} must be a number, got {value!r}")
@@ -94,6 +107,10 @@ class SubgoalParams:
             raise SubgoalError(f"distance must be one of {DISTANCES}, got {self.distance!r}")
         if self.theta2_mode is not None and self.theta2_mode not in THETA2_MODES:
             raise SubgoalError(f"theta2_mode must be one of {THETA2_MODES}, got {self.theta2_mode!r}")
+        if self.map_candidates not in MAP_CANDIDATES:
+            raise SubgoalError(f"map_candidates must be one of {MAP_CANDIDATES}, got {self.map_candidates!r}")
+        if not isinstance(self.straight_first, (bool, np.bool_)):
+            raise SubgoalError(f"straight_first must be true or false, got {self.straight_first!r}")
         if self.theta2_mode == "field" and self.distance != "map":
             raise SubgoalError('theta2_mode "field" reads the map\'s distance field: it needs distance "map"')
 
@@ -110,8 +127,8 @@ class SubgoalResult:
     """The chosen sub-goal and the cost terms of every candidate.
 
     ``row``, ``col`` is the sub-goal cell and ``x``, ``y`` its centre in the world frame;
-    ``is_goal`` says the goal itself was reachable inside the square. ``index`` is the sub-goal's
-    position in the candidate arrays, or -1 when it is the goal cell and not a frontier cell.
+    ``is_goal`` says the sub-goal is the goal's own cell. ``index`` is the sub-goal's position in
+    the candidate arrays, or -1 when it is the goal cell and not a frontier cell.
     The arrays (one entry per candidate, in row-major cell order) are the raw terms ``ds``,
     ``theta1``, ``theta2``, their Eq. 3 normalisations and the Eq. 4 ``cost``.
     """
@@ -253,9 +270,13 @@ def select_subgoal(
     ds, theta1, theta2 = cost_terms(xs, ys, pose_t, goal_t, params.theta2)
     local = np.zeros(rows.size)
     if by_map:
+        # Bearings from the centre of the robot's cell: the candidates and ds live on the lattice,
+        # and cells in line from the robot then share one bearing however near they are.
+        cx0, cy0 = grid.cell_center(r0, c0)
+        ds, theta1, theta2 = cost_terms(xs, ys, (float(cx0), float(cy0), pose_t[2]), goal_t, params.theta2)
         ds, local = map_distance(grid, reach, rows, cols, xs, ys, goal_t, field)
         if params.theta2 == "field" and field is not None:
-            theta2 = field.descent_turn(xs, ys, np.arctan2(ys - pose_t[1], xs - pose_t[0]))
+            theta2 = field.descent_turn(xs, ys, np.arctan2(ys - cy0, xs - cx0))
         keep = np.isfinite(ds)  # a cell with no way on to the goal is no candidate
         rows, cols, xs, ys = rows[keep], cols[keep], xs[keep], ys[keep]
         ds, theta1, theta2, local = ds[keep], theta1[keep], theta2[keep], local[keep]
@@ -269,9 +290,9 @@ def select_subgoal(
     goal_ok = 0 <= grow_f < cells.shape[0] and 0 <= gcol_f < cells.shape[1]
     grow, gcol = (int(grow_f), int(gcol_f)) if goal_ok else (-1, -1)
     goal_ok = goal_ok and bool(reach[grow, gcol]) and bool(free[grow, gcol])
-    if goal_ok and by_map and params.map_candidates == "reachable":
-        goal_ok = False
-    if goal_ok:
+    # The goal in reach is the sub-goal, except where it is one of the candidates like any other.
+    among_candidates = by_map and params.map_candidates == "reachable"
+    if goal_ok and not among_candidates:
         hit = np.flatnonzero((rows == grow) & (cols == gcol))
         index = int(hit[0]) if hit.size else -1
         row, col = grow, gcol
@@ -281,19 +302,25 @@ def select_subgoal(
         if by_map:
             least = float(np.min(ds))
             pool = ds <= least + params.map_slack_cells * grid.resolution + _TIE_RTOL * max(1.0, least)
+            if params.straight_first:
+                # Of the shortest ways, the one that goes straight (along the robot's row or
+                # column) first, and as far as it stays shortest.
+                axis = pool & ((rows == r0) | (cols == c0))
+                far = float(np.max(local[axis])) if axis.any() else 0.0
+                if far >= params.straight_min_m - _TIE_RTOL:
+                    pool = axis & (local >= far - _TIE_RTOL * max(1.0, far))
         best = float(np.min(cost[pool]))
         tied = np.flatnonzero(pool & (cost <= best + _TIE_RTOL * max(1.0, abs(best))))
         # lexsort sorts by the last key first: ds, then the farthest, then row, then column.
         order = np.lexsort((cols[tied], rows[tied], -local[tied], ds[tied]))
         index = int(tied[order[0]])
         row, col = int(rows[index]), int(cols[index])
-        if by_map and params.map_candidates == "reachable" and (row, col) == (grow, gcol):
-            goal_ok = True
+        goal_ok = goal_ok and (row, col) == (grow, gcol)
     elif by_map and np.any(cand):
         raise GoalUnreachable(_unreachable_reason(field, goal_t))
     else:
         raise NoSubgoal(
-            f"no reachable frontier cell: the robot is boxed in "
+            f"no reachable {'free' if among_candidates else 'frontier'} cell: the robot is boxed in "
             f"({int(np.count_nonzero(reach & free))} reachable free cells)"
         )
     cx, cy = grid.cell_center(row, col)

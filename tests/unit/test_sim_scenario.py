@@ -26,7 +26,8 @@ from antnav.services.sim.scenario import (
 )
 from antnav.services.sim.world import World
 
-SHIPPED = {"default", "corridor", "u_shape", "l_shape", "moving", "movingai_arena", "paper_sim"}
+SHIPPED = {"default", "corridor", "u_shape", "l_shape", "moving", "movingai_arena", "paper_sim",
+           "u_trap", "dead_end", "maze", "rooms"}
 DATA = Path("/work/shared/data/movingai")
 
 BASE = {"name": "t", "start": {"x": 0, "y": 0}, "goal": {"x": 5, "y": 0}}
@@ -72,13 +73,25 @@ def _inflated_path_exists(world, start, goal, inflate, res=0.1) -> bool:
     return False
 
 
-@pytest.mark.parametrize("name", ["default", "corridor", "u_shape", "l_shape", "moving", "movingai_arena"])
+@pytest.mark.parametrize("name", ["default", "corridor", "u_shape", "l_shape", "moving", "movingai_arena",
+                                  "u_trap", "dead_end"])
 def test_shipped_scenarios_are_drivable_with_the_safety_margin(name):
     sc = load_scenario(name)
     w = World(sc, seed=0)
     # Perception expands by ceil((0.203 + 0.2) / 0.1) = 5 cells of 0.1 m, and a return falls
     # in a cell up to half a cell nearer: 0.55 m; a free lane one cell wide more.
     assert _inflated_path_exists(w, (sc.start.x, sc.start.y), (sc.goal.x, sc.goal.y), 0.6)
+
+
+@pytest.mark.parametrize("name", ["maze", "rooms"])
+def test_map_scenarios_are_drivable_with_the_safety_margin(name):
+    # Moving AI walls lie on the 0.1 m lattice (cells of 0.6 and 1.2 m): a return falls in the
+    # wall's own cell, so 0.5 m of margin plus a lane is what the stack needs. The 1.2 m corridors
+    # and doors leave 0.6 m either side of their middle.
+    sc = load_scenario(name)
+    w = World(sc, seed=0)
+    assert _inflated_path_exists(w, (sc.start.x, sc.start.y), (sc.goal.x, sc.goal.y), 0.55)
+    assert not _inflated_path_exists(w, (sc.start.x, sc.start.y), (sc.goal.x, sc.goal.y), 0.65)
 
 
 def test_corridor_matches_the_paper_experiment():

@@ -45,11 +45,18 @@ def test_without_a_map_ds_is_the_local_path_plus_the_free_space_distance():
 def test_the_map_sends_the_robot_round_a_wall_it_saw_before():
     goal = (20.0, 0.0)
     grid = open_grid()
-    by_map = select_subgoal(grid, (0.0, 0.0, 0.0), goal, MAP, wall_map(goal))
-    assert by_map.row > 4  # north, towards the gap
-    assert select_subgoal(grid, (0.0, 0.0, 0.0), goal, EU).row == 4  # the straight line
     field = wall_map(goal)
-    assert np.min(by_map.ds) == pytest.approx(field.value([0.0], [0.0])[0])
+    by_map = select_subgoal(grid, (0.0, 0.0, 0.0), goal, MAP, field)
+    paper = select_subgoal(grid, (0.0, 0.0, 0.0), goal, EU)
+    assert (paper.row, paper.col) == (4, 8)  # the straight line, into the wall's pocket
+    least = field.value([0.0], [0.0])[0]
+    assert np.min(by_map.ds) == pytest.approx(least) and by_map.ds[by_map.index] == pytest.approx(least)
+    on_the_line = np.flatnonzero((by_map.rows == 4) & (by_map.cols == 8))[0]
+    assert by_map.ds[on_the_line] > least + 1.0  # the map knows that way is longer
+    # every shortest way starts east or north-east (towards the gap above the wall); straight first
+    assert (by_map.row, by_map.col) == (4, 5)
+    frontier = select_subgoal(grid, (0.0, 0.0, 0.0), goal, SubgoalParams(map_candidates="frontier"), field)
+    assert frontier.row > 4 and frontier.ds[frontier.index] == pytest.approx(least)  # north of the line
 
 
 def test_candidates_with_no_way_on_are_dropped_and_a_walled_off_goal_is_reported():
@@ -65,16 +72,16 @@ def test_candidates_with_no_way_on_are_dropped_and_a_walled_off_goal_is_reported
 
 
 def test_only_the_least_ds_candidates_compete_on_the_angles():
-    # A heavy theta1 weight: with slack 0 the robot still takes the shortest way (north of the
-    # wall) although it faces south; with a slack of many cells the heading wins.
+    # A heavy theta1 weight: with slack 0 the robot still takes a shortest way (east or north, to
+    # the gap above the wall) although it faces south; with a slack of many cells the heading wins.
     goal = (20.0, 0.0)
     field = wall_map(goal)
     south = -math.pi / 2
     heavy = dict(alpha=0.1, beta=20.0, omega=0.0)
     tight = select_subgoal(open_grid(), (0.0, 0.0, south), goal, SubgoalParams(**heavy), field)
     loose = select_subgoal(open_grid(), (0.0, 0.0, south), goal, SubgoalParams(map_slack_cells=50, **heavy), field)
-    assert tight.row > 4 and tight.ds[tight.index] == pytest.approx(np.min(tight.ds))
-    assert loose.row < 4
+    assert tight.row >= 4 and tight.ds[tight.index] == pytest.approx(np.min(tight.ds))
+    assert loose.row < 4 and loose.ds[loose.index] > np.min(loose.ds) + 1.0  # south: off every shortest way
 
 
 def test_theta2_is_the_turn_onto_the_fields_way_down():

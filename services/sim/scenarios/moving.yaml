@@ -4,10 +4,11 @@ name: moving
 description: >
   Three static 0.6 m boxes and two moving obstacles that shuttle back and forth across the
   straight line from start to goal: a 0.25 m radius cylinder at 0.4 m/s along x = 3.5 and a
-  0.4 m box at 0.6 m/s along x = 6.6. Each is timed to cross the robot's route just as the
-  robot gets there: on the route the stack drives when it cannot see them, both would hit the
-  robot (cylinder at t = 12.9 s, box at t = 24.6 s), so the stack has to give way to reach the
-  goal. Static gaps are at least 1 m, also from the moving obstacles' lanes.
+  0.4 m box at 0.6 m/s along x = 6.6 (turning back just across the line). Each is timed to
+  cross the robot's route just as the robot gets there: on the route the stack drives when it
+  cannot see them, both would hit the robot (cylinder at t = 11.5 s, box at t = 23.2 s), so the
+  stack has to give way to reach the goal. Static gaps are at least 1 m, also from the moving
+  obstacles' lanes.
 start: {x: 0.0, y: 0.0, yaw: 0.0}
 goal: {x: 9.5, y: 0.0, tolerance: 0.3}
 obstacles:
@@ -22,7 +23,7 @@ moving_obstacles:
     loop: false
   - shape: box
     size: [0.4, 0.4]
-    waypoints: [[6.6, 3.25], [6.6, -2.5]]  # third pass at y = 0 at t = 24.6 s
+    waypoints: [[6.6, 4.38], [6.6, -0.5]]  # turns back just across the route, at t = 8.1 s and 24.4 s
     speed: 0.6
     loop: false
 robot: {v_max: 0.4}
