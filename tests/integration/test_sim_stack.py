@@ -77,7 +77,7 @@ def test_the_same_lockstep_run_twice_gives_identical_algorithm_outputs(lockstep_
             assert first_difference(ma, mb, TIMING_FIELDS) is None, topic
 
 
-@pytest.mark.parametrize("stage", ["perception", "subgoal", "planner"])
+@pytest.mark.parametrize("stage", ["perception", "mapper", "subgoal", "planner"])
 def test_stage_replay_reports_no_mismatch_on_a_fresh_recording(lockstep_runs, stage):
     _code, s = lockstep_runs["default"]
     report = run_stage(s["recording"], stage)
@@ -87,6 +87,7 @@ def test_stage_replay_reports_no_mismatch_on_a_fresh_recording(lockstep_runs, st
 
 @pytest.mark.parametrize("stage,override", [
     ("perception", "safety_distance=0.35"),
+    ("mapper", "hit=3"),
     ("subgoal", "alpha=0.5"),
     ("planner", "planner_params.gamma=1.0"),
 ])
