@@ -75,3 +75,42 @@ def pid_alive(pid: int) -> bool:
             return fh.read().split(")")[-1].split()[0] != "Z"
     except OSError:
         return False
+
+
+def health_of(port: int, robot: str, service: str):
+    """The service's Health report over a client session to 127.0.0.1:port (None if it does not answer)."""
+    from antnav.messages import Health, MessageError
+
+    cfg = ServiceConfig(service="test-query", robot=robot, mode="client", connect=(endpoint(port),), multicast=False)
+    with ZenohTransport(cfg) as net:
+        for _key, payload in net.query(f"antnav/{robot}/status/{service}", timeout_s=2.0):
+            try:
+                return Health.decode(payload)
+            except MessageError:
+                return None
+    return None
+
+
+def wait_received(port: int, robot: str, count: int, timeout: float = 120.0) -> bool:
+    """Poll the recorder's Health until it has received `count` messages (or the deadline passes)."""
+    def enough():
+        health = health_of(port, robot, "recorder")
+        return health is not None and int(health.extra.get("received", 0)) >= count
+
+    return bool(wait_for(enough, timeout, period=0.2))
+
+
+def client_of_launcher(port: int, robot: str = "test", timeout: float = 30.0) -> ZenohTransport:
+    """A client session to a launcher's router on 127.0.0.1:port, once it listens (a launcher takes a
+    while to start on a loaded host)."""
+    cfg = ServiceConfig(service="probe", robot=robot, mode="client", connect=(endpoint(port),), multicast=False)
+
+    def attempt():
+        try:
+            return ZenohTransport(cfg)
+        except Exception:
+            return None
+
+    net = wait_for(attempt, timeout=timeout, period=0.2)
+    assert net is not None, f"no launcher router on port {port} within {timeout} s"
+    return net

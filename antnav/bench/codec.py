@@ -8,10 +8,9 @@ For a 720-beam `Scan`, in this process, two ways:
   messages (5 ms at 200 Hz), and on a shared machine the caches are mostly cold again by then;
   this is the cost a hop pays.
 
-What is timed: building the message; `encode()` (the fixed layout, messages/layout.py) and, for
-comparison, `encode_map()` (the same map as msgpack writes it); build + encode + `Service.publish`
-onto a transport that keeps the payload; `decode()` of each of the two forms (the layout's reader,
-and the general path: the msgpack map and `from_wire`); and a service's whole receive path on a running
+What is timed: building the message (its checks included); `encode()` and `decode()` (msgspec's
+msgpack encoder and decoder, every field checked, messages/codec.py); build + encode +
+`Service.publish` onto a transport that keeps the payload; and a service's whole receive path on a running
 service (the subscription callback to the start of the handler, decode included; handled at once
 when the service is idle, as it nearly always is here). For scale,
 the raw equivalents of `antnav bench transport`: the raw sender's `struct.pack` + payload, and
@@ -33,7 +32,12 @@ import numpy as np
 from antnav.messages import Scan
 from antnav.services.runtime import Service, ServiceConfig
 
+from .targets import exit_code
+
 BEAMS = 720
+# Budgets of the two paths a hop pays, cold caches (`--check`): 100 us each is 2 % of the 5 ms
+# between the messages of a 200 Hz stream, well above the measured 30 us (docs/recording.md).
+TARGETS_US = {"build_encode_publish": 100.0, "receive_to_handler": 100.0}
 
 
 class _KeepTransport:
@@ -97,8 +101,7 @@ def run_bench(samples: int, flush_mb: float) -> dict:
     ranges = np.full(BEAMS, 3.0, np.float32)
     sender = Service(ServiceConfig(service="bench_codec_sender", robot="bench"), _KeepTransport())
     msg = _scan(ranges)
-    payload = msg.encode()  # the fixed layout (messages/layout.py)
-    general = msg.encode_map()  # the same map as msgpack writes it: decoded by the general path
+    payload = msg.encode()
     pad = bytes(len(payload) - 8)
 
     def send():
@@ -123,11 +126,8 @@ def run_bench(samples: int, flush_mb: float) -> dict:
         rows = {
             "build": (warm_us(lambda: _scan(ranges)), flushed_us(lambda: _scan(ranges), samples, flush)),
             "encode": (warm_us(msg.encode), flushed_us(msg.encode, samples, flush)),
-            "encode_map": (warm_us(msg.encode_map), flushed_us(msg.encode_map, samples, flush)),
             "build_encode_publish": (warm_us(send), flushed_us(send, samples, flush)),
             "decode": (warm_us(lambda: Scan.decode(payload)), flushed_us(lambda: Scan.decode(payload), samples, flush)),
-            "decode_map": (warm_us(lambda: Scan.decode(general)),
-                           flushed_us(lambda: Scan.decode(general), samples, flush)),
             "receive_to_handler": (warm_us(receive),
                                    flushed_us(receive, samples, flush, end_ns=lambda: receiver.handled_ns)),
             "raw_send": (warm_us(lambda: struct.pack("<q", time.time_ns()) + pad),
@@ -144,11 +144,9 @@ def run_bench(samples: int, flush_mb: float) -> dict:
 
 LABELS = {
     "build": "build the Scan",
-    "encode": "encode() (fixed layout)",
-    "encode_map": "encode_map() (msgpack's own form)",
+    "encode": "encode()",
     "build_encode_publish": "build + encode + Service.publish",
-    "decode": "decode() of the fixed layout",
-    "decode_map": "decode() of msgpack's own form (general path)",
+    "decode": "decode() (every field checked)",
     "receive_to_handler": "subscription callback -> handler (decode included)",
     "raw_send": "raw: struct.pack + payload",
     "raw_receive": "raw: read the stamp",
@@ -163,17 +161,27 @@ def format_text(r: dict) -> str:
     return "\n".join(lines)
 
 
+def verdicts(result: dict, targets_us: dict[str, float] = TARGETS_US) -> dict[str, bool]:
+    """The flushed (cold-cache) cost of each targeted path of ``result`` against its budget."""
+    out = {}
+    for name, limit in targets_us.items():
+        value = result["us"][name]["flushed"]
+        out[f"{LABELS[name]}, flushed: {value:.1f} us <= {limit:g} us"] = value <= limit
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="antnav bench codec", description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--samples", type=int, default=100, help="flushed calls per figure (default 100)")
     parser.add_argument("--flush-mb", type=float, default=64.0, help="memory written before each flushed call")
+    parser.add_argument("--check", action="store_true", help="exit 1 when a target is missed")
     args = parser.parse_args(argv)
     if args.samples < 1 or not args.flush_mb > 0:
         parser.error("--samples and --flush-mb must be positive")
     result = run_bench(args.samples, args.flush_mb)
     print(json.dumps(result, sort_keys=True) if args.json else format_text(result))
-    return 0
+    return exit_code(verdicts(result), "antnav bench codec") if args.check else 0
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ included), and the goal-distance field on a 400 x 400 map (``field_on_map``: a 4
 in the field's region). Warmed up, pinned to one core where the platform allows, p50 / p99 / max
 per stage against the targets (update p50 <= 1 ms, field p50 <= 5 ms).
 
-``--movingai``: the acceptance table of docs/mapping.md instead (``antnav.gridworld.movingai``):
+``--movingai``: the acceptance table of docs/mapper.md instead (``antnav.gridworld.movingai``):
 every Moving AI map of ``--data`` with antnav's ``map`` and ``euclidean`` sub-goal and the
 freespace reference.
 

@@ -138,6 +138,10 @@ class EpisodeResult:
     plan_failures: dict = field(default_factory=dict)  # PlanStatus value -> count
     map_time_s: float = 0.0  # total time updating the memory and its field
     field_recomputes: int = 0  # goal-distance fields computed (distance: map, or a map planner)
+    # Per plan() call, in step order: the time inside it (s) and its PlanResult.info (the
+    # planner's diagnostics, e.g. the ACO's best_score_history), for the benchmark's records.
+    plan_times_s: tuple = ()
+    plan_infos: tuple = ()
 
 
 def load_occupancy(path: str | Path) -> np.ndarray:
@@ -313,6 +317,7 @@ def run_episode(
     trajectory = [here]
     subgoals, subpaths = [], []
     plan_ns = subgoal_ns = plan_ns_max = map_ns = 0
+    plan_times, plan_infos = [], []
     failures: dict[str, int] = {}
     on_map = getattr(planner, "scope", "local") == "map"
     memory = GridMemory(params, start) if on_map or subgoal_params.distance == "map" else None
@@ -365,6 +370,8 @@ def run_episode(
             path_map = result.cells + np.array([here[0] - r, here[1] - r])
         plan_ns += dt
         plan_ns_max = max(plan_ns_max, dt)
+        plan_times.append(dt * 1e-9)
+        plan_infos.append(result.info)
         if not result.ok or len(result.cells) < 2:
             subpaths.append(np.zeros((0, 2), dtype=np.int64))
             status = result.status.value
@@ -412,4 +419,6 @@ def run_episode(
         plan_failures=failures,
         map_time_s=map_ns * 1e-9,
         field_recomputes=memory.cache.recomputes if memory is not None else 0,
+        plan_times_s=tuple(plan_times),
+        plan_infos=tuple(plan_infos),
     )

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from antnav.launch.registry import service_class
 from antnav.services.sim.scenario import Scenario
 
 PIPELINE = ("lidar", "motor", "odometry", "perception", "mapper", "subgoal", "planner")
@@ -65,7 +66,7 @@ def stack_params(scenario: Scenario, planner: str = "improved_aco", lockstep: bo
     }
 
 
-# -- the mapper and the sub-goal's map input (docs/mapping.md) ---------------------------------
+# -- the mapper and the sub-goal's map input (docs/mapper.md) ---------------------------------
 # The mapper's memory shares perception's lattice and margin; in lockstep it publishes a map per
 # scan and the sub-goal waits for the map of each grid's scan (exact), in real time it publishes
 # at 2 Hz and the sub-goal uses the newest map.
@@ -89,9 +90,9 @@ def sim_profile(scenario: Scenario, planner: str, lockstep: bool, seed: int, rec
     clock = ["--clock", "stamps"] if lockstep else []
     services: dict[str, dict] = {}
     for name, block in params.items():
-        services[name] = {"host": "robot" if name in ("lidar", "motor", "odometry", "sim") else "laptop",
+        services[name] = {"host": service_class(name).host,
                           "params": block, "args": clock + (["--seed", str(seed)] if name == "planner" else [])}
-    services["recorder"] = {"host": "laptop", "params": {"path": record_path}, "restart": False}
+    services["recorder"] = {"host": "laptop", "params": {"path": record_path}, "restart": True}
     return {"robot": robot_name,
             "zenoh": {"router": f"tcp/127.0.0.1:{port}", "listen": "tcp/127.0.0.1:0", "multicast": False},
             "restart": {"enabled": True, "backoff_s": 0.5, "max_backoff_s": 4.0, "max_restarts": 5},

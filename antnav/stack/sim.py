@@ -8,9 +8,13 @@ the known map (an `Event` of kind `goal_unreachable`), the run stops there: a li
 why and the exit code is 3. With no arguments it runs the default scenario and
 writes the recording and the plot to the current folder.
 
+With --wait-goal the run starts when a goal arrives on antnav/<robot>/goal (a viewer's, through
+`antnav foxglove`) instead of with the scenario's; with --foxglove the live bridge to the Foxglove
+viewer runs beside the stack (docs/foxglove.md).
+
 With --emulate-devices (real time only) the simulator also hosts an RPLIDAR and a motor
 controller on pseudo-terminals, and the lidar and motor services drive them with their serial
-backends, as on the robot (services/sim/devices.py).
+backends, as on the robot (services/sim/emulators/hosted.py).
 """
 from __future__ import annotations
 
@@ -27,8 +31,10 @@ from antnav.launch.launcher import Launcher
 from antnav.launch.profile import dump_profile, parse_profile
 from antnav.services.runtime.config import ServiceConfig
 from antnav.services.runtime.transport import ZenohTransport
-from antnav.services.sim.scenario import ScenarioError, load_scenario
+from antnav.services.planner.registry import DEFAULT_PLANNER, planner_names
+from antnav.services.sim.scenario import ScenarioError, list_scenarios, load_scenario
 
+from .check import check_sim_run
 from .profile import sim_profile
 from .summary import run_summary
 
@@ -60,6 +66,7 @@ class RunWatch:
 
     def __init__(self, transport: ZenohTransport, robot: str, progress):
         self.finished = threading.Event()
+        self.started = threading.Event()  # the simulator's "scenario" event: the run has begun
         self.result: dict = {}
         self.progress = progress
         self.last_print = 0.0
@@ -70,6 +77,8 @@ class RunWatch:
             ev = Event.decode(payload)
         except MessageError:
             return
+        if ev.kind == "scenario":
+            self.started.set()
         if ev.kind == "run_finished" and not self.finished.is_set():
             self.result = dict(ev.data)
             self.finished.set()
@@ -134,6 +143,16 @@ class Stack:
         return next(c for c in self.launcher.children if c.entry.name == name)
 
 
+def _extras(profile: dict, args) -> None:
+    """The profile changes of --wait-goal and --foxglove."""
+    if getattr(args, "wait_goal", False):
+        profile["services"]["sim"]["params"]["wait_for_goal"] = True
+    if getattr(args, "foxglove", None) is not None:
+        from antnav.foxglove.service import profile_entry
+
+        profile["services"]["foxglove"] = profile_entry(args.foxglove)
+
+
 def run(args) -> dict:
     scenario = load_scenario(args.scenario)
     robot = args.robot
@@ -142,13 +161,18 @@ def run(args) -> dict:
     slowest = None
     emulate = bool(getattr(args, "emulate_devices", False))
     with Stack(scenario, args.planner, args.lockstep, args.seed, args.record, robot, args.port, args.log_dir,
-               emulate_devices=emulate) as stack:
+               emulate_devices=emulate, edit_profile=lambda profile: _extras(profile, args)) as stack:
         if say:
             say(f"scenario {scenario.name}, planner {args.planner}, {'lockstep' if args.lockstep else 'real time'}, "
                 f"seed {args.seed}{', emulated devices in ' + stack.device_dir if emulate else ''}; "
                 f"logs in {stack.log_dir}")
         with connect(stack.port, robot) as transport:
             watch = RunWatch(transport, robot, say)
+            if getattr(args, "wait_goal", False) and not args.wall_limit:
+                if say:
+                    say(f"waiting for a goal on antnav/{robot}/goal (Ctrl-C to stop)")
+                while not watch.started.wait(1.0):
+                    pass  # as long as it takes to pick a goal; the run's wall limit starts then
             wall_limit = args.wall_limit or max(120.0, 4.0 * scenario.time_limit_s)
             if not watch.finished.wait(wall_limit) and say:
                 say(f"no end of run within {wall_limit:.0f} s of wall time: stopping")
@@ -210,12 +234,15 @@ def render(s: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="antnav sim", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--scenario", default="default", help="a shipped scenario name or a YAML file")
-    parser.add_argument("--planner", default="improved_aco", help="improved_aco, aco, astar, apf, bfo, freespace")
+    parser.add_argument("--scenario", default="default",
+                        help=f"a shipped scenario ({', '.join(list_scenarios())}) or a YAML file")
+    parser.add_argument("--planner", default=DEFAULT_PLANNER, metavar="NAME",
+                        help=f"a registered planner: {', '.join(planner_names())}")
     parser.add_argument("--lockstep", action="store_true", help="deterministic: step the world per answered scan")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--record", default=None, help="MCAP output (default: antnav-<scenario>.mcap here)")
-    parser.add_argument("--plot", default=None, help="PNG output (default: antnav-<scenario>.png here)")
+    parser.add_argument("--record", default=None,
+                        help="MCAP output (default: antnav-<scenario>-<planner>-<time>.mcap here)")
+    parser.add_argument("--plot", default=None, help="PNG output (default: the recording's name with .png)")
     parser.add_argument("--no-plot", action="store_true")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     parser.add_argument("--robot", default="sim")
@@ -223,6 +250,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--log-dir", default=None)
     parser.add_argument("--wall-limit", type=float, default=None, help="give up after this many wall seconds")
     parser.add_argument("--quiet", action="store_true")
+    parser.add_argument("--wait-goal", action="store_true",
+                        help="start the run when a goal arrives on antnav/<robot>/goal (e.g. from the viewer "
+                             "through antnav foxglove) instead of with the scenario's goal")
+    parser.add_argument("--foxglove", type=int, nargs="?", const=8765, default=None, metavar="PORT",
+                        help="also run the live bridge to the Foxglove viewer on ws://127.0.0.1:PORT (8765)")
     parser.add_argument("--emulate-devices", action="store_true",
                         help="real time only: drive an emulated RPLIDAR and motor controller on ptys "
                              "with the serial backends")
@@ -236,8 +268,11 @@ def main(argv: list[str] | None = None) -> int:
     except ScenarioError as exc:
         print(f"antnav sim: {exc}", file=sys.stderr)
         return 2
-    args.record = args.record or f"antnav-{scenario.name}.mcap"
-    args.plot = None if args.no_plot else (args.plot or f"antnav-{scenario.name}.png")
+    # default names carry the scenario, the planner and the time, so that runs never overwrite each other
+    args.record = args.record or f"antnav-{scenario.name}-{args.planner}-{time.strftime('%Y%m%d-%H%M%S')}.mcap"
+    args.plot = None if args.no_plot else (args.plot or os.path.splitext(args.record)[0] + ".png")
+    if code := check_sim_run(args, scenario):  # everything checked before anything starts
+        return code
     summary = run(args)
     print(json.dumps(summary, default=str) if args.json else render(summary))
     if summary.get("reason") == "goal_unreachable":

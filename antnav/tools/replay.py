@@ -9,8 +9,18 @@ t0 + (log_i - log_first) / R on the monotonic clock: every deadline is absolute,
 late once does not shift the rest (no drift), and a slow publish is caught up on the next
 messages. --start / --end are seconds from the first message of the file.
 
-`--stage` selects the stage replay of antnav.tools.stage_replay instead (inputs of one stage
-fed in, its outputs compared); every other flag then belongs to that mode.
+Stamps: with --restamp on, every stamp field of a message (stamp, source_stamp, scan_stamp, ...)
+is shifted by one offset, so that the first message goes out stamped "now" and live services,
+which refuse inputs older than their --max-age, take the recording as current. The default
+(auto) restamps a recording whose stamps are not current: one whose metadata states a time base
+other than the wall clock (an import: `time_base` log or synthetic), or whose first stamp is
+more than a minute away from now (a recording of another day, a lockstep run's simulated time).
+--restamp off republishes the payloads exactly as recorded (for services run with --clock stamps).
+
+Modes (every other flag then belongs to the mode):
+  --stage S   re-run one stage on its recorded inputs and compare (antnav.tools.stage_replay);
+  --run S,... run stages over the recorded inputs offline into a new recording
+              (antnav.tools.offline).
 """
 from __future__ import annotations
 
@@ -24,11 +34,14 @@ import time
 from dataclasses import dataclass
 from typing import Callable, Iterator, Sequence
 
+import msgspec
+
+from antnav.messages import MessageError, decode_any
 from antnav.messages.keys import PREFIX, alive_key, check_name
 from antnav.services.runtime.config import ConfigError, add_common_args, config_from_args
 from antnav.services.runtime.transport import keyexpr_matches
 
-from antnav.services.runtime.mcapfile import McapFileError, iter_messages, read_summary
+from antnav.services.runtime.mcapfile import McapFileError, ReadStats, iter_messages, read_metadata, read_summary
 
 
 _READ_AHEAD = 10000  # messages read ahead of their deadline at most
@@ -97,7 +110,7 @@ def file_start_ns(path: str) -> int | None:
     return None
 
 
-def schedule(opts: ReplayOptions) -> Iterator[tuple[int, str, bytes]]:
+def schedule(opts: ReplayOptions, stats: ReadStats | None = None) -> Iterator[tuple[int, str, bytes]]:
     """(log time offset from the first replayed message in ns, key to publish on, payload) in order."""
     first = file_start_ns(opts.path)
     if first is None:
@@ -105,7 +118,7 @@ def schedule(opts: ReplayOptions) -> Iterator[tuple[int, str, bytes]]:
     lo = first + int(round(opts.start_s * 1e9))
     hi = None if opts.end_s is None else first + int(round(opts.end_s * 1e9))
     base = None
-    for channel, message in iter_messages(opts.path):
+    for channel, message in iter_messages(opts.path, stats=stats):
         t = message.log_time
         if t < lo or (hi is not None and t > hi):
             continue
@@ -118,7 +131,7 @@ def schedule(opts: ReplayOptions) -> Iterator[tuple[int, str, bytes]]:
 
 def replay(opts: ReplayOptions, publish: Callable[[str, bytes], None],
            stop: threading.Event | None = None, clock: Callable[[], int] = time.monotonic_ns,
-           sleep: Callable[[float], None] = time.sleep) -> dict:
+           sleep: Callable[[float], None] = time.sleep, stats: ReadStats | None = None) -> dict:
     """Publish the selected messages with the original spacing / rate (or as fast as possible).
 
     Returns counts: messages, passes, elapsed_s, max_late_ms (how far behind a deadline a
@@ -130,7 +143,7 @@ def replay(opts: ReplayOptions, publish: Callable[[str, bytes], None],
     t_start = clock()
     t0 = None
     while not stop.is_set():
-        items = schedule(opts)
+        items = schedule(opts, stats)
         ahead: collections.deque = collections.deque()
         exhausted = False
 
@@ -216,6 +229,41 @@ def _declared_publishers(transport, opts: ReplayOptions, settle_s: float = 0.5) 
     return publish
 
 
+def restamped(msg, shift_ns: int):
+    """The message with every non-zero stamp field moved by `shift_ns` (zero means "none")."""
+    changes = {f.name: getattr(msg, f.name) + shift_ns for f in msgspec.structs.fields(msg)
+               if f.name.endswith("stamp") and getattr(msg, f.name) > 0}
+    return msgspec.structs.replace(msg, **changes)
+
+
+def restamping(publish: Callable[[str, bytes], None], now_ns: Callable[[], int]) -> Callable[[str, bytes], None]:
+    """A publish that restamps every message that decodes, by the offset that makes the first one
+    "now"; a payload that does not decode goes out as it is."""
+    shift: list[int] = []
+
+    def publish_restamped(key: str, payload: bytes) -> None:
+        try:
+            msg = decode_any(payload)
+        except MessageError:
+            publish(key, payload)
+            return
+        if not shift:
+            shift.append(now_ns() - msg.stamp)
+        publish(key, restamped(msg, shift[0]).encode())
+
+    return publish_restamped
+
+
+def _first_stamp(path: str) -> int | None:
+    """The stamp of the recording's first message that decodes."""
+    for _channel, message in iter_messages(path):
+        try:
+            return decode_any(message.data).stamp
+        except MessageError:
+            continue
+    return None
+
+
 def _robot_of_file(path: str) -> str | None:
     for channel, _message in iter_messages(path):
         parts = channel.topic.split("/", 2)
@@ -226,7 +274,9 @@ def _robot_of_file(path: str) -> str | None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="antnav replay", description=__doc__.splitlines()[0])
+    modes = __doc__[__doc__.index("Modes"):]
+    parser = argparse.ArgumentParser(prog="antnav replay", description=__doc__.splitlines()[0], epilog=modes,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("file", metavar="FILE")
     parser.add_argument("--topics", nargs="+", default=[], metavar="T",
                         help="only these keys, topic names (scan, odom) or key patterns")
@@ -239,6 +289,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--wait-for", action="append", default=[], metavar="SERVICE",
                         help="wait until this service of the target robot is alive before starting")
     parser.add_argument("--wait-timeout", type=float, default=10.0, metavar="S")
+    parser.add_argument("--restamp", choices=("auto", "on", "off"), default="auto",
+                        help="shift the stamps to now (auto: for recordings not on the wall clock, e.g. imports)")
     add_common_args(parser)
     parser.set_defaults(robot=None)  # --robot here rewrites the keys; absent: keys as recorded
     return parser
@@ -250,6 +302,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         from antnav.tools import stage_replay  # the stage mode lives in its own module
 
         return stage_replay.main(argv)
+    if "--run" in argv:
+        from antnav.tools import offline
+
+        return offline.main(argv)
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
@@ -261,9 +317,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ReplayError, ConfigError, McapFileError, OSError) as exc:
         print(f"antnav replay: {exc}", file=sys.stderr)
         return 2
-    if read_summary(args.file) is None:
+    summary = read_summary(args.file)
+    if summary is None:
         print(f"antnav replay: {args.file} has no summary; replaying its complete chunks in file order "
               f"(run antnav recover for an indexed copy)", file=sys.stderr)
+    time_base = read_metadata(args.file, summary).get("antnav", {}).get("time_base", "wall")
+    first = _first_stamp(args.file)
+    stale = first is not None and abs(time.time_ns() - first) > 60e9
+    restamp = args.restamp == "on" or (args.restamp == "auto" and (time_base != "wall" or stale))
+    if restamp:
+        print(f"stamps shifted to now (time base {time_base}, first stamp "
+              f"{'not current' if stale else 'current'}; --restamp off keeps them)", flush=True)
+    stats = ReadStats()
     from antnav.services.runtime.service import tune_interpreter
     from antnav.services.runtime.transport import ZenohTransport
 
@@ -282,16 +347,21 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 1
         try:
             publish = _declared_publishers(transport, opts)
+            if restamp:
+                publish = restamping(publish, time.time_ns)
             # Everything alive now (modules, the session) stays alive: keep it out of the garbage
             # collector's full passes, which otherwise stall a publish by milliseconds.
             gc.freeze()
-            result = replay(opts, publish, stop=stop)
+            result = replay(opts, publish, stop=stop, stats=stats)
         except (ReplayError, McapFileError) as exc:
             print(f"antnav replay: {exc}", file=sys.stderr)
             return 2
     print(f"replayed {result['messages']} messages in {result['elapsed_s']:.3f} s "
           f"({result['passes']} pass{'es' if result['passes'] != 1 else ''}, "
           f"worst lateness {result['max_late_ms']:.2f} ms)", flush=True)
+    if stats.damaged:  # what could be read was replayed; say what could not
+        print(f"antnav replay: {stats.problem_line()}", file=sys.stderr)
+        return 1
     return 0
 
 

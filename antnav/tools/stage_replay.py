@@ -2,32 +2,35 @@
 
 The stage's algorithm runs in this process on the inputs it received in the recording, matched
 through the source stamps each output carries (a Grid names its Scan and Odometry, a SubGoal its
-Grid, a Path its SubGoal), with the parameters recorded in the file's metadata (the launch
-profile), optionally overridden with --param KEY=VALUE or --profile FILE. Every output is
+Grid, a Path its SubGoal), with the parameters the stage's service announced into the recording
+(an Event "params"; else the launch profile in the file's metadata), optionally overridden with
+--param KEY=VALUE or --profile FILE. Every output is
 compared with the recorded one, field by field; the command prints matches and mismatches (with
 the first difference) and exits 0 only if every output matched.
 
-The mapper and the sub-goal stages keep state (the memory, the goal-distance field), so they are
-replayed from the start of the recording over all of their inputs in order: the mapper over every
-recorded scan, each paired with odometry by its stamp as the service pairs it.
+How a stage is recomputed is its spec's `replay` (services/*/service.py). A stage that keeps state
+(the mapper's memory, the sub-goal's maps and field) is replayed from the start of the recording
+over all of its inputs in order: the mapper over every recorded scan, each paired with odometry
+by its stamp as the service pairs it.
 """
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
-from typing import Any, Iterable
+from typing import Iterable
 
+import msgspec
 import numpy as np
 import yaml
 
-from antnav.messages import decode_any
-from antnav.messages.codec import MessageError
 from antnav.services.runtime.config import ConfigError, parse_param
-from antnav.services.runtime.mcapfile import iter_messages, read_metadata, read_summary
+from antnav.services.runtime.mcapfile import McapFileError, ReadStats, iter_decoded, read_metadata
+from antnav.stages import STAGES as ALL_STAGES
 
-STAGES = ("perception", "mapper", "subgoal", "planner")
+# The stages whose outputs a recording holds with the stamps of their inputs (odometry's output
+# is a pure function of the ticks and is replayed by running the stack, not compared here).
+STAGES = tuple(name for name, spec in ALL_STAGES.items() if spec.replay is not None)
 # Fields that measure the machine, not the algorithm.
 TIMING_FIELDS = {"plan_time_us"}
 
@@ -40,7 +43,7 @@ def first_difference(a, b, ignore: Iterable[str] = ()) -> str | None:
     """None if the two messages agree on every field (arrays exactly, NaN equal to NaN)."""
     if type(a) is not type(b):
         return f"type {type(a).__name__} != {type(b).__name__}"
-    for f in dataclasses.fields(a):
+    for f in msgspec.structs.fields(a):
         if f.name in ignore:
             continue
         va, vb = getattr(a, f.name), getattr(b, f.name)
@@ -59,36 +62,47 @@ def first_difference(a, b, ignore: Iterable[str] = ()) -> str | None:
     return None
 
 
-def load_recording(path: str) -> tuple[dict[str, list], dict]:
-    """Decoded messages by topic (robot part stripped), in log-time order, and the antnav metadata."""
-    if read_summary(path) is None:
-        raise ReplayError(f"{path}: no summary (was the writer killed?); run `antnav recover` on it first")
-    meta = read_metadata(path, read_summary(path)).get("antnav", {})
-    robot = meta.get("robot")
+def load_recording(path: str, stats: ReadStats | None = None) -> tuple[dict[str, list], dict]:
+    """Decoded messages by topic (robot part stripped), in log-time order, and the antnav metadata;
+    every part of a split recording, payloads that do not decode with the contract skipped."""
+    meta = read_metadata(path, stats=stats).get("antnav", {})
     by_topic: dict[str, list] = {}
-    for channel, message in iter_messages(path):
-        parts = channel.topic.split("/", 2)
-        if len(parts) < 3 or parts[0] != "antnav" or (robot and parts[1] != robot):
-            continue
-        try:
-            msg = decode_any(message.data)
-        except MessageError:
-            continue
-        by_topic.setdefault(parts[2], []).append((message.log_time, msg))
+    for topic, log_time, msg in iter_decoded(path, meta.get("robot") or None, stats=stats):
+        by_topic.setdefault(topic, []).append((log_time, msg))
     return by_topic, meta
 
 
-def stage_config(meta: dict, stage: str, profile_path: str | None, overrides: list[str]) -> tuple[dict, int]:
-    """The stage's parameter block and seed, from the recorded profile (or another), with overrides."""
-    if profile_path:
-        with open(profile_path, encoding="utf-8") as fh:
-            profile = yaml.safe_load(fh) or {}
+def recorded_params(rec: dict, stage: str) -> tuple[dict, int] | None:
+    """The stage's parameter block and seed as its service announced them into the recording
+    (the first Event "params" from it), or None when the recording has none."""
+    for _t, ev in rec.get("event", []):
+        if ev.kind == "params" and ev.source == stage and isinstance(ev.data.get("params"), str):
+            try:
+                params = json.loads(ev.data["params"])
+                seed = int(ev.data.get("seed", 0))
+            except (ValueError, TypeError):
+                continue
+            if isinstance(params, dict):
+                return params, seed
+    return None
+
+
+def stage_config(meta: dict, stage: str, profile_path: str | None, overrides: list[str],
+                 recorded: tuple[dict, int] | None = None) -> tuple[dict, int]:
+    """The stage's parameter block and seed: from another profile when given, else as the service
+    announced them into the recording (`recorded`), else from the recorded profile; with overrides."""
+    if recorded is not None and not profile_path:
+        params, seed = dict(recorded[0]), recorded[1]
     else:
-        profile = yaml.safe_load(meta.get("profile") or "") or {}
-    entry = ((profile.get("services") or {}).get(stage)) or {}
-    params = dict(entry.get("params") or {})
-    args = [str(a) for a in entry.get("args") or []]
-    seed = int(args[args.index("--seed") + 1]) if "--seed" in args else 0
+        if profile_path:
+            with open(profile_path, encoding="utf-8") as fh:
+                profile = yaml.safe_load(fh) or {}
+        else:
+            profile = yaml.safe_load(meta.get("profile") or "") or {}
+        entry = ((profile.get("services") or {}).get(stage)) or {}
+        params = dict(entry.get("params") or {})
+        args = [str(a) for a in entry.get("args") or []]
+        seed = int(args[args.index("--seed") + 1]) if "--seed" in args else 0
     for text in overrides:
         key, value = parse_param(text)
         node = params
@@ -99,117 +113,20 @@ def stage_config(meta: dict, stage: str, profile_path: str | None, overrides: li
     return params, seed
 
 
-def by_stamp(items: list) -> dict[int, Any]:
-    return {msg.stamp: msg for _t, msg in items}
-
-
-def replay_perception(rec: dict, params: dict, _seed: int):
-    from antnav.services.perception.service import grid_message, stage_from_params
-
-    stage = stage_from_params(params)
-    scans, odoms = by_stamp(rec.get("scan", [])), by_stamp(rec.get("odom", []))
-    for _t, grid in rec.get("grid", []):
-        scan, odom = scans.get(grid.source_stamp), odoms.get(grid.odom_stamp)
-        if scan is None or odom is None:
-            yield grid, None, "its scan or odometry is not in the recording"
-            continue
-        yield grid, grid_message(scan, odom, stage.params, grid.stamp), None
-
-
-def replay_mapper(rec: dict, params: dict, _seed: int):
-    from antnav.services.mapper.errors import MapperError
-    from antnav.services.mapper.service import stage_from_params
-
-    stage = stage_from_params(params)
-    recorded = {m.scan_stamp: m for _t, m in rec.get("map", [])}
-    odoms = sorted((o for _t, o in rec.get("odom", [])), key=lambda o: o.stamp)
-    k = 0
-    for scan in sorted((sc for _t, sc in rec.get("scan", [])), key=lambda sc: sc.stamp):
-        while k < len(odoms) and odoms[k].stamp < scan.stamp:
-            k += 1
-        if k == len(odoms):
-            break  # no odometry at or after this scan: the service could not have used it either
-        want = recorded.pop(scan.stamp, None)
-        try:
-            out = stage.integrate(scan, odoms[k], want.stamp if want is not None else scan.stamp)
-        except MapperError:
-            out = None
-        if want is not None:
-            yield want, out, None if out is not None else "the replayed mapper published no map for this scan"
-        elif out is not None:
-            yield out, None, f"the replayed mapper published a map for scan {scan.stamp} that was not recorded"
-    for want in recorded.values():
-        yield want, None, "its scan or odometry is not in the recording"
-
-
-def replay_subgoal(rec: dict, params: dict, _seed: int):
-    from antnav.services.subgoal.service import stage_from_params
-
-    stage = stage_from_params(params)
-    grids = by_stamp(rec.get("grid", []))
-    goals = rec.get("goal", [])
-    maps = rec.get("map", [])
-    for t, sg in rec.get("subgoal", []):
-        grid = grids.get(sg.source_stamp)
-        if grid is None:
-            yield sg, None, "its grid is not in the recording"
-            continue
-        # the goal in force: the newest recorded before this sub-goal was
-        goal = None
-        for tg, g in goals:
-            if tg > t:
-                break
-            goal = g
-        if goal is not None:
-            stage.add_goal(goal)
-        yield sg, stage.compute(grid, paired_map(stage, maps, grid, t), sg.stamp), None
-
-
-def paired_map(stage, maps: list, grid, t: int):
-    """The map the sub-goal stage used for a grid: with "wait", the newest of a scan at or before the
-    grid's; with "latest", the newest recorded before the sub-goal (log time ``t``)."""
-    if not stage.uses_map:
-        return None
-    scan = grid.scan_stamp or grid.source_stamp
-    best = None
-    for tm, m in maps:
-        if stage.stage.map_pairing == "wait" and m.scan_stamp <= scan:
-            best = m
-        elif stage.stage.map_pairing == "latest" and tm <= t:
-            best = m
-    return best
-
-
-def replay_planner(rec: dict, params: dict, seed: int):
-    from antnav.services.planner.service import stage_from_params
-
-    stage = stage_from_params(params, seed)
-    grids, subgoals = by_stamp(rec.get("grid", [])), by_stamp(rec.get("subgoal", []))
-    cmds = {c.source_stamp: c for _t, c in rec.get("cmd_vel", [])}
-    for _t, path in rec.get("path", []):
-        sg = subgoals.get(path.source_stamp)
-        grid = grids.get(sg.source_stamp) if sg is not None else None
-        if sg is None or grid is None:
-            yield path, None, "its sub-goal or grid is not in the recording"
-            continue
-        new_path, new_cmd = stage.compute(grid, sg, path.stamp)
-        yield path, new_path, None
-        if sg.stamp in cmds:
-            yield cmds[sg.stamp], new_cmd, None
-
-
-REPLAYS = {"perception": replay_perception, "mapper": replay_mapper, "subgoal": replay_subgoal,
-           "planner": replay_planner}
-
-
 def run_stage(path: str, stage: str, profile: str | None = None, overrides: list[str] | None = None) -> dict:
     if stage not in STAGES:
         raise ReplayError(f"--stage: {stage!r} is not one of {', '.join(STAGES)}")
-    rec, meta = load_recording(path)
-    params, seed = stage_config(meta, stage, profile, overrides or [])
+    stats = ReadStats()
+    rec, meta = load_recording(path, stats)
+    params, seed = stage_config(meta, stage, profile, overrides or [], recorded_params(rec, stage))
+    spec = ALL_STAGES[stage]
+    if not any(rec.get(topic) for topic in spec.output_topics):
+        raise ReplayError(f"{path} holds no {' or '.join(spec.output_topics)} of the {stage} stage to compare with; "
+                          f"to run it over the recording instead: antnav replay {path} --run {stage} -o OUT.mcap")
+    built = spec.build(params, seed)
     report = {"stage": stage, "recording": path, "outputs": 0, "matches": 0, "mismatches": 0, "unmatched_inputs": 0,
-              "first_mismatch": None, "params": params}
-    for recorded, replayed, missing in REPLAYS[stage](rec, params, seed):
+              "first_mismatch": None, "params": params, "recording_problem": stats.problem_line()}
+    for recorded, replayed, missing in spec.replay(built, rec):
         report["outputs"] += 1
         if missing:
             report["unmatched_inputs"] += 1
@@ -238,9 +155,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         report = run_stage(args.recording, args.stage, args.profile, args.param)
-    except (ReplayError, ConfigError, OSError) as exc:
+    except (ReplayError, ConfigError, McapFileError, OSError, yaml.YAMLError) as exc:
         print(f"antnav replay: {exc}", file=sys.stderr)
         return 2
+    if report["recording_problem"]:
+        print(f"antnav replay: {report['recording_problem']}", file=sys.stderr)
     if args.json:
         print(json.dumps(report, default=str))
     else:

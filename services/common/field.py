@@ -1,7 +1,7 @@
 """The goal-distance field: the shortest path length from every cell of a map to the goal.
 
 Shared by the sub-goal stage (``distance: map``), the freespace reference planner and the
-grid-world runner, so that all of them read the same distances (docs/mapping.md).
+grid-world runner, so that all of them read the same distances (docs/mapper.md).
 
 Motion rule: 8-connected moves of cost 1 (straight) and sqrt 2 (diagonal), no corner cutting
 (a diagonal move needs both orthogonal neighbours passable), as every planner moves

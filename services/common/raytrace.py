@@ -3,7 +3,7 @@
 Pure numpy and numba; no transport imports. Each beam is walked with the exact Amanatides-Woo
 grid traversal (every cell the segment touches, not samples of it); see
 docs/perception_and_subgoal.md ("The local grid") for how perception uses it and
-docs/mapping.md for the mapper.
+docs/mapper.md for the mapper.
 """
 from __future__ import annotations
 

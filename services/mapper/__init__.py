@@ -2,7 +2,7 @@
 
 Pure modules (numpy and numba, no transport): ``memory.py`` (``OccupancyMemory``), ``params.py``
 (``MapperParams``); ``service.py`` wires them to Zenoh (``scan`` + ``odom`` -> ``map``).
-See docs/mapping.md.
+See docs/mapper.md.
 """
 from antnav.services.mapper.errors import MapperError
 from antnav.services.mapper.memory import OccupancyMemory, Update, warmup

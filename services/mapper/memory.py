@@ -1,4 +1,4 @@
-"""The memory of what has been seen: an occupancy map in the odometry frame (docs/mapping.md).
+"""The memory of what has been seen: an occupancy map in the odometry frame (docs/mapper.md).
 
 A square window of ``size_cells`` cells on the global lattice of pitch ``resolution`` (the
 lattice of perception's local grids, docs/conventions.md), moved in whole cells to centre on the
@@ -24,7 +24,9 @@ make the memory a function of its inputs, so a replay reproduces it exactly.
 """
 from __future__ import annotations
 
+import base64
 import math
+import zlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -250,6 +252,31 @@ class OccupancyMemory:
         hits, misses = _apply(self.evidence, self._marks, self._touched, n_touched, hit_rc, n_hits,
                               p.hit, p.miss, p.evidence_limit, self._box)
         return Update(hits=int(hits), misses=int(misses))
+
+    # ---------------------------------------------------------------- checkpoints
+    def snapshot(self) -> dict:
+        """The memory as JSON-able data (the evidence compressed: mostly zeros, some 10 KB for a
+        400x400 window), for a restart of the mapper service to go on from (StageService)."""
+        return {"size": self.size, "resolution": self.resolution, "row_base": self.row_base,
+                "col_base": self.col_base, "box": [int(v) for v in self._box], "scans": self.scans,
+                "recentres": self.recentres,
+                "evidence": base64.b64encode(zlib.compress(self.evidence.tobytes(), 1)).decode("ascii")}
+
+    def restore(self, state: dict) -> None:
+        """Take back a ``snapshot()``; MapperError if it is not one of a memory of these params."""
+        try:
+            if int(state["size"]) != self.size or float(state["resolution"]) != self.resolution:
+                raise MapperError("the checkpoint is of a memory of another size or resolution")
+            n = self.size
+            evidence = np.frombuffer(zlib.decompress(base64.b64decode(state["evidence"])), np.int8)
+            evidence = evidence.reshape(n, n).copy()
+            box = np.array([int(v) for v in state["box"]], dtype=np.int64).reshape(4)
+            row_base, col_base = int(state["row_base"]), int(state["col_base"])
+            scans, recentres = int(state["scans"]), int(state["recentres"])
+        except (KeyError, TypeError, ValueError, zlib.error) as exc:
+            raise MapperError(f"not a memory checkpoint: {exc!r}") from None
+        self.evidence, self._box = evidence, box
+        self.row_base, self.col_base, self.scans, self.recentres = row_base, col_base, scans, recentres
 
     # ---------------------------------------------------------------- reading the map
     def states(self) -> np.ndarray:

@@ -24,7 +24,7 @@ def _integer(name: str, value, lo: int, hi: int) -> None:
 
 @dataclass(frozen=True)
 class MapperParams:
-    """How scans accumulate into the memory (docs/mapping.md).
+    """How scans accumulate into the memory (docs/mapper.md).
 
     resolution: cell side, m; the same as perception's, so that map and local grid share a lattice.
     size_cells: side of the square window that follows the robot, cells (400 at 0.1 m: 40 m).

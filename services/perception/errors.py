@@ -29,3 +29,8 @@ def raising_perception_error(fn):
             raise PerceptionError(str(exc)) from None
 
     return wrapped
+
+
+class GridTooLarge(PerceptionError):
+    """The grid a scan would give is larger than ``max_grid_cells`` allows (a large explicit
+    ``max_range`` with a fine resolution): the scan is refused and counted, never published."""

@@ -42,12 +42,13 @@ class FreespacePlanner:
 
     name = "freespace"
     scope = "map"
+    Params = FreespaceParams
 
-    def __init__(self, params: FreespaceParams = FreespaceParams()):
-        self.params = params
+    def __init__(self, params: FreespaceParams | None = None):
+        self.params = params if params is not None else FreespaceParams()
 
     def plan(self, cells: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
-             rng: np.random.Generator | None = None) -> PlanResult:
+             rng: np.random.Generator) -> PlanResult:
         arr = check_grid(cells)
         (sr, sc), (gr, gc) = _as_cell(start, "start"), _as_cell(goal, "goal")
         n_rows, n_cols = arr.shape
@@ -69,6 +70,10 @@ class FreespacePlanner:
         if path is None:
             return PlanResult.failure(PlanStatus.NO_PATH, f"the goal {(gr, gc)} is walled off from {(sr, sc)}")
         return PlanResult.success(path, iterations=len(path))
+
+    def warmup(self) -> None:
+        """Compile (or load from numba's cache) the field kernel before the first timed call."""
+        warmup()
 
 
 def descend(field, start: tuple[int, int]) -> np.ndarray | None:
@@ -99,4 +104,4 @@ def descend(field, start: tuple[int, int]) -> np.ndarray | None:
 
 def warmup() -> None:
     """Compile (or load from numba's cache) the field kernel."""
-    FreespacePlanner().plan(np.zeros((3, 3), np.int8), (0, 0), (2, 2))
+    FreespacePlanner().plan(np.zeros((3, 3), np.int8), (0, 0), (2, 2), np.random.default_rng(0))

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import threading
+import time
 from typing import Callable, Protocol
 
 from .config import ServiceConfig
@@ -19,6 +20,8 @@ QueryHandler = Callable[[str], bytes]
 
 class Transport(Protocol):
     def publish(self, key: str, payload: bytes) -> None: ...
+    def wait_matched(self, key: str, timeout_s: float = 1.0) -> bool: ...
+    def wait_connected(self, alive_expr: str, timeout_s: float = 1.0) -> bool: ...
     def subscribe(self, key_expr: str, callback: SampleCallback, with_key: bool = True) -> object: ...
     def queryable(self, key: str, handler: QueryHandler) -> object: ...
     def query(self, selector: str, timeout_s: float = 1.0) -> list[tuple[str, bytes]]: ...
@@ -83,6 +86,15 @@ class MemoryTransport:
         handle = _Handle(undo)
         self._handles.append(handle)
         return handle
+
+    def wait_connected(self, alive_expr: str, timeout_s: float = 1.0) -> bool:
+        """The in-memory bus is connected from the start."""
+        return True
+
+    def wait_matched(self, key: str, timeout_s: float = 1.0) -> bool:
+        """True if a subscriber of `key` is on the bus (the in-memory bus delivers at once)."""
+        with self.bus._lock:
+            return any(keyexpr_matches(pat, key) for pat, _cb in self.bus._subs)
 
     def publish(self, key: str, payload: bytes) -> None:
         with self.bus._lock:
@@ -213,7 +225,7 @@ class ZenohTransport:
     def __exit__(self, *exc):
         self.close()
 
-    def publish(self, key: str, payload: bytes) -> None:
+    def _publisher(self, key: str):
         pub = self._publishers.get(key)
         if pub is None:
             with self._lock:
@@ -223,7 +235,33 @@ class ZenohTransport:
                         key, congestion_control=self._zenoh.CongestionControl.BLOCK
                     )
                     self._publishers[key] = pub
-        pub.put(payload)
+        return pub
+
+    def publish(self, key: str, payload: bytes) -> None:
+        self._publisher(key).put(payload)
+
+    def wait_connected(self, alive_expr: str, timeout_s: float = 1.0) -> bool:
+        """Wait (at most `timeout_s`) until this session is linked to as many peers as there are
+        other services alive (liveliness tokens under `alive_expr`): a session that has just opened
+        reaches only some of them at first, and what it publishes then is lost for the others."""
+        deadline = time.monotonic() + timeout_s
+        others = len(self.alive(alive_expr, timeout_s=min(0.5, timeout_s)))
+        while len(list(self.session.info.peers_zid())) < others:
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.01)
+        return True
+
+    def wait_matched(self, key: str, timeout_s: float = 1.0) -> bool:
+        """Wait until some subscriber matches `key` (at most `timeout_s`): a session that has just
+        opened has no routes yet, and what it publishes first would reach nobody."""
+        pub = self._publisher(key)
+        deadline = time.monotonic() + timeout_s
+        while not pub.matching_status.matching:
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.005)
+        return True
 
     def subscribe(self, key_expr: str, callback: SampleCallback, with_key: bool = True):
         """Deliver each sample as callback(key, payload); with_key=False, as callback(payload) (a
@@ -294,8 +332,3 @@ class ZenohTransport:
         self._entities.clear()
         self._publishers.clear()
         self.session.close()
-
-
-def open_transport(cfg: ServiceConfig) -> ZenohTransport:
-    return ZenohTransport(cfg)
-

@@ -44,7 +44,7 @@ square, that cell is the sub-goal.
   straight along a grid axis from the robot (``straight_first``), and theta2 defaults to the turn onto the
   field's way down at the cell (``theta2_mode="field"``); the bearings of theta1 and theta2 are
   measured from the centre of the robot's cell. Remaining ties go to the cell farthest along the
-  local path. docs/mapping.md gives the argument that with this choice a robot in a
+  local path. docs/mapper.md gives the argument that with this choice a robot in a
   static world reaches every goal it can reach, and the measurements behind each choice.
 """
 from __future__ import annotations
@@ -56,8 +56,9 @@ import numpy as np
 
 from antnav.services.common.field import GoalField, goal_distance
 from antnav.services.common.grid import EXPANDED, FREE, LocalGrid
+from antnav.services.common.reach import reachable
 from antnav.services.subgoal.errors import GoalUnreachable, NoSubgoal, SubgoalError
-from antnav.services.subgoal.frontier import frontier, reachable
+from antnav.services.subgoal.frontier import frontier
 
 DISTANCES = ("map", "euclidean")
 THETA2_MODES = ("cell_to_goal", "goal_bearing", "literal", "field")
@@ -83,7 +84,7 @@ class SubgoalParams:
         more every straight stretch counts.
     map_slack_cells: with "map", the candidates whose ds exceeds the least ds by at most this many
         cells of the grid compete on the full Eq. 4 cost; the others are out. Below 1 the robot
-        still gains on the goal at every step (docs/mapping.md).
+        still gains on the goal at every step (docs/mapper.md).
     """
 
     alpha: float = 4.0  # weight of nor(ds)
@@ -283,13 +284,9 @@ def select_subgoal(
     n_ds, n_t1, n_t2 = normalise(ds), normalise(theta1), normalise(theta2)
     cost = params.beta * n_t1 + params.alpha * n_ds + params.omega * n_t2  # Eq. 4
 
-    # The goal's cell, rounded as LocalGrid.world_to_cell does, but in floats first so that a
-    # goal far outside the square never overflows an integer conversion.
-    gcol_f = float(np.rint((goal_t[0] - grid.origin_x) / grid.resolution))
-    grow_f = float(np.rint((goal_t[1] - grid.origin_y) / grid.resolution))
-    goal_ok = 0 <= grow_f < cells.shape[0] and 0 <= gcol_f < cells.shape[1]
-    grow, gcol = (int(grow_f), int(gcol_f)) if goal_ok else (-1, -1)
-    goal_ok = goal_ok and bool(reach[grow, gcol]) and bool(free[grow, gcol])
+    goal_cell = grid.cell_of(*goal_t)
+    grow, gcol = goal_cell if goal_cell is not None else (-1, -1)
+    goal_ok = goal_cell is not None and bool(reach[grow, gcol]) and bool(free[grow, gcol])
     # The goal in reach is the sub-goal, except where it is one of the candidates like any other.
     among_candidates = by_map and params.map_candidates == "reachable"
     if goal_ok and not among_candidates:

@@ -5,34 +5,37 @@ consistent with the cells it was chosen from. Parameters: the fields of `Subgoal
 `map_pairing` and `field_near_m` (`SubgoalStageParams`).
 
 With `distance: map` (the default) ds comes from the goal-distance field of the mapper's `Map`
-(docs/mapping.md); the field is computed again only when the goal changes, the map's window moves,
+(docs/mapper.md); the field is computed again only when the goal changes, the map's window moves,
 or the map changes within `field_near_m` of the robot. `map_pairing`: "latest" uses the newest map
 received (real time; before the first map nothing is known beyond the grid); "wait" answers the
 grid of scan S with the newest map of a scan at or before S, once a map of scan S or later has
 arrived (exact and deterministic, for lockstep simulation and replay, where the mapper publishes
-a map per scan).
+a map per scan). With `distance: euclidean` maps are ignored.
 
 Status values: "ok", "reached" (the robot is within the goal tolerance), "no_goal" (no goal
-received yet), "no_subgoal" (no reachable frontier cell: the robot is boxed in), "unreachable"
-(with `distance: map`: no way to the goal on the known map). The first "unreachable" for a goal
-also raises an `Event` of kind `goal_unreachable` (text: the reason), again after the goal has
-been reachable in between.
+received yet, or the goal was cancelled: a `Goal` with `cancel` set; reason "goal cancelled"),
+"no_subgoal" (no reachable frontier cell: the robot is boxed in), "unreachable" (with
+`distance: map`: no way to the goal on the known map). The first "unreachable" for a goal also
+raises an `Event` of kind `goal_unreachable` (text: the reason), again after the goal has been
+reachable in between. A new goal replaces the one in force at any time.
+
+The goal in force is checkpointed (StageService): a restarted sub-goal service goes on with it;
+maps are not (the next one comes within the mapper's publishing period).
 """
 from __future__ import annotations
 
 import collections
-import logging
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from antnav.messages import Event, Goal, Grid, Map, SubGoal
+from antnav.messages import Event, Goal, Grid, Map, MessageError, SubGoal
 from antnav.services.common.field import FieldCache, FieldError, GoalField, window_blocked
-from antnav.services.common.grid import LocalGrid
-from antnav.services.runtime import Service
+from antnav.services.common.grid import local_grid
 from antnav.services.runtime.params import build_params, split_params
-from antnav.services.subgoal.cost import SubgoalParams, select_subgoal, warmup
+from antnav.services.runtime.stage import Input, StageService, StageSpec, by_stamp
+from antnav.services.subgoal.cost import SubgoalParams, select_subgoal, warmup as compile_kernels
 from antnav.services.subgoal.errors import GoalUnreachable, NoSubgoal
 
 MAP_PAIRINGS = ("latest", "wait")
@@ -51,18 +54,15 @@ class SubgoalStageParams:
             raise ValueError(f"field_near_m must be a number >= 0, got {self.field_near_m!r}")
 
 
-def local_grid(grid: Grid) -> LocalGrid:
-    return LocalGrid(cells=grid.cells, resolution=grid.resolution, origin_x=grid.origin_x, origin_y=grid.origin_y,
-                     robot_row=grid.robot_row, robot_col=grid.robot_col)
-
-
 def subgoal_message(grid: Grid, goal: Goal | None, params: SubgoalParams, stamp: int,
-                    field: GoalField | None = None) -> SubGoal:
-    """The algorithm of the stage: the sub-goal of one grid for the goal in force."""
-    base = dict(stamp=stamp, source_stamp=grid.stamp, scan_stamp=grid.scan_stamp or grid.source_stamp)
-    if goal is None:
+                    field: GoalField | None = None, map_stamp: int = 0) -> SubGoal:
+    """The algorithm of the stage: the sub-goal of one grid for the goal in force (and, with
+    `distance: map`, the goal-distance field of the map of stamp `map_stamp` paired with the grid)."""
+    base = dict(stamp=stamp, source_stamp=grid.stamp, scan_stamp=grid.source_stamp,
+                map_stamp=map_stamp if field is not None else 0)
+    if goal is None or goal.cancel:  # a cancel is answered like no goal: the planner stops the robot
         return SubGoal(**base, status="no_goal", row=-1, col=-1, x=grid.x, y=grid.y, is_goal=False,
-                       reason="no goal received yet")
+                       reason="goal cancelled" if goal is not None else "no goal received yet")
     where = dict(goal_x=goal.x, goal_y=goal.y)
     if math.hypot(goal.x - grid.x, goal.y - grid.y) <= goal.tolerance:
         return SubGoal(**base, **where, status="reached", row=-1, col=-1, x=goal.x, y=goal.y, is_goal=True)
@@ -90,7 +90,6 @@ class SubgoalStage:
         self.waiting: collections.deque[Grid] = collections.deque(maxlen=8)
         self.cache: FieldCache | None = None
         self._blocked: tuple[int, np.ndarray] | None = None  # (map stamp, its blocked window)
-        self.events: list[Event] = []  # goal_unreachable events for the service to publish
         self._reported: int | None = None  # goal_id whose unreachability was reported
         self.bad_maps = 0
 
@@ -98,46 +97,52 @@ class SubgoalStage:
     def uses_map(self) -> bool:
         return self.params.distance == "map"
 
-    def add_goal(self, goal: Goal) -> None:
-        self.goal = goal
+    @property
+    def waits_for_maps(self) -> bool:
+        return self.uses_map and self.stage.map_pairing == "wait"
 
-    def add_map(self, msg: Map, stamp: int) -> list[SubGoal]:
-        if self.maps and msg.scan_stamp < self.maps[-1].scan_stamp:
+    def warmup(self) -> None:
+        """Compile the kernels, so that the first real grid meets its budget."""
+        compile_kernels()
+
+    def on_goal(self, goal: Goal, _now: int) -> list:
+        self.goal = goal  # a new goal replaces the one in force, at any time
+        return []
+
+    def on_map(self, msg: Map, now: int) -> list:
+        if not self.uses_map:
+            return []
+        if self.maps and msg.source_stamp < self.maps[-1].source_stamp:
             return []  # out of order: an older map says nothing new
         self.maps.append(msg)
-        return self._flush(stamp)
+        return self._flush(now)
 
-    def add_grid(self, grid: Grid, stamp: int) -> list[SubGoal]:
+    def on_grid(self, grid: Grid, now: int) -> list:
         self.waiting.append(grid)
-        return self._flush(stamp)
+        return self._flush(now)
 
-    def _flush(self, stamp: int) -> list[SubGoal]:
+    def _flush(self, now: int) -> list:
         out = []
         while self.waiting:
             grid = self.waiting[0]
-            scan = grid.scan_stamp or grid.source_stamp
             if not self.uses_map:
                 msg = None
             elif self.stage.map_pairing == "latest":
                 msg = self.maps[-1] if self.maps else None
             else:
-                if not self.maps or self.maps[-1].scan_stamp < scan:
+                if not self.maps or self.maps[-1].source_stamp < grid.source_stamp:
                     break  # the map of this grid's scan has not arrived yet
-                msg = next((m for m in reversed(self.maps) if m.scan_stamp <= scan), None)
+                msg = next((m for m in reversed(self.maps) if m.source_stamp <= grid.source_stamp), None)
             self.waiting.popleft()
-            out.append(self.compute(grid, msg, max(stamp, grid.stamp)))
+            out += self.compute(grid, msg, max(now, grid.stamp))
         return out
 
     def field_for(self, grid: Grid, msg: Map | None) -> GoalField | None:
         """The goal-distance field of `msg` for this grid's robot and the goal in force."""
-        if msg is None or self.goal is None:
+        if msg is None or self.goal is None or self.goal.cancel:
             return None
         if self._blocked is None or self._blocked[0] != msg.stamp:
-            try:
-                self._blocked = (msg.stamp, window_blocked(msg.cells, msg.row0, msg.col0, msg.size))
-            except FieldError:
-                self.bad_maps += 1
-                raise
+            self._blocked = (msg.stamp, window_blocked(msg.cells, msg.row0, msg.col0, msg.size))
         if self.cache is None:
             self.cache = FieldCache(int(math.ceil(self.stage.field_near_m / msg.resolution)))
         # the map cells under the grid, so that every candidate lies in the field's region
@@ -149,29 +154,48 @@ class SubgoalStage:
         return self.cache.field(self._blocked[1], msg.origin_x, msg.origin_y, msg.resolution,
                                 (self.goal.x, self.goal.y), (grid.x, grid.y), keep=(r0, r1, c0, c1))
 
-    def compute(self, grid: Grid, msg: Map | None, stamp: int) -> SubGoal:
+    def compute(self, grid: Grid, msg: Map | None, stamp: int) -> list:
+        """The sub-goal of `grid` with the map `msg`, and the goal_unreachable Event when it is the
+        first unreachable answer for the goal in force."""
         try:
             field = self.field_for(grid, msg)
-        except FieldError:
+        except (FieldError, MessageError):
+            self.bad_maps += 1
             field = None  # a map that cannot be read: as if none had come
-        sg = subgoal_message(grid, self.goal, self.params, stamp, field)
+        sg = subgoal_message(grid, self.goal, self.params, stamp, field, msg.stamp if msg is not None else 0)
         if sg.status == "unreachable" and self.goal is not None:
             if self._reported != self.goal.goal_id:
                 self._reported = self.goal.goal_id
-                self.events.append(Event(stamp=sg.stamp, source="subgoal", kind="goal_unreachable",
-                                         severity="warning", text=sg.reason,
-                                         data={"goal_id": self.goal.goal_id, "goal_x": self.goal.x,
-                                               "goal_y": self.goal.y}))
+                event = Event(stamp=sg.stamp, source="subgoal", kind="goal_unreachable", severity="warning",
+                              text=sg.reason, data={"goal_id": self.goal.goal_id, "goal_x": self.goal.x,
+                                                    "goal_y": self.goal.y})
+                return [sg, event]
         elif sg.status in ("ok", "reached"):
             self._reported = None
-        return sg
+        return [sg]
 
-    def take_events(self) -> list[Event]:
-        events, self.events = self.events, []
-        return events
+    def health(self) -> dict:
+        return {"maps": len(self.maps), "bad_maps": self.bad_maps, "waiting_grids": len(self.waiting),
+                "field_recomputes": self.cache.recomputes if self.cache else 0}
+
+    def snapshot(self) -> dict:
+        """The goal in force (a few numbers): a restarted sub-goal service goes on with it."""
+        g = self.goal
+        goal = None if g is None else {"stamp": g.stamp, "x": g.x, "y": g.y, "tolerance": g.tolerance,
+                                       "goal_id": g.goal_id, "cancel": g.cancel}
+        return {"goal": goal, "reported": self._reported}
+
+    def restore(self, state: dict) -> None:
+        try:
+            goal = state.get("goal")
+            self.goal = None if goal is None else Goal(**goal)
+            reported = state.get("reported")
+            self._reported = None if reported is None else int(reported)
+        except (AttributeError, TypeError, ValueError):  # MessageError is a ValueError
+            self.goal, self._reported = None, None
 
 
-def stage_from_params(values: dict, where: str = "subgoal") -> SubgoalStage:
+def stage_from_params(values: dict, _seed: int = 0, where: str = "subgoal") -> SubgoalStage:
     own, _ = split_params(values, (), where)
     stage_keys = {"map_pairing", "field_near_m"}
     stage = build_params(SubgoalStageParams, {k: v for k, v in own.items() if k in stage_keys}, where)
@@ -179,36 +203,36 @@ def stage_from_params(values: dict, where: str = "subgoal") -> SubgoalStage:
     return SubgoalStage(params, stage)
 
 
-class SubgoalService(Service):
-    name = "subgoal"
-    description = "grid + goal (+ map) -> sub-goal (normalised multi-constraint cost)"
+def replay(stage: SubgoalStage, rec: dict):
+    """Each recorded sub-goal recomputed, in order, from the grid and the map it names and the goal
+    in force when it was recorded (the newest goal recorded before it); the stage keeps its field
+    between grids, so the order is the recording's."""
+    grids, maps = by_stamp(rec.get("grid", [])), by_stamp(rec.get("map", []))
+    goals = rec.get("goal", [])
+    for t, sg in rec.get("subgoal", []):
+        grid, msg = grids.get(sg.source_stamp), maps.get(sg.map_stamp)
+        if grid is None or (sg.map_stamp and msg is None):
+            yield sg, None, f"its grid{' or map' if sg.map_stamp else ''} is not in the recording"
+            continue
+        goal = None
+        for tg, g in goals:
+            if tg > t:
+                break
+            goal = g
+        stage.goal = goal
+        yield sg, stage.compute(grid, msg, sg.stamp)[0], None
 
-    def setup(self) -> None:
-        self.stage = stage_from_params(self.config.params)
-        warmup()  # compile the kernels so that the first real grid meets its budget
-        self.subscribe("goal", Goal, self.stage.add_goal, check_age=False)
-        exact = self.stage.stage.map_pairing == "wait"
-        self.subscribe("grid", Grid, self.on_grid, latest_only=not exact)
-        if self.stage.uses_map:
-            self.subscribe("map", Map, self.on_map, latest_only=not exact)
 
-    def _emit(self, subgoals: list[SubGoal]) -> None:
-        for sg in subgoals:
-            self.publish("subgoal", sg)
-        for event in self.stage.take_events():
-            self.log(logging.WARNING, "goal_unreachable", f"subgoal: goal unreachable: {event.text}")
-            self.publish("event", event)
+SUBGOAL = StageSpec(
+    name="subgoal", description="grid + goal (+ map) -> sub-goal (normalised multi-constraint cost)",
+    inputs=(Input("goal", Goal, "on_goal", check_age=False),
+            Input("map", Map, "on_map", latest_only=lambda stage: not stage.waits_for_maps),
+            Input("grid", Grid, "on_grid", latest_only=lambda stage: not stage.waits_for_maps)),
+    outputs=(SubGoal, Event), build=stage_from_params, replay=replay)
 
-    def on_grid(self, grid: Grid) -> None:
-        self._emit(self.stage.add_grid(grid, self.now_ns()))
 
-    def on_map(self, msg: Map) -> None:
-        self._emit(self.stage.add_map(msg, self.now_ns()))
-
-    def health_extra(self) -> dict:
-        cache = self.stage.cache
-        return {"maps": len(self.stage.maps), "bad_maps": self.stage.bad_maps,
-                "field_recomputes": cache.recomputes if cache else 0}
+class SubgoalService(StageService):
+    spec = SUBGOAL
 
 
 if __name__ == "__main__":

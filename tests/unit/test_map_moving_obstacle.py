@@ -56,21 +56,21 @@ def test_the_box_enters_the_map_and_leaves_it_again(run):
     first = strip_codes(maps[0])
     # the robot has mapped the corridor free (the margins of the walls' ends aside)
     assert not (first == OCCUPIED).any() and (first == FREE).sum() > 0.8 * first.size
-    occupied = [m.scan_stamp for m in maps if (strip_codes(m) == OCCUPIED).any()]
+    occupied = [m.source_stamp for m in maps if (strip_codes(m) == OCCUPIED).any()]
     assert occupied, "the crossing box never showed in the map"
     last = max(occupied)
-    after = [m for m in maps if m.scan_stamp > last]
+    after = [m for m in maps if m.source_stamp > last]
     assert after and (strip_codes(after[0]) != OCCUPIED).all()
 
 
 def test_the_robot_drives_through_where_the_box_was(run):
     assert run.summary["reached"] and run.summary["collisions"] == 0
     maps = run.outputs["map"]
-    last_seen = max(m.scan_stamp for m in maps if (strip_codes(m) == OCCUPIED).any())
+    last_seen = max(m.source_stamp for m in maps if (strip_codes(m) == OCCUPIED).any())
     inside = [s for s in run.states if STRIP_X[0] <= s.x <= STRIP_X[1] and abs(s.y) <= STRIP_Y]
     assert inside and min(s.stamp for s in inside) > last_seen
     # when the robot passes, the map has nothing left of the box on its way
-    passing = max((m for m in maps if m.scan_stamp <= inside[0].stamp), key=lambda m: m.scan_stamp)
+    passing = max((m for m in maps if m.source_stamp <= inside[0].stamp), key=lambda m: m.source_stamp)
     codes = strip_codes(passing)
     assert not (codes == OCCUPIED).any() and (codes == FREE).sum() > 0.5 * codes.size
     assert EXPANDED in codes  # the corridor walls' margin is still there

@@ -105,20 +105,23 @@ def test_recover_refuses_non_mcap_and_same_file(tmp_path):
         recover(src, src)
 
 
-def test_scan_stops_at_a_damaged_chunk(tmp_path):
+def test_scan_steps_over_a_damaged_chunk_and_reads_on(tmp_path):
     src = str(tmp_path / "full.mcap")
     write_clip(src)
     data = bytearray(open(src, "rb").read())
     chunks = chunk_contents(src)
-    end_of_second = chunks[1][0]
-    data[end_of_second + 200] ^= 0xFF  # inside the third chunk's compressed data (or its index)
+    start_of_third, end_of_third = chunks[1][0], chunks[2][0]
+    data[(start_of_third + end_of_third) // 2] ^= 0xFF  # inside the third chunk
     bad = str(tmp_path / "bad.mcap")
     open(bad, "wb").write(bytes(data))
     report = ScanReport(bad)
-    n = sum(1 for _ in scan_records(bad, report))
-    assert n > 0
-    assert not report.complete and "damaged" in report.stop_reason
-    assert report.good_bytes <= end_of_second + 200
+    times = [r.log_time for r in scan_records(bad, report) if hasattr(r, "log_time") and hasattr(r, "channel_id")]
+    assert report.complete and report.damaged and report.damaged_chunks == 1
+    later = [t for _end, ts in chunks[3:] for t in ts]
+    assert later and set(later) <= set(times)  # every message after the damage is read
+    total = sum(len(ts) for _end, ts in chunks)
+    assert total - len(chunks[2][1]) <= len(times) <= total
+    assert "damaged chunk" in report.damage_text()
 
 
 # ---------------------------------------------------------------------------------------- replay
@@ -207,3 +210,20 @@ def test_replay_hands_stage_mode_to_its_module(monkeypatch):
     monkeypatch.setattr(antnav.tools, "stage_replay", fake, raising=False)
     assert replay_mod.main(["clip.mcap", "--stage", "perception"]) == 7
     assert calls == [["clip.mcap", "--stage", "perception"]]
+
+
+def test_restamping_shifts_every_stamp_field_by_one_offset():
+    from antnav.messages import CmdVel, decode_any
+    from antnav.tools.replay import restamping
+
+    raw = []
+    publish = restamping(lambda k, p: raw.append(p), now_ns=lambda: 5_000_000_000)
+    publish("antnav/r/cmd_vel", CmdVel(stamp=1_000, source_stamp=900, scan_stamp=0, v=0.1, omega=0.0).encode())
+    publish("antnav/r/cmd_vel", CmdVel(stamp=2_000, source_stamp=1_900, scan_stamp=1_500, v=0.1, omega=0.0).encode())
+    publish("antnav/r/junk", b"not msgpack")  # goes out as it is
+    assert raw[2] == b"not msgpack"
+    first, second = (decode_any(p) for p in raw[:2])
+    shift = 5_000_000_000 - 1_000  # the first message goes out stamped now
+    assert (first.stamp, first.source_stamp, first.scan_stamp) == (1_000 + shift, 900 + shift, 0)  # 0 stays "none"
+    assert (second.stamp, second.source_stamp, second.scan_stamp) == (2_000 + shift, 1_900 + shift, 1_500 + shift)
+    assert second.v == 0.1

@@ -1,4 +1,4 @@
-"""The argument of docs/mapping.md ("Why the robot reaches the goal"), step by step and end to end.
+"""The argument of docs/mapper.md ("Why the robot reaches the goal"), step by step and end to end.
 
 With ``distance: map`` the least ds over the candidates is the field's distance at the robot
 (lemma 1), and a first move along a shortest sub-path to the sub-goal lowers the field's distance
@@ -16,7 +16,8 @@ from antnav.services.common.field import field_on_map
 from antnav.services.common.grid import FREE, OCCUPIED, UNKNOWN, LocalGrid, path_length
 from antnav.services.planner.astar import astar
 from antnav.services.planner.registry import make_planner
-from antnav.services.subgoal import GoalUnreachable, NoSubgoal, SubgoalParams, reachable, select_subgoal
+from antnav.services.common.reach import reachable
+from antnav.services.subgoal import GoalUnreachable, NoSubgoal, SubgoalParams, select_subgoal
 
 
 def random_world(rng: np.random.Generator, size: int = 26) -> np.ndarray:

@@ -1,5 +1,7 @@
 # The simulated stack of `antnav sim` (default scenario, real time) as a plain launch profile:
-#   antnav launch deploy/sim-default.yaml        (then: antnav status --robot sim)
+#   antnav launch sim        (then, from another terminal: antnav status --robot sim)
+# Everything on loopback; the simulator publishes its scenario's goal (publish_goal: false, to give
+# goals with `antnav goal X Y` instead).
 # Swap the planner by editing services.planner.params.planner (improved_aco, aco, astar, apf, bfo).
 robot: sim
 zenoh:
@@ -23,6 +25,7 @@ services:
       - motor
       - odometry
       - perception
+      - mapper
       - subgoal
       - planner
       - recorder
@@ -59,6 +62,14 @@ services:
       resolution: 0.1
       safety_distance: 0.2
       pairing: latest
+    args: []
+  mapper:
+    host: laptop
+    params:
+      resolution: 0.1
+      robot_radius: 0.203
+      safety_distance: 0.2
+      publish_period_s: 0.5
     args: []
   subgoal:
     host: laptop
