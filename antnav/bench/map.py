@@ -6,7 +6,9 @@ in a 20 m square, beams ray-cast to 8 m), the map the mapper publishes (``codes(
 included), and the goal-distance field on a 400 x 400 map (``field_on_map``: a 40 m square of
 320 boxes with the 0.4 m margin, the goal and the robot at random free cells, the whole window
 in the field's region). Warmed up, pinned to one core where the platform allows, p50 / p99 / max
-per stage against the targets (update p50 <= 1 ms, field p50 <= 5 ms).
+per stage against the targets (update p50 <= 1 ms, field p50 <= 5 ms), in wall time and in the
+thread's CPU time (``time.thread_time_ns``): on a shared machine the wall time grows with the
+load, the CPU time is what the work costs one core.
 
 ``--movingai``: the acceptance table of docs/mapper.md instead (``antnav.gridworld.movingai``):
 every Moving AI map of ``--data`` with antnav's ``map`` and ``euclidean`` sub-goal and the
@@ -42,9 +44,18 @@ FIELD_BOXES = 120
 WARMUP = 10
 
 
-def _stats(ns: list[int]) -> dict:
+def _stats(ns: list[int], cpu_ns: list[int]) -> dict:
     v = np.asarray(ns, dtype=np.float64) / 1e6
-    return {"p50_ms": float(np.percentile(v, 50)), "p99_ms": float(np.percentile(v, 99)), "max_ms": float(v.max())}
+    c = np.asarray(cpu_ns, dtype=np.float64) / 1e6
+    return {"p50_ms": float(np.percentile(v, 50)), "p99_ms": float(np.percentile(v, 99)), "max_ms": float(v.max()),
+            "cpu_p50_ms": float(np.percentile(c, 50)), "cpu_p99_ms": float(np.percentile(c, 99))}
+
+
+def _timed(call):
+    """(wall ns, thread CPU ns, result) of one call."""
+    c0, t0 = time.thread_time_ns(), time.perf_counter_ns()
+    out = call()
+    return time.perf_counter_ns() - t0, time.thread_time_ns() - c0, out
 
 
 def field_map(rng: np.random.Generator, params: MapperParams) -> np.ndarray:
@@ -60,60 +71,65 @@ def field_map(rng: np.random.Generator, params: MapperParams) -> np.ndarray:
 
 
 def run(scans: int = 500, fields: int = 100, seed: int = 0, pin: bool = True) -> dict:
-    cpu = _pin_one_core() if pin else None
+    pinned = _pin_one_core() if pin else None
     params = MapperParams(resolution=RESOLUTION, size_cells=WINDOW)
     mapper_warmup()
     field_warmup()
     samples = make_cycles(WARMUP + scans, seed)
     memory = OccupancyMemory(params, (0.0, 0.0))
     increment = 2 * math.pi / N_BEAMS
-    update_ns, codes_ns = [], []
+    times: dict[str, tuple[list, list]] = {k: ([], []) for k in ("update", "codes", "field")}
+
+    def keep(stage, wall, cpu):
+        times[stage][0].append(wall)
+        times[stage][1].append(cpu)
+
     for i, (ranges, pose, _goal) in enumerate(samples):
-        t0 = time.perf_counter_ns()
-        memory.integrate_scan(ranges, -math.pi, increment, RANGE_MIN, RANGE_MAX, pose)
-        t1 = time.perf_counter_ns()
+        wall, cpu, _ = _timed(lambda: memory.integrate_scan(ranges, -math.pi, increment, RANGE_MIN, RANGE_MAX, pose))
         if i >= WARMUP:
-            update_ns.append(t1 - t0)
+            keep("update", wall, cpu)
         if i >= WARMUP and i % 5 == 0:
-            t1 = time.perf_counter_ns()
-            memory.codes()
-            codes_ns.append(time.perf_counter_ns() - t1)
+            keep("codes", *_timed(memory.codes)[:2])
     known = memory.known_box()
 
     rng = np.random.default_rng(seed)
     blocked = blocked_cells(field_map(rng, params))
     free = np.argwhere(~blocked)
-    field_ns, reached = [], 0
+    reached = 0
     for i in range(WARMUP + fields):
         (gr, gc), (rr, rc) = free[rng.integers(len(free), size=2)]
         goal = (gc * RESOLUTION, gr * RESOLUTION)
-        t0 = time.perf_counter_ns()
-        field = field_on_map(blocked, 0.0, 0.0, RESOLUTION, goal, keep=(rr - 10, rr + 11, rc - 10, rc + 11))
-        t1 = time.perf_counter_ns()
+        wall, cpu, field = _timed(lambda: field_on_map(blocked, 0.0, 0.0, RESOLUTION, goal,
+                                                       keep=(rr - 10, rr + 11, rc - 10, rc + 11)))
         if i >= WARMUP:
-            field_ns.append(t1 - t0)
+            keep("field", wall, cpu)
             reached += bool(np.isfinite(field.dist[rr - field.row0, rc - field.col0]))
-    stages = {"update": _stats(update_ns), "codes": _stats(codes_ns), "field": _stats(field_ns)}
-    targets = {k: {"p50_ms": t, "met": stages[k]["p50_ms"] <= t} for k, t in TARGETS_MS.items()}
+    stages = {k: _stats(*v) for k, v in times.items()}
+    targets = {k: {"p50_ms": t, "met": stages[k]["p50_ms"] <= t, "cpu_met": stages[k]["cpu_p50_ms"] <= t}
+               for k, t in TARGETS_MS.items()}
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     return {"window": WINDOW, "resolution_m": RESOLUTION, "beams": N_BEAMS, "range_max_m": RANGE_MAX,
-            "scans": scans, "fields": fields, "seed": seed, "cpu": cpu, "stages": stages, "targets": targets,
+            "scans": scans, "fields": fields, "seed": seed, "cpu": pinned, "stages": stages, "targets": targets,
             "known_cells": None if known is None else [known[1] - known[0], known[3] - known[2]],
             "field_region_cells": [int(field.dist.shape[0]), int(field.dist.shape[1])],
-            "robots_with_a_way": reached}
+            "robots_with_a_way": reached, "load_average_1min": load}
 
 
 def _report(r: dict) -> str:
     lines = [f"map benchmark: {r['window']}x{r['window']} window at {r['resolution_m']} m, {r['beams']}-beam scans "
              f"to {r['range_max_m']} m, {r['scans']} scans, {r['fields']} fields, seed {r['seed']}, "
              f"cpu {r['cpu'] if r['cpu'] is not None else 'not pinned'}",
-             f"{'stage':<34}{'p50 ms':>10}{'p99 ms':>10}{'max ms':>10}"]
+             f"load average {r['load_average_1min']:.2f}" if r.get("load_average_1min") is not None else "",
+             f"{'stage':<34}{'p50 ms':>10}{'p99 ms':>10}{'max ms':>10}{'cpu p50':>10}{'cpu p99':>10}"]
     names = {"update": "memory update (one scan)", "codes": "map with margin (codes)",
              "field": f"goal-distance field ({r['field_region_cells'][0]}x{r['field_region_cells'][1]})"}
     for key, label in names.items():
         st = r["stages"][key]
-        lines.append(f"{label:<34}{st['p50_ms']:>10.3f}{st['p99_ms']:>10.3f}{st['max_ms']:>10.3f}")
+        lines.append(f"{label:<34}{st['p50_ms']:>10.3f}{st['p99_ms']:>10.3f}{st['max_ms']:>10.3f}"
+                     f"{st['cpu_p50_ms']:>10.3f}{st['cpu_p99_ms']:>10.3f}")
     for key, t in r["targets"].items():
-        lines.append(f"target {key} p50 <= {t['p50_ms']} ms: {'met' if t['met'] else 'not met'}")
+        lines.append(f"target {key} p50 <= {t['p50_ms']} ms: wall {'met' if t['met'] else 'not met'}, "
+                     f"cpu {'met' if t['cpu_met'] else 'not met'}")
     return "\n".join(lines)
 
 

@@ -1,6 +1,7 @@
 """The whole stack as separate processes over Zenoh on 127.0.0.1: `antnav sim` end to end."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -8,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from antnav.services.sim.scenario import list_scenarios
+from antnav.services.sim.scenario import list_scenarios, load_scenario
 from antnav.stack.inprocess import run_inprocess
 from antnav.stack.summary import read_run
 from antnav.tools.stage_replay import TIMING_FIELDS, first_difference, run_stage
@@ -44,6 +45,23 @@ def test_every_shipped_scenario_reaches_its_goal_in_lockstep(lockstep_runs, name
     assert s["collisions"] == 0
     assert code == 0
     assert s["cycles"] > 10 and s["path_length_m"] > 1.0
+
+
+TRAPS = ["u_trap", "dead_end", "maze", "rooms"]
+
+
+@pytest.mark.parametrize("name", TRAPS)
+def test_the_trap_scenarios_catch_the_papers_distance(lockstep_runs, name):
+    """The defaults (`distance: map`) reach each trap's goal through the process stack (above); the
+    paper's `distance: euclidean` (in process: the same stages, tested equal in lockstep below) has
+    not reached it 10 s of simulated time after the defaults did: it circles where the trap holds it."""
+    _code, by_map = lockstep_runs[name]
+    assert by_map["reached"] and by_map["collisions"] == 0
+    scn = load_scenario(name)
+    stack = {k: dict(v) for k, v in scn.stack.items()}
+    stack.setdefault("subgoal", {})["distance"] = "euclidean"
+    paper = run_inprocess(dataclasses.replace(scn, stack=stack, time_limit_s=by_map["sim_time_s"] + 10.0)).summary
+    assert not paper["reached"] and paper["reason"] == "time_limit" and paper["collisions"] == 0, paper
 
 
 def test_summary_has_the_documented_fields(lockstep_runs):

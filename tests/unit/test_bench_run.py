@@ -119,6 +119,16 @@ def test_compare_runs_two_settings_on_the_same_runs(tmp_path, shared_data):
     assert "| astar | subgoal.beta=1.8 |" in text and "| astar | subgoal.beta=0,episode.max_steps=40 |" in text
 
 
+def test_the_subgoal_distance_and_the_freespace_reference_run_like_any_setting_and_planner(tmp_path, shared_data):
+    map_path, scen = _room(shared_data)
+    assert run.main(["--movingai", map_path, scen, "--rows", "40", "--planners", "astar", "freespace",
+                     "--set", "subgoal.distance=euclidean", "--out", str(tmp_path)]) in (0, 1)
+    runs = _doc(tmp_path)["runs"]
+    assert {r["planner"] for r in runs} == {"astar", "freespace"}
+    assert all(r["settings"] == {"subgoal.distance": "euclidean"} for r in runs)
+    assert all(r["reached"] for r in runs if r["planner"] == "freespace")  # the reference needs no sub-goal
+
+
 @pytest.mark.parametrize("args,message", [
     (["--planners", "nosuch"], "unknown planner 'nosuch'"),
     (["--set", "subgoal.nosuch=1"], "subgoal: unknown parameter(s) nosuch"),

@@ -70,6 +70,7 @@ def test_properties_of_the_numbers(outputs):
     optimum = _doc(outputs)["table3"]["A* (not in the paper)"]["full_map_optimum_m"]
     assert optimum == pytest.approx(58.97, abs=0.01)
     for r in results["runs"]:
+        assert r["settings"]["subgoal.distance"] == "euclidean"  # the paper's ds, not antnav's default
         assert r["optimal_length_m"] == optimum
         if r["reached"]:
             assert r["path_length_m"] >= optimum - 1e-6
