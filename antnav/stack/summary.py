@@ -9,7 +9,7 @@ from antnav.services.runtime.mcapfile import ReadStats, iter_decoded
 def read_run(path: str, robot: str, stats: ReadStats | None = None) -> dict:
     """Messages of interest from a recording (every part of a split one), decoded with the type
     each topic carries, with their log times (ns); what does not decode is counted in `stats`."""
-    wanted = {"scan", "cmd_vel", "sim/state", "sim/wheel_cmd", "event", "path", "subgoal", "grid"}
+    wanted = {"scan", "cmd_vel", "sim/state", "sim/wheel_cmd", "event", "path", "subgoal", "grid", "map"}
     out: dict[str, list] = {t: [] for t in wanted}
     for topic, log_time, msg in iter_decoded(path, robot, wanted, stats):
         out[topic].append((log_time, msg))
