@@ -1,6 +1,6 @@
 """`antnav sim`: the whole stack in simulation, every stage its own process over Zenoh on 127.0.0.1.
 
-Starts the simulator and every service (lidar, odometry, perception, subgoal, planner, motor,
+Starts the simulator and every service (lidar, odometry, perception, mapper, subgoal, planner, motor,
 recorder) with the launcher, waits until the goal is reached, a collision, or the time limit,
 stops everything, and prints a summary (with --json, one JSON object). The exit code is 0 only
 if the goal was reached without collision. When the sub-goal stage finds the goal unreachable on
