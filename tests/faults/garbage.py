@@ -20,7 +20,7 @@ from antnav.services.runtime.mcapfile import expected_type
 from .test_decoder_fuzz import inputs
 
 # every data topic of the simulated stack
-TOPICS = ("scan", "odom", "wheel_ticks", "grid", "goal", "subgoal", "path", "cmd_vel", "event",
+TOPICS = ("scan", "odom", "wheel_ticks", "grid", "map", "goal", "subgoal", "path", "cmd_vel", "event",
           "sim/scan", "sim/wheel_ticks", "sim/wheel_cmd", "sim/state")
 MAX_BYTES = 16 * 1024  # bigger payloads are the decoder's size limit, tested in test_decoder_fuzz
 

@@ -13,7 +13,7 @@ from antnav.stack.sim import Stack, connect
 from antnav.services.sim.scenario import load_scenario
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-SERVICES = ("lidar", "motor", "odometry", "perception", "subgoal", "planner", "sim", "recorder")
+SERVICES = ("lidar", "motor", "odometry", "perception", "mapper", "subgoal", "planner", "sim", "recorder")
 
 
 class Watch:

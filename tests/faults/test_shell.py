@@ -27,6 +27,7 @@ SERVICES = {
     "motor": ("antnav.services.motor.service", "MotorService", {"backend": "sim"}),
     "odometry": ("antnav.services.odometry.service", "OdometryService", {}),
     "perception": ("antnav.services.perception.service", "PerceptionService", {"max_range": 1.25}),
+    "mapper": ("antnav.services.mapper.service", "MapperService", {"size_cells": 100}),
     "subgoal": ("antnav.services.subgoal.service", "SubgoalService", {}),
     "planner": ("antnav.services.planner.service", "PlannerService", {"planner": "astar"}),
     "sim": ("antnav.services.sim.service", "SimService", {"scenario": "default"}),
