@@ -211,7 +211,8 @@ class Service:
         self._enqueue(("call", "", fn))
 
     def now_ns(self) -> int:
-        """Now: the wall clock, or with --clock stamps the newest input stamp seen."""
+        """Now: the wall clock, or with --clock stamps the newest stamp seen on an input whose age
+        is checked (the data flow; not goals, which an operator's host may stamp on its own clock)."""
         if self.config.clock == "stamps":
             return self._newest_stamp
         return self._wall()
@@ -288,7 +289,7 @@ class Service:
     def params_report(self) -> dict:
         """The effective parameters: the profile block merged with the --param flags, as this
         process runs with them, with the seed and clock (what a stage replay needs)."""
-        return {"service": self.name, "params": _plain(self.config.params), "seed": self.config.seed,
+        return {"service": self.name, "params": plain_value(self.config.params), "seed": self.config.seed,
                 "clock": self.config.clock, "max_age_s": self.config.max_age_s, "pid": os.getpid(),
                 "profile": self.config.profile or ""}
 
@@ -363,7 +364,7 @@ class Service:
             try:
                 msg = decode(payload)
                 stamp = msg.stamp
-                if stamp > self._newest_stamp:
+                if check_age and stamp > self._newest_stamp:  # (a goal from elsewhere may be on another clock)
                     self._newest_stamp = stamp
                 return msg
             except Exception as exc:  # MessageError, or anything else a decoder lets through
@@ -629,11 +630,13 @@ def params_event(report: dict, stamp: int, source: str) -> Event:
                  text=f"parameters of {report.get('service', source)}", data=data)
 
 
-def _plain(value):
+def plain_value(value):
+    """A parameter value as JSON can hold it: mappings with string keys, lists, numbers, strings,
+    booleans and None as they are, anything else as its ``str``."""
     if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
+        return {str(k): plain_value(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
+        return [plain_value(v) for v in value]
     if isinstance(value, (int, float, str, bool)) or value is None:
         return value
     return str(value)
