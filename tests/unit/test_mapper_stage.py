@@ -178,3 +178,17 @@ def test_the_subgoal_service_publishes_the_event_in_memory():
     svc.drain()
     assert [s.status for s in subgoals] == ["unreachable"]
     assert [(e.kind, e.source) for e in events] == [("goal_unreachable", "subgoal")]
+
+
+def test_a_restarted_subgoal_goes_on_with_the_goal_in_force():
+    import json
+
+    stage = subgoal_stage({})
+    stage.on_goal(GOAL, 0)
+    again = subgoal_stage({})
+    again.restore(json.loads(json.dumps(stage.snapshot())))
+    assert again.goal == GOAL
+    assert [m.status for m in again.on_grid(grid_at(100), 100)] == ["ok"]
+    empty = subgoal_stage({})
+    empty.restore({"goal": {"x": "not a number"}})  # a damaged checkpoint: no goal, no crash
+    assert empty.goal is None
