@@ -28,7 +28,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "foxglove": ("antnav.foxglove.service", "main", "serve the robot live to the Foxglove viewer (WebSocket)"),
     "export": ("antnav.foxglove.export", "main", "convert a recording for a viewer: export foxglove IN OUT"),
     "bench": ("antnav.cli", "bench_main",
-              "benchmarks: run (every planner on every map), report, cycle, transport, codec, sim, link, foxglove"),
+              "benchmarks: run (every planner on every map), report, cycle, transport, codec, sim, link, foxglove, map"),
 }
 
 BENCHES: dict[str, tuple[str, str]] = {
@@ -40,6 +40,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     "sim": ("antnav.bench.sim", "ray-cast time and lockstep world steps per second"),
     "link": ("antnav.bench.link", "robot and laptop in two network namespaces over TLS: start-up, status, cut link"),
     "foxglove": ("antnav.bench.foxglove", "scan-to-command p50 of a real-time sim with and without the live bridge"),
+    "map": ("antnav.bench.map", "memory update and goal-distance field p50/p99; --movingai: the reach table"),
 }
 
 

@@ -23,6 +23,9 @@ services:
   perception:
     host: robot
     params: {resolution: 0.1, robot_radius: 0.203, safety_distance: 0.2, max_range: 1.2}
+  mapper:
+    host: robot
+    params: {resolution: 0.1, robot_radius: 0.203, safety_distance: 0.2, max_range: 1.2, publish_period_s: 0.5}
   subgoal: {host: robot}
   planner:
     host: robot

@@ -36,6 +36,9 @@ services:
   perception:
     host: laptop
     params: {resolution: 0.1, robot_radius: 0.203, safety_distance: 0.2, max_range: 1.2, n_sectors: 36}
+  mapper:
+    host: laptop
+    params: {resolution: 0.1, robot_radius: 0.203, safety_distance: 0.2, max_range: 1.2, publish_period_s: 0.5}
   subgoal:
     host: laptop
     params: {alpha: 4.0, beta: 1.8, omega: 1.0}

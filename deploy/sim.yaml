@@ -25,6 +25,7 @@ services:
       - motor
       - odometry
       - perception
+      - mapper
       - subgoal
       - planner
       - recorder
@@ -61,6 +62,14 @@ services:
       resolution: 0.1
       safety_distance: 0.2
       pairing: latest
+    args: []
+  mapper:
+    host: laptop
+    params:
+      resolution: 0.1
+      robot_radius: 0.203
+      safety_distance: 0.2
+      publish_period_s: 0.5
     args: []
   subgoal:
     host: laptop

@@ -1,7 +1,7 @@
 """antnav's message contract: versioned msgpack messages (msgspec structs), their JSON Schemas and key expressions."""
 from .codec import MAX_PAYLOAD_BYTES, Message, MessageError, _refused, peek_type
 from .keys import alive_key, param_key, robot_wildcard, split_key, status_key, topic_key
-from .types import (ALL_TYPES, BY_NAME, BY_TOPIC, CmdVel, Event, Goal, Grid, Health, Odometry, Path, Scan, SimState,
+from .types import (ALL_TYPES, BY_NAME, BY_TOPIC, CmdVel, Event, Goal, Grid, Health, Map, Odometry, Path, Scan, SimState,
                     SubGoal, WheelCmd, WheelTicks)
 
 
@@ -15,6 +15,6 @@ def decode_any(payload: bytes, max_bytes: int = MAX_PAYLOAD_BYTES):
 
 
 __all__ = ["ALL_TYPES", "BY_NAME", "BY_TOPIC", "CmdVel", "Event", "Goal", "Grid", "Health", "MAX_PAYLOAD_BYTES",
-           "Message", "MessageError", "Odometry", "Path", "Scan", "SimState", "SubGoal", "WheelCmd", "WheelTicks",
+           "Map", "Message", "MessageError", "Odometry", "Path", "Scan", "SimState", "SubGoal", "WheelCmd", "WheelTicks",
            "alive_key", "decode_any", "param_key", "peek_type", "robot_wildcard", "split_key", "status_key",
            "topic_key"]

@@ -1,7 +1,7 @@
 """antnav's wire codec on msgspec (DESIGN.md, "Messages"; docs/conventions.md, "Message types in code").
 
 Message types are frozen `msgspec.Struct`s under `Message`, their fields declared with `Int`, `Float`, `Str`,
-`Bool`, `Map` and `Array` (type, doc and constraints at once): one declaration drives `encode`, `decode`
+`Bool`, `Table` and `Array` (type, doc and constraints at once): one declaration drives `encode`, `decode`
 (whose every refusal is one `MessageError`) and `json_schema` (STYLE.md 5)."""
 import functools
 import math
@@ -41,7 +41,7 @@ class _Float:
         return value
 
 
-class _Map:
+class _Table:
     def check(self, where, value):
         for key, item in value.items():  # msgspec has checked the keys (str) and items (scalars)
             if isinstance(item, float) and not math.isfinite(item):
@@ -123,9 +123,9 @@ def Bool(doc: str) -> Any:
     return Annotated[bool, msgspec.Meta(description=doc)]
 
 
-def Map(doc: str) -> Any:
+def Table(doc: str) -> Any:
     """A map of str to scalars (int, float, str, bool or nil), its floats finite."""
-    return Annotated[dict[str, int | float | str | bool | None], msgspec.Meta(description=doc), _Map()]
+    return Annotated[dict[str, int | float | str | bool | None], msgspec.Meta(description=doc), _Table()]
 
 
 def Array(dtype: str, ndim: int, doc: str, inner: int | None = None, finite: bool = True) -> Any:
@@ -159,7 +159,7 @@ class Message(msgspec.Struct, frozen=True, kw_only=True, tag_field="_type", tag=
     TYPE: ClassVar[str]
     TOPIC: ClassVar[str]
     VERSION: ClassVar[int] = 1
-    # (name, "Type.name", check) per field whose annotation holds a `_Float`, `_Map` or `_Array`, in declaration
+    # (name, "Type.name", check) per field whose annotation holds a `_Float`, `_Table` or `_Array`, in declaration
     # order: the checks msgspec cannot make. `check(where, value)` returns the value to keep or raises MessageError.
     _CHECKS: ClassVar[tuple] = ()
     # A type's next version sets VERSION and redeclares this field with that default.
@@ -170,7 +170,7 @@ class Message(msgspec.Struct, frozen=True, kw_only=True, tag_field="_type", tag=
         cls.TYPE = cls.__name__  # what tag=True writes (the struct config is not set up yet here)
         hints = typing.get_type_hints(cls, include_extras=True)
         cls._CHECKS = tuple((name, f"{cls.TYPE}.{name}", meta.check) for name, hint in hints.items()
-                            for meta in getattr(hint, "__metadata__", ()) if isinstance(meta, (_Float, _Map, _Array)))
+                            for meta in getattr(hint, "__metadata__", ()) if isinstance(meta, (_Float, _Table, _Array)))
 
     def __post_init__(self):
         # also after decoding: msgspec wraps a MessageError in its ValidationError, `_error` unwraps it

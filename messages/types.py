@@ -7,7 +7,7 @@ replay can pair each output with the inputs it came from.
 """
 from typing import ClassVar
 
-from .codec import Array, Bool, Float, Int, Map, Message, Str, empty
+from .codec import Array, Bool, Float, Int, Message, Str, Table, empty
 
 STAMP = "time in ns from the producer's clock"
 
@@ -98,6 +98,7 @@ class SubGoal(Message):
     goal_y: Float("goal in force, m") = 0.0
     candidates: Array("<f4", 2, "candidate terms, 9 columns", inner=9) = empty("<f4", 0, 9)
     reason: Str("why status is not ok") = ""
+    map_stamp: Int("stamp of the Map whose goal-distance field gave ds (0: none, Euclidean ds)", ge=0) = 0
 
 
 class Path(Message):
@@ -135,7 +136,7 @@ class Event(Message):
     kind: Str("machine-readable kind, e.g. collision, deadline_stop, goal_reached")
     severity: Str("info, warning or error")
     text: Str("human-readable detail") = ""
-    data: Map("scalar details") = {}
+    data: Table("scalar details") = {}
 
 
 class Health(Message):
@@ -146,14 +147,14 @@ class Health(Message):
     robot: Str("robot name")
     pid: Int("OS process id", ge=0)
     uptime_s: Float("s since start", ge=0.0)
-    msgs_in: Map("messages received per topic")
-    msgs_out: Map("messages published per topic")
+    msgs_in: Table("messages received per topic")
+    msgs_out: Table("messages published per topic")
     decode_errors: Int("payloads refused by the decoder", ge=0)
     stale_drops: Int("inputs refused as too old", ge=0)
     last_proc_ms: Float("processing time of the last input, ms", ge=0.0)
     max_proc_ms: Float("longest processing time so far, ms", ge=0.0) = 0.0
     state: Str("ok, degraded, error") = "ok"
-    extra: Map("service-specific counters") = {}
+    extra: Table("service-specific counters") = {}
 
 
 class WheelCmd(Message):
@@ -181,8 +182,31 @@ class SimState(Message):
     step: Int("world step counter", ge=0) = 0
 
 
+class Map(Message):
+    """The mapper's memory: an occupancy map in the odometry frame, the square window of `size` x `size`
+    cells that follows the robot. Codes as in Grid: 0 free, 1 occupied, 2 expanded (within the robot's
+    margin of an occupied cell, unknown cells included), 3 unknown. Window cell (r, c) is centred at
+    (origin_x + c * resolution, origin_y + r * resolution); `cells` holds the window's rows row0.. and
+    columns col0.., the part that is known; every other window cell is unknown."""
+    TOPIC: ClassVar[str] = "map"
+    stamp: Int(STAMP, ge=0)
+    source_stamp: Int("stamp of the last Scan integrated", ge=0)
+    odom_stamp: Int("stamp of the Odometry that Scan was paired with", ge=0)
+    resolution: Float("m per cell", ge=1e-6)
+    origin_x: Float("world x of the centre of window cell (0, 0), m")
+    origin_y: Float("world y of the centre of window cell (0, 0), m")
+    size: Int("side of the window, cells", ge=1)
+    row0: Int("window row of cells[0, 0]", ge=0)
+    col0: Int("window column of cells[0, 0]", ge=0)
+    cells: Array("|i1", 2, "cell codes of the known part of the window")
+    x: Float("robot pose x of the last Scan, m")
+    y: Float("robot pose y of the last Scan, m")
+    yaw: Float("robot pose yaw of the last Scan, rad")
+    scans: Int("scans integrated since the mapper started", ge=0)
+
+
 ALL_TYPES: tuple[type[Message], ...] = (
-    Scan, WheelTicks, Odometry, Grid, Goal, SubGoal, Path, CmdVel, Event, Health, WheelCmd, SimState,
+    Scan, WheelTicks, Odometry, Grid, Goal, SubGoal, Path, CmdVel, Event, Health, WheelCmd, SimState, Map,
 )
 BY_NAME: dict[str, type[Message]] = {t.TYPE: t for t in ALL_TYPES}
 BY_TOPIC: dict[str, type[Message]] = {t.TOPIC: t for t in ALL_TYPES}

@@ -372,6 +372,9 @@ def build_tasks(args) -> tuple[list[Task], dict, list[str]]:
             pairs = [(p, v) for p, v in pairs if v.label in args.variant]
         if args.planners:
             pairs = [(p, v) for p, v in pairs if p in args.planners]
+        # a --set of the run replaces the preset's own setting of the same parameter
+        keys = {s.key for s in common}
+        pairs = [(p, Variant(v.label, tuple(s for s in v.settings if s.key not in keys))) for p, v in pairs]
     else:
         cases = [scenario_case(name) for name in args.scenarios or []]
         for map_path, scen_path in args.movingai or []:

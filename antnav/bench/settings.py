@@ -36,7 +36,7 @@ import yaml
 
 from antnav.services.planner import registry
 
-SERVICE_STAGES = ("perception", "subgoal", "follower", "motor")  # blocks of a scenario's `stack`
+SERVICE_STAGES = ("perception", "mapper", "subgoal", "follower", "motor")  # blocks of a scenario's `stack`
 SCENARIO_STAGES = ("robot", "lidar")  # the scenario's own parameter mappings
 TOP_STAGE = "scenario"  # a top-level scenario field
 EPISODE_STAGE = "episode"  # the grid-world runner's EpisodeParams

@@ -7,7 +7,7 @@ live bridge and the export both go through `routes_for`, so a viewer sees the sa
 and in a recording.
 
 - Well-known Foxglove schemas (protobuf, built and encoded by foxglove-sdk) where one fits:
-  Scan -> foxglove.LaserScan, Grid -> foxglove.Grid, Odometry -> foxglove.FrameTransforms
+  Scan -> foxglove.LaserScan, Grid and Map -> foxglove.Grid, Odometry -> foxglove.FrameTransforms
   (odom -> base_link, and the fixed base_link -> laser) and foxglove.PoseInFrame, Path / SubGoal /
   Goal -> foxglove.SceneUpdate, Event -> foxglove.Log, SimState -> foxglove.PoseInFrame (ground truth).
 - Every type, in addition, as JSON with a JSON Schema on ``/antnav/{topic}``, so that every field
@@ -128,16 +128,27 @@ def occupancy_grid(grid) -> bytes:
     """A message with int8 code `cells[row, col]` (col along +x, row along +y, cell (r, c) centred at
     origin + (c, r) * resolution) -> foxglove.Grid in the odom frame. Foxglove's grid starts at the
     corner of cell (0, 0) and is row-major with rows along +y, as antnav's."""
-    cells = np.ascontiguousarray(grid.cells, dtype=np.int8)
+    return _grid_message(grid.stamp, grid.cells, float(grid.resolution), grid.origin_x, grid.origin_y)
+
+
+def map_grid(msg) -> bytes:
+    """Map (the mapper's memory) -> foxglove.Grid in the odom frame: its known part, `cells`, which
+    starts at window cell (row0, col0), centred at origin + (col0, row0) * resolution; the rest of the
+    window is unknown and not sent."""
+    res = float(msg.resolution)
+    return _grid_message(msg.stamp, msg.cells, res, msg.origin_x + msg.col0 * res, msg.origin_y + msg.row0 * res)
+
+
+def _grid_message(stamp: int, cells, res: float, origin_x: float, origin_y: float) -> bytes:
+    cells = np.ascontiguousarray(cells, dtype=np.int8)
     rows, cols = cells.shape
-    res = float(grid.resolution)
     packed = np.empty((rows, cols, GRID_CELL_STRIDE), np.uint8)
     codes = cells.view(np.uint8)
     packed[..., 0] = codes
     packed[..., 1:] = _PALETTE[codes]
     return fm.Grid(
-        timestamp=timestamp(grid.stamp), frame_id=ODOM_FRAME,
-        pose=fm.Pose(position=fm.Vector3(x=grid.origin_x - res / 2.0, y=grid.origin_y - res / 2.0, z=0.0),
+        timestamp=timestamp(stamp), frame_id=ODOM_FRAME,
+        pose=fm.Pose(position=fm.Vector3(x=origin_x - res / 2.0, y=origin_y - res / 2.0, z=0.0),
                      orientation=IDENTITY),
         column_count=cols, cell_size=fm.Vector2(x=res, y=res), row_stride=cols * GRID_CELL_STRIDE,
         cell_stride=GRID_CELL_STRIDE, fields=_GRID_FIELDS, data=packed.tobytes(),
@@ -310,6 +321,7 @@ LOG = _well_known(fm.Log)
 ROUTES: dict[str, tuple[Route, ...]] = {
     "Scan": (Route("/{topic}", LASER_SCAN, "protobuf", laser_scan),),
     "Grid": (Route("/{topic}", GRID, "protobuf", occupancy_grid),),
+    "Map": (Route("/{topic}", GRID, "protobuf", map_grid),),
     "Odometry": (Route("/tf", FRAME_TRANSFORMS, "protobuf", transforms),
                  Route("/pose", POSE_IN_FRAME, "protobuf", pose_in_odom)),
     "Path": (Route("/{topic}", SCENE_UPDATE, "protobuf", path_scene),),

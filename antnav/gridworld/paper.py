@@ -1,6 +1,6 @@
 """``antnav paper``: the paper's Tables 2 and 3 and Figs. 3 and 5, as a preset of ``antnav bench run``.
 
-    antnav paper [--out DIR] [--runs 10] [--jobs J] [--mode gridworld|stack] [--json]
+    antnav paper [--out DIR] [--runs 10] [--jobs J] [--mode gridworld|stack] [--distance euclidean|map] [--json]
 
 is ``antnav bench run --preset paper --seeds RUNS --out DIR`` followed by the paper's tables
 printed beside ours. The preset (``preset``):
@@ -12,7 +12,9 @@ printed beside ours. The preset (``preset``):
   ``paper_sim`` scenario).
 * the settings: Table 1's three groups, (alpha, beta, omega, delta, zeta) = (4, 1.8, 1, 1, 0),
   (4, 1.8, 1, 0.7, 0.3), (4, 2, 3, 0.7, 0.3); alpha, beta, omega weigh the sub-goal cost (Eq. 4:
-  ``subgoal.*``), delta and zeta the ants' score (Eq. 14: ``improved_aco.*``).
+  ``subgoal.*``), delta and zeta the ants' score (Eq. 14: ``improved_aco.*``); the sub-goal's ds is
+  the paper's Euclidean one (``subgoal.distance=euclidean``). ``--distance map`` runs the same
+  tables with antnav's default, ds from the map memory's goal-distance field (docs/mapper.md).
 * the runs: the improved ACO with each group (Table 2), and Table 3's other planners
   (conventional ACO, APF, BFO, and A* as a reference) with group 2.
 
@@ -75,7 +77,9 @@ def group_variant(group: str) -> Variant:
     alpha, beta, omega, delta, zeta = GROUPS[group]
     values = (("subgoal", "alpha", alpha), ("subgoal", "beta", beta), ("subgoal", "omega", omega),
               ("improved_aco", "delta", delta), ("improved_aco", "zeta", zeta))
-    return Variant(group, tuple(Setting(st, p, v, f"{st}.{p}={v:g}") for st, p, v in values))
+    settings = tuple(Setting(st, p, v, f"{st}.{p}={v:g}") for st, p, v in values)
+    # the paper's ds; a --set subgoal.distance=... of the run replaces it (antnav paper --distance)
+    return Variant(group, settings + (Setting("subgoal", "distance", "euclidean", "subgoal.distance=euclidean"),))
 
 
 def preset(mode: str = "gridworld") -> tuple[list[Case], list[tuple[str, Variant]]]:
@@ -274,13 +278,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", type=int, default=10, help="runs per configuration, seeds 0..runs-1")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
     ap.add_argument("--mode", choices=("gridworld", "stack", "distributed"), default="gridworld")
+    ap.add_argument("--distance", choices=("euclidean", "map"), default="euclidean",
+                    help="the sub-goal's ds: the paper's euclidean (default) or antnav's map")
     ap.add_argument("--json", action="store_true", help="print the tables and claims as one JSON document")
     args = ap.parse_args(argv)
     if args.runs < 1 or args.jobs < 1:
         print("antnav paper: --runs and --jobs must be >= 1", file=sys.stderr)
         return 2
     bench_argv = ["--preset", "paper", "--seeds", str(args.runs), "--mode", args.mode, "--out", args.out,
-                  "--jobs", str(args.jobs)]
+                  "--jobs", str(args.jobs), "--set", f"subgoal.distance={args.distance}"]
     code, out = execute_plan(bench_parser().parse_args(bench_argv), bench_argv)
     if code not in (0, 1):
         return code

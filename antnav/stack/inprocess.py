@@ -20,14 +20,14 @@ from antnav.services.sim.service import SimCore, SimParams
 from .profile import stack_params
 from antnav.stages import STAGES
 
-RECORDED = ("grid", "subgoal", "path", "cmd_vel")  # the outputs a run keeps
+RECORDED = ("grid", "map", "subgoal", "path", "cmd_vel", "event")  # the outputs a run keeps
 
 
 @dataclass
 class InProcessRun:
     summary: dict
     states: list = field(default_factory=list)  # SimState per cycle, as the sim service publishes them
-    outputs: dict = field(default_factory=dict)  # topic -> list of messages (grid, subgoal, path, cmd_vel)
+    outputs: dict = field(default_factory=dict)  # topic -> list of messages (RECORDED)
     plan_infos: list = field(default_factory=list)  # PlanResult.info of every planner call, in order
 
 

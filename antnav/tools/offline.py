@@ -12,7 +12,9 @@ that caused it. Deterministic: the same recording and options give the same outp
 Parameters: the recorded profile's block of each stage where the recording has one (a fresh
 antnav recording), else the stage's defaults; perception pairs each scan with the first odometry
 at or after its stamp (`pairing: wait`, the deterministic choice) unless `--set
-perception.pairing=...` says otherwise; then the `--set` overrides. The output's metadata holds
+perception.pairing=...` says otherwise, and, where there are maps (the mapper runs, or the
+recording has them), the sub-goal answers each grid with the map of its scan (`map_pairing: wait`)
+unless `--set subgoal.map_pairing=...` says otherwise; then the `--set` overrides. The output's metadata holds
 the profile of the run's stages, so `antnav replay OUT.mcap --stage S` reproduces it.
 """
 from __future__ import annotations
@@ -29,6 +31,10 @@ from antnav.services.runtime.mcapwriter import RecordingWriter, WriterOptions
 from antnav.services.runtime.stage import Pipeline
 from antnav.stages import STAGES
 from antnav.tools.stage_replay import ReplayError, load_recording, stage_config
+
+
+# the deterministic pairing of each stage that pairs inputs, unless --set says otherwise
+DETERMINISTIC = {"perception": "pairing=wait", "subgoal": "map_pairing=wait"}
 
 
 def parse_sets(texts: list[str], stages: list[str]) -> dict[str, list[str]]:
@@ -54,9 +60,14 @@ def run_offline(path: str, stages: list[str], out: str, goal: tuple[float, float
     robot = meta.get("robot") or "replay"
     overrides = parse_sets(sets or [], stages)
     params, seeds = {}, {}
+    maps = "mapper" in stages or bool(rec.get("map"))  # with no map ever, a sub-goal must not wait for one
     for name in stages:
-        explicit = [o for o in overrides[name] if o.split("=", 1)[0] == "pairing"]
-        defaults = ["pairing=wait"] if name == "perception" and not explicit else []
+        if name == "subgoal" and not maps:
+            params[name], seeds[name] = stage_config(meta, name, None, overrides[name])
+            continue
+        key = DETERMINISTIC.get(name, "").split("=", 1)[0]
+        explicit = [o for o in overrides[name] if o.split("=", 1)[0] == key]
+        defaults = [DETERMINISTIC[name]] if name in DETERMINISTIC and not explicit else []
         params[name], seeds[name] = stage_config(meta, name, None, defaults + overrides[name])
     if seed is not None:
         seeds = dict.fromkeys(seeds, seed)

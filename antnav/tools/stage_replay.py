@@ -1,4 +1,4 @@
-"""`antnav replay FILE --stage perception|subgoal|planner [--json]`: re-run one stage on its recorded inputs.
+"""`antnav replay FILE --stage perception|mapper|subgoal|planner [--json]`: re-run one stage on its recorded inputs.
 
 The stage's algorithm runs in this process on the inputs it received in the recording, matched
 through the source stamps each output carries (a Grid names its Scan and Odometry, a SubGoal its
@@ -7,6 +7,11 @@ Grid, a Path its SubGoal), with the parameters the stage's service announced int
 --param KEY=VALUE or --profile FILE. Every output is
 compared with the recorded one, field by field; the command prints matches and mismatches (with
 the first difference) and exits 0 only if every output matched.
+
+How a stage is recomputed is its spec's `replay` (services/*/service.py). A stage that keeps state
+(the mapper's memory, the sub-goal's maps and field) is replayed from the start of the recording
+over all of its inputs in order: the mapper over every recorded scan, each paired with odometry
+by its stamp as the service pairs it.
 """
 from __future__ import annotations
 

@@ -1,6 +1,7 @@
 """The whole stack as separate processes over Zenoh on 127.0.0.1: `antnav sim` end to end."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -8,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from antnav.services.sim.scenario import list_scenarios
+from antnav.services.sim.scenario import list_scenarios, load_scenario
 from antnav.stack.inprocess import run_inprocess
 from antnav.stack.summary import read_run
 from antnav.tools.stage_replay import TIMING_FIELDS, first_difference, run_stage
@@ -46,13 +47,30 @@ def test_every_shipped_scenario_reaches_its_goal_in_lockstep(lockstep_runs, name
     assert s["cycles"] > 10 and s["path_length_m"] > 1.0
 
 
+TRAPS = ["u_trap", "dead_end", "maze", "rooms"]
+
+
+@pytest.mark.parametrize("name", TRAPS)
+def test_the_trap_scenarios_catch_the_papers_distance(lockstep_runs, name):
+    """The defaults (`distance: map`) reach each trap's goal through the process stack (above); the
+    paper's `distance: euclidean` (in process: the same stages, tested equal in lockstep below) has
+    not reached it 10 s of simulated time after the defaults did: it circles where the trap holds it."""
+    _code, by_map = lockstep_runs[name]
+    assert by_map["reached"] and by_map["collisions"] == 0
+    scn = load_scenario(name)
+    stack = {k: dict(v) for k, v in scn.stack.items()}
+    stack.setdefault("subgoal", {})["distance"] = "euclidean"
+    paper = run_inprocess(dataclasses.replace(scn, stack=stack, time_limit_s=by_map["sim_time_s"] + 10.0)).summary
+    assert not paper["reached"] and paper["reason"] == "time_limit" and paper["collisions"] == 0, paper
+
+
 def test_summary_has_the_documented_fields(lockstep_runs):
     _code, s = lockstep_runs["corridor"]
     for key in ("reached", "collisions", "path_length_m", "sim_time_s", "wall_time_s", "scan_to_cmd_ms_p50",
                 "scan_to_cmd_ms_p99", "recording", "cycles", "slowest_service"):
         assert key in s, key
     assert 0 < s["scan_to_cmd_ms_p50"] <= s["scan_to_cmd_ms_p99"]
-    assert s["slowest_service"]["service"] in ("lidar", "motor", "odometry", "perception", "subgoal", "planner")
+    assert s["slowest_service"]["service"] in ("lidar", "motor", "odometry", "perception", "mapper", "subgoal", "planner")
 
 
 @pytest.mark.parametrize("name", ["corridor", "moving"])
@@ -71,13 +89,13 @@ def test_the_same_lockstep_run_twice_gives_identical_algorithm_outputs(lockstep_
                               "--record", str(tmp_path / "again.mcap"))
     assert code == 0
     a, b = read_run(first["recording"], ROBOT), read_run(second["recording"], ROBOT)
-    for topic in ("grid", "subgoal", "path", "cmd_vel"):
+    for topic in ("grid", "map", "subgoal", "path", "cmd_vel"):
         assert len(a[topic]) == len(b[topic]) > 10
         for (_ta, ma), (_tb, mb) in zip(a[topic], b[topic]):
             assert first_difference(ma, mb, TIMING_FIELDS) is None, topic
 
 
-@pytest.mark.parametrize("stage", ["perception", "subgoal", "planner"])
+@pytest.mark.parametrize("stage", ["perception", "mapper", "subgoal", "planner"])
 def test_stage_replay_reports_no_mismatch_on_a_fresh_recording(lockstep_runs, stage):
     _code, s = lockstep_runs["default"]
     report = run_stage(s["recording"], stage)
@@ -87,6 +105,7 @@ def test_stage_replay_reports_no_mismatch_on_a_fresh_recording(lockstep_runs, st
 
 @pytest.mark.parametrize("stage,override", [
     ("perception", "safety_distance=0.35"),
+    ("mapper", "hit=3"),
     ("subgoal", "alpha=0.5"),
     ("planner", "planner_params.gamma=1.0"),
 ])

@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 
-import antnav.messages as messages
 from antnav.foxglove import mapping
 from antnav.foxglove.mapping import ROUTES, routes_for
 from antnav.messages import ALL_TYPES, Scan
@@ -46,11 +45,15 @@ def test_every_type_has_a_json_route_and_only_known_types_have_well_known_ones()
     assert routes_for("NoSuchType") == ()
 
 
-def test_the_map_memory_is_shown_as_a_grid_when_the_message_type_exists():
-    if hasattr(messages, "Map"):
-        assert ROUTES["Map"][0].schema.name == "foxglove.Grid"
-    else:
-        assert "Map" not in ROUTES
+def test_the_map_memory_is_shown_as_a_grid_placed_at_its_known_part(run):
+    assert ROUTES["Map"][0].schema.name == "foxglove.Grid"
+    m = run.outputs["map"][-1]
+    fg = well_known(m, "/map")
+    np.testing.assert_array_equal(grid_codes(fg), m.cells)
+    # the known part starts at window cell (row0, col0): its corner is half a cell from that centre
+    assert math.isclose(fg.pose.position.x, m.origin_x + (m.col0 - 0.5) * m.resolution)
+    assert math.isclose(fg.pose.position.y, m.origin_y + (m.row0 - 0.5) * m.resolution)
+    assert fg.frame_id == "odom" and fg.column_count == m.cells.shape[1]
 
 
 def test_scan_ranges_keep_inf_and_nan_and_the_beam_angles():

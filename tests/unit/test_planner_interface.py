@@ -23,7 +23,7 @@ from antnav.services.planner.registry import (
 )
 
 # The planners antnav ships; the registry may hold more (plug-ins of other installed packages).
-BUILT_IN = ("improved_aco", "aco", "astar", "apf", "bfo")
+BUILT_IN = ("improved_aco", "aco", "astar", "apf", "bfo", "freespace")
 
 
 @pytest.fixture(params=BUILT_IN)
@@ -82,6 +82,10 @@ def test_goal_blocked(planner, code):
     cells = np.zeros((7, 7), dtype=np.int8)
     cells[6, 6] = code
     r = planner.plan(cells, (3, 3), (6, 6), np.random.default_rng(0))
+    if code == UNKNOWN and getattr(planner, "scope", "local") == "map":
+        # a planner on the memory's map assumes unknown cells free, the goal's too (freespace)
+        assert r.status is PlanStatus.OK and tuple(r.cells[-1]) == (6, 6)
+        return
     assert r.status is PlanStatus.GOAL_BLOCKED and r.reason
     assert r.cells.shape == (0, 2)
 
