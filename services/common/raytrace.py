@@ -28,6 +28,17 @@ def nudge_returns(ends: np.ndarray, origin, is_return: np.ndarray, nudge: float)
 
 
 @njit(cache=True)
+def _axis_walk(d, cell, origin):
+    """Along one axis of a segment of extent `d` starting at `origin` in `cell`: the step (+1, -1
+    or 0), the segment parameter t in [0, 1] of the next cell wall, and t per cell."""
+    if d > 0.0:
+        return 1, (cell + 1.0 - origin) / d, 1.0 / d
+    if d < 0.0:
+        return -1, (origin - cell) / -d, -1.0 / d
+    return 0, math.inf, math.inf
+
+
+@njit(cache=True)
 def trace_beams(u0, v0, ue, ve, is_return, n, crossed, hit_rc, touched):
     """Walk every beam from the sensor (u0, v0) to its end (ue[i], ve[i]) in cell coordinates.
 
@@ -57,30 +68,8 @@ def trace_beams(u0, v0, ue, ve, is_return, n, crossed, hit_rc, touched):
         du = ue[i] - u0
         dv = ve[i] - v0
         # Parameter t in [0, 1] along the segment at the next vertical / horizontal cell wall.
-        if du > 0.0:
-            sx = 1
-            t_max_x = (cx + 1.0 - u0) / du
-            t_dx = 1.0 / du
-        elif du < 0.0:
-            sx = -1
-            t_max_x = (u0 - cx) / -du
-            t_dx = -1.0 / du
-        else:
-            sx = 0
-            t_max_x = math.inf
-            t_dx = math.inf
-        if dv > 0.0:
-            sy = 1
-            t_max_y = (cy + 1.0 - v0) / dv
-            t_dy = 1.0 / dv
-        elif dv < 0.0:
-            sy = -1
-            t_max_y = (v0 - cy) / -dv
-            t_dy = -1.0 / dv
-        else:
-            sy = 0
-            t_max_y = math.inf
-            t_dy = math.inf
+        sx, t_max_x, t_dx = _axis_walk(du, cx, u0)
+        sy, t_max_y, t_dy = _axis_walk(dv, cy, v0)
         # Counting the wall crossings makes the walk end exactly in the end cell even when the
         # t comparisons round the other way near a corner.
         nx = abs(ex - cx)

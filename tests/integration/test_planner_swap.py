@@ -1,9 +1,10 @@
-"""A running stack accepts a planner process being replaced: the robot stops on the motor's deadline
-during the gap, and goes on to the goal with the new planner.
+"""A running stack accepts a planner process being replaced: the robot stops during the gap (the
+motor sees the planner's liveliness token go, or else its deadline passes), and goes on to the goal
+with the new planner.
 
 Every wait polls what the stack says (paths, events) with a generous deadline; the timing of the
 stop itself is a benchmark figure, not a test window, so the test checks what the recording shows:
-a deadline stop after the last command, the robot still until the new planner plans, the goal
+a stop after the last command, the robot still until the new planner plans, the goal
 reached."""
 from __future__ import annotations
 
@@ -20,8 +21,11 @@ from antnav.stack.summary import read_run
 from tests.netutil import wait_for
 
 
+STOPS = ("upstream_lost", "deadline_stop")  # the planner's token gone, or no command for 0.3 s
+
+
 class Seen:
-    """Counts the paths per planner and the motor's deadline stops seen live."""
+    """Counts the paths per planner and the motor's stops seen live."""
 
     def __init__(self, net, robot: str):
         self.lock = threading.Lock()
@@ -43,7 +47,7 @@ class Seen:
             ev = Event.decode(payload)
         except MessageError:
             return
-        if ev.kind == "deadline_stop" and ev.source == "motor":
+        if ev.kind in STOPS and ev.source == "motor":
             with self.lock:
                 self.stops += 1
 
@@ -82,14 +86,16 @@ def test_replacing_the_planner_mid_run(tmp_path):
     planners = [p.planner for _t, p in run["path"]]
     assert planners[0] == "improved_aco" and planners[-1] == "astar"
     assert set(planners) == {"improved_aco", "astar"}
-    stops = [(t, ev) for t, ev in run["event"] if ev.kind == "deadline_stop" and ev.source == "motor"]
-    assert stops, "the recording holds no deadline stop"
-    t_stop = stops[0][0]
+    stops = [(t, ev) for t, ev in run["event"] if ev.kind in STOPS and ev.source == "motor"]
+    assert stops, "the recording holds no stop of the motor"
+    t_stop, first = stops[0]
     last_cmd = max(t for t, c in run["cmd_vel"] if t < t_stop)
-    # the motor waited its whole 0.3 s deadline before stopping (never early)
-    assert t_stop - last_cmd >= 0.3e9, (t_stop - last_cmd) / 1e6
+    if first.kind == "deadline_stop":  # the deadline: the motor waited its whole 0.3 s (never early)
+        assert t_stop - last_cmd >= 0.3e9, (t_stop - last_cmd) / 1e6
+    else:
+        assert first.data["service"] == "planner", first
     # the stop commanded zero wheel speeds, and the robot stood still until the new planner planned
-    stop_cmds = [w for t, w in run["sim/wheel_cmd"] if w.reason == "deadline_stop"]
+    stop_cmds = [w for t, w in run["sim/wheel_cmd"] if w.reason == first.kind]
     assert stop_cmds and all(w.left == 0.0 and w.right == 0.0 for w in stop_cmds)
     first_new = min(t for t, p in run["path"] if p.planner == "astar")
     still = [m for t, m in run["sim/state"] if t_stop + 300_000_000 < t < first_new]

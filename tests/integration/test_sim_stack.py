@@ -1,6 +1,7 @@
 """The whole stack as separate processes over Zenoh on 127.0.0.1: `antnav sim` end to end."""
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import json
 import subprocess
@@ -28,14 +29,19 @@ def antnav_sim(tmp_path, *args, timeout=400):
 
 @pytest.fixture(scope="module")
 def lockstep_runs(tmp_path_factory):
-    """One lockstep run of every shipped scenario with the default planner."""
-    runs = {}
-    for name in list_scenarios():
-        folder = tmp_path_factory.mktemp(f"ls-{name}")
-        code, summary = antnav_sim(folder, "--scenario", name, "--lockstep", "--no-plot",
-                                   "--record", str(folder / f"{name}.mcap"))
-        runs[name] = (code, summary)
-    return runs
+    """One lockstep run of every shipped scenario with the default planner, two at a time (a
+    lockstep stack waits on its own messages more than it computes; each has its own router, so
+    they do not meet, and lockstep results do not depend on the host's speed)."""
+    names = list_scenarios()
+    folders = {name: tmp_path_factory.mktemp(f"ls-{name}") for name in names}
+
+    def one(name):
+        folder = folders[name]
+        return antnav_sim(folder, "--scenario", name, "--lockstep", "--no-plot", "--record",
+                          str(folder / f"{name}.mcap"), timeout=900)
+
+    with concurrent.futures.ThreadPoolExecutor(max_workers=2) as pool:
+        return dict(zip(names, pool.map(one, names)))
 
 
 @pytest.mark.parametrize("name", list_scenarios())
@@ -153,10 +159,24 @@ def test_plot_command_draws_any_recording(lockstep_runs, tmp_path):
     assert out.read_bytes()[:4] == b"\x89PNG" and out.stat().st_size > 20_000
 
 
-@pytest.mark.parametrize("planner", ["aco", "astar", "apf", "bfo"])
-def test_every_planner_can_be_picked_by_name(tmp_path, planner):
-    code, s = antnav_sim(tmp_path, "--scenario", "u_shape", "--lockstep", "--no-plot", "--planner", planner,
-                         "--record", str(tmp_path / "p.mcap"))
+PICKED = ["aco", "astar", "apf", "bfo"]
+
+
+@pytest.fixture(scope="module")
+def picked_runs(tmp_path_factory):
+    """A lockstep run of u_shape with each planner picked by name, two at a time."""
+    def one(planner):
+        folder = tmp_path_factory.mktemp(f"picked-{planner}")
+        return antnav_sim(folder, "--scenario", "u_shape", "--lockstep", "--no-plot", "--planner", planner,
+                          "--record", str(folder / "p.mcap"), timeout=900)
+
+    with concurrent.futures.ThreadPoolExecutor(max_workers=2) as pool:
+        return dict(zip(PICKED, pool.map(one, PICKED)))
+
+
+@pytest.mark.parametrize("planner", PICKED)
+def test_every_planner_can_be_picked_by_name(picked_runs, planner):
+    code, s = picked_runs[planner]
     rec = read_run(s["recording"], ROBOT)
     assert {p.planner for _t, p in rec["path"]} == {planner}
     assert s["cycles"] > 10

@@ -166,7 +166,9 @@ def test_the_laptop_drives_the_robot_to_its_goal_across_a_cut_link(setup):
         hosts.link(up=True)
     figures = link.wheel_stop(stopped["extra"], t_cut, t_cut_done)
     print(f"wheel stop on the cut link: {figures}")
-    assert figures["wheel_stop_after_last_command_ms"] <= 350.0  # within the motor's deadline (0.3 s) and a poll
+    # from the cut to the stop, bounded from above (the controller passes a set-point on to the
+    # world only when it changes, so the last moving one may be long before the cut on a straight)
+    assert figures["wheel_stop_after_cut_ms_at_most"] <= 350.0  # the motor's deadline (0.3 s) and a poll
 
     back = link.wait_for(lambda: (lh := link.launcher(both(), "launch-laptop")) and lh["routers"] == 1, 60)
     assert back, "the laptop's router did not link again"
