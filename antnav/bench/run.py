@@ -299,6 +299,9 @@ def run_tasks(tasks: list[Task], jobs: int, on_record) -> None:
             w.join(timeout=10.0)
             if w.is_alive():
                 w.terminate()
+        # Tasks nobody will take are still buffered on the queue: without this the interpreter waits
+        # at exit for them to be written (an interrupted run that printed its report never ended).
+        todo.cancel_join_thread()
 
 
 # --------------------------------------------------------------------------- the plan

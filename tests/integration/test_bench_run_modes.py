@@ -35,9 +35,11 @@ def test_distributed_gives_the_stack_modes_trajectory(tmp_path):
 
 
 def test_an_interrupted_run_keeps_a_valid_results_file(tmp_path):
+    """400 planned runs: more tasks than a pipe holds, so the process must also end with tasks
+    still queued for its workers (it once printed its report and never exited)."""
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "antnav.cli", "bench", "run", "--scenarios", "default", "--planners", "astar",
-           "--seeds", "8", "--mode", "stack", "--jobs", "2", "--out", str(out)]
+           "--seeds", "400", "--mode", "stack", "--jobs", "2", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 300
@@ -55,8 +57,8 @@ def test_an_interrupted_run_keeps_a_valid_results_file(tmp_path):
     assert proc.returncode == 130, stderr[-2000:]
     assert "interrupted" in stderr and "Traceback" not in stderr
     doc = json.loads((out / "results.json").read_text())
-    assert doc["interrupted"] is True and doc["planned_runs"] == 8
-    assert 1 <= len(doc["runs"]) < 8
+    assert doc["interrupted"] is True and doc["planned_runs"] == 400
+    assert 1 <= len(doc["runs"]) < 400
     assert all(r["reached"] and r["reason"] == "reached" for r in doc["runs"])
     assert len({r["seed"] for r in doc["runs"]}) == len(doc["runs"])  # each finished run once
     again = subprocess.run([sys.executable, "-m", "antnav.cli", "bench", "report", str(out)],
