@@ -250,6 +250,8 @@ class Recorder(Service):
         self._queue: collections.deque = collections.deque()
         self._count_lock = threading.Lock()
         self._writer_done = threading.Event()
+        self._asking_done = threading.Event()  # set first at teardown: no parameter report after the drain
+        self._ask_thread: threading.Thread | None = None
         self._wakeup = threading.Event()  # set by the callback when the writer may be asleep
         self._writer_thread: threading.Thread | None = None
         self._subscription = None
@@ -312,7 +314,8 @@ class Recorder(Service):
         self._writer_thread = threading.Thread(target=self._write_loop, name="recorder-writer", daemon=True)
         self._writer_thread.start()
         self._subscription = self.transport.subscribe(robot_wildcard(self.config.robot), self._on_sample)
-        threading.Thread(target=self._ask_loop, name="recorder-params", daemon=True).start()
+        self._ask_thread = threading.Thread(target=self._ask_loop, name="recorder-params", daemon=True)
+        self._ask_thread.start()
         self.transport.watch_alive(f"antnav/{self.config.robot}/alive/*", self._on_alive)
         self.logger.info("recording %s to %s", robot_wildcard(self.config.robot), self.paths[0])
 
@@ -327,7 +330,7 @@ class Recorder(Service):
         parameters, from its param queryable, written into the recording as an Event "params"."""
         robot = self.config.robot
         key = topic_key(robot, "event")
-        while not self._writer_done.is_set():
+        while not self._asking_done.is_set():
             try:
                 name = self._asks.get(timeout=0.2)
             except _queue.Empty:
@@ -426,6 +429,9 @@ class Recorder(Service):
             except Exception:
                 pass  # the session may already be closing; the queue is drained either way
             self._subscription = None
+        self._asking_done.set()  # a report the asker is still waiting for is queued before the drain
+        if self._ask_thread is not None:
+            self._ask_thread.join(timeout=3.0)
         self._writer_done.set()
         self._wakeup.set()
         if self._writer_thread is not None:
