@@ -123,8 +123,6 @@ def run_stage(path: str, stage: str, profile: str | None = None, overrides: list
     if not any(rec.get(topic) for topic in spec.output_topics):
         raise ReplayError(f"{path} holds no {' or '.join(spec.output_topics)} of the {stage} stage to compare with; "
                           f"to run it over the recording instead: antnav replay {path} --run {stage} -o OUT.mcap")
-    if spec.older_params is not None:
-        params = spec.older_params(params, rec)
     built = spec.build(params, seed)
     report = {"stage": stage, "recording": path, "outputs": 0, "matches": 0, "mismatches": 0, "unmatched_inputs": 0,
               "first_mismatch": None, "params": params, "recording_problem": stats.problem_line()}

@@ -174,7 +174,6 @@ class SimMotorBackend:
 
 class MotorService(Service):
     name = "motor"
-    blocks_on_congestion = False  # a stalled link must never hold a wheel command
     host = "robot"
     description = "cmd_vel -> motor controller, with the deadline safety stop; encoders -> wheel_ticks"
 

@@ -99,9 +99,6 @@ class Service:
     name: str = "service"
     description: str = ""
     host: str = "laptop"  # where a two-host profile runs it by default: beside the devices ("robot") or not
-    # False: a full send queue drops the message instead of holding the service (the motor and the
-    # simulator's controllers must never wait for a stalled link; see ZenohTransport)
-    blocks_on_congestion: bool = True
 
     def __init__(self, config: ServiceConfig, transport: Transport, clock: Callable[[], int] | None = None):
         self.config = config
@@ -558,7 +555,7 @@ class Service:
         config, args = parse_service_args(cls.name, argv, cls.description, cls.add_arguments)
         tune_interpreter()
         try:
-            transport = ZenohTransport(config, block=cls.blocks_on_congestion)
+            transport = ZenohTransport(config)
         except Exception as exc:  # an endpoint that cannot be listened on (a port in use), a bad config file
             text = (str(exc).strip().splitlines() or [type(exc).__name__])[-1]
             print(f"antnav {cls.name}: cannot open the Zenoh session (listen {', '.join(config.listen) or '-'}, "

@@ -63,9 +63,6 @@ class StageSpec:
     build: Callable[[dict, int], Any]  # (parameter block, seed) -> stage; ConfigError if invalid
     host: str = "laptop"  # robot or laptop: where a two-host profile puts it unless told otherwise
     replay: Replay | None = None  # recompute recorded outputs from the inputs they name
-    # (recorded parameter block, recording by topic) -> the block as the stage then ran: fills in
-    # what a recording made before a parameter existed did not record (its behaviour then)
-    older_params: Callable[[dict, dict], dict] | None = None
 
     @property
     def input_topics(self) -> tuple[str, ...]:

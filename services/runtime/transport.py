@@ -208,7 +208,7 @@ def zenoh_config(cfg: ServiceConfig):
 class ZenohTransport:
     """The real network. Use as a context manager so the session is always closed (DESIGN.md traps)."""
 
-    def __init__(self, cfg: ServiceConfig, session=None, block: bool = True):
+    def __init__(self, cfg: ServiceConfig, session=None):
         import zenoh
 
         self._zenoh = zenoh
@@ -218,10 +218,9 @@ class ZenohTransport:
         self._entities: list[object] = []
         self._lock = threading.Lock()
         self._closed = False
-        # BLOCK: a full queue holds the publisher (nothing recorded is dropped on a busy host); DROP:
-        # it waits at most the queue's drop time and drops (for a service that must never wait for
-        # the network, such as the motor: a stalled link to the laptop must not hold its commands).
-        self._congestion = zenoh.CongestionControl.BLOCK if block else zenoh.CongestionControl.DROP
+        # BLOCK: a full queue holds the publisher rather than dropping what a recorder must keep
+        # (a DROP publisher may lose a message for one subscriber on a busy host: the recorder)
+        self._congestion = zenoh.CongestionControl.BLOCK
 
     def __enter__(self):
         return self

@@ -223,20 +223,12 @@ def replay(stage: SubgoalStage, rec: dict):
         yield sg, stage.compute(grid, msg, sg.stamp)[0], None
 
 
-def older_params(params: dict, rec: dict) -> dict:
-    """A recording with no `distance` recorded and no map in it was made before the map memory:
-    its sub-goals used the paper's euclidean ds, the only one then (replayed as such)."""
-    if "distance" not in params and not rec.get("map"):
-        return {**params, "distance": "euclidean"}
-    return params
-
-
 SUBGOAL = StageSpec(
     name="subgoal", description="grid + goal (+ map) -> sub-goal (normalised multi-constraint cost)",
     inputs=(Input("goal", Goal, "on_goal", check_age=False),
             Input("map", Map, "on_map", latest_only=lambda stage: not stage.waits_for_maps),
             Input("grid", Grid, "on_grid", latest_only=lambda stage: not stage.waits_for_maps)),
-    outputs=(SubGoal, Event), build=stage_from_params, replay=replay, older_params=older_params)
+    outputs=(SubGoal, Event), build=stage_from_params, replay=replay)
 
 
 class SubgoalService(StageService):

@@ -1,5 +1,7 @@
 """Recordings made by an earlier antnav (recordings/older/) decode with today's contract and
-replay stage by stage with 0 mismatches."""
+replay stage by stage with 0 mismatches. Their sub-goals were computed with the paper's euclidean
+ds, the only one then, which the recording could not state: the sub-goal is replayed with
+`--param distance=euclidean`, as recordings/older/README.md says."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -29,5 +31,6 @@ def test_every_message_decodes(clip):
 @pytest.mark.parametrize("stage", ["perception", "subgoal", "planner"])
 @pytest.mark.parametrize("clip", OLDER, ids=lambda p: p.stem)
 def test_every_stage_replays_with_no_mismatch(clip, stage):
-    report = run_stage(str(clip), stage)
+    overrides = ["distance=euclidean"] if stage == "subgoal" else []
+    report = run_stage(str(clip), stage, overrides=overrides)
     assert report["outputs"] > 0 and report["mismatches"] == 0, report["first_mismatch"]
