@@ -218,9 +218,6 @@ class ZenohTransport:
         self._entities: list[object] = []
         self._lock = threading.Lock()
         self._closed = False
-        # BLOCK: a full queue holds the publisher rather than dropping what a recorder must keep
-        # (a DROP publisher may lose a message for one subscriber on a busy host: the recorder)
-        self._congestion = zenoh.CongestionControl.BLOCK
 
     def __enter__(self):
         return self
@@ -234,7 +231,11 @@ class ZenohTransport:
             with self._lock:
                 pub = self._publishers.get(key)
                 if pub is None:
-                    pub = self.session.declare_publisher(key, congestion_control=self._congestion)
+                    # BLOCK: a full queue holds the publisher rather than dropping what a recorder
+                    # must keep (a DROP publisher may lose a message for one subscriber on a busy host)
+                    pub = self.session.declare_publisher(
+                        key, congestion_control=self._zenoh.CongestionControl.BLOCK
+                    )
                     self._publishers[key] = pub
         return pub
 
