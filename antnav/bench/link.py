@@ -210,6 +210,11 @@ def health(report: dict | None, service: str) -> dict | None:
     return None
 
 
+def health_of(hosts: TwoHosts, host: str, service: str, *args: str, timeout_s: float = 30.0) -> dict | None:
+    """One service's health, asked until it answers (one status query may miss a busy service)."""
+    return wait_for(lambda: health(status(hosts, host, *args), service), timeout_s)
+
+
 def launcher(report: dict | None, name: str) -> dict | None:
     return next((lh for lh in (report or {}).get("launchers", []) if lh["name"] == name), None)
 

@@ -100,13 +100,12 @@ def test_an_allowed_viewer_cannot_publish_cmd_vel_and_is_told_so(setup):
     assert out.returncode == 4
     line = one_line_error(out)
     assert "received none" in line and "access control" in line
-    robot = link.status(hosts, "robot", "--robot", "bot")
-    assert link.health(robot, "motor")["msgs_in"]["cmd_vel"] == 0  # the motor never saw one
-    assert link.health(robot, "sim")["extra"]["wheel_last_move_ns"] == 0  # and the wheels never turned
+    assert link.health_of(hosts, "robot", "motor", "--robot", "bot")["msgs_in"]["cmd_vel"] == 0  # never saw one
+    assert link.health_of(hosts, "robot", "sim", "--robot", "bot")["extra"]["wheel_last_move_ns"] == 0  # never turned
     # the operator named in the profile is let through (the world is not stepping yet: the robot stays put)
     out = laptop_cli(setup, "drive", "0.1", "0", "--duration", "0.5", name="laptop")
     assert out.returncode == 0, out.stderr
-    assert link.health(link.status(hosts, "robot", "--robot", "bot"), "motor")["msgs_in"]["cmd_vel"] > 0
+    assert link.health_of(hosts, "robot", "motor", "--robot", "bot")["msgs_in"]["cmd_vel"] > 0
 
 
 def test_two_robots_on_one_network_see_none_of_each_others_traffic(setup):
@@ -158,8 +157,10 @@ def test_the_laptop_drives_the_robot_to_its_goal_across_a_cut_link(setup):
         stopped = link.wait_for(lambda: (h := sim()) and not h["extra"]["wheels_moving"]
                                 and h["extra"]["wheel_stop_ns"] > t_cut and h, 30)
         assert stopped, "the wheels did not stop on the cut link"
-        motor = link.health(link.status(hosts, "robot", "--robot", "bot"), "motor")
-        assert motor["extra"]["deadline_stops"] >= 1  # the motor's deadline stopped them
+        # the motor's deadline stopped them (asked until it answers: one status query may miss a busy service)
+        motor = link.wait_for(lambda: (m := link.health(link.status(hosts, "robot", "--robot", "bot"), "motor"))
+                              and m["extra"]["deadline_stops"] >= 1 and m, 30)
+        assert motor, "the motor did not report a deadline stop"
         lost = link.wait_for(lambda: (lh := link.launcher(both(), "launch-laptop")) and lh["routers"] == 0, 30)
         assert lost, "the laptop's router did not notice the cut"
     finally:
@@ -177,7 +178,8 @@ def test_the_laptop_drives_the_robot_to_its_goal_across_a_cut_link(setup):
     assert code == 0, log
     assert "reached" in log.splitlines()[-1]
     assert link.wait_for(lambda: (h := sim()) and h["extra"]["finished"] == "reached", 30)
-    after = both()
+    after = link.wait_for(lambda: (r := both()) and ROBOT_SERVICES | LAPTOP_SERVICES <= services(r)
+                          and link.launcher(r, "launch-laptop") and r, 30)
     assert {r["service"]: r["health"]["pid"] for r in after["services"] if r["service"] in LAPTOP_SERVICES} == pids
     laptop = link.launcher(after, "launch-laptop")
     assert all(laptop[f"restarts.{s}"] == 0 for s in LAPTOP_SERVICES)  # reconnected, none restarted
