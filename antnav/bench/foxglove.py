@@ -33,7 +33,7 @@ RATIO_TARGET = 1.10
 ROBOT = "sim"
 # What the shipped layout (deploy/foxglove/antnav.json) shows: the 3D panel's channels and the frames
 # it needs, the two plots, the log and the health table (tests/unit/test_foxglove_layout.py keeps it so).
-LAYOUT_CHANNELS = ("/scan", "/grid", "/path", "/subgoal", "/goal", "/pose", "/tf", "/antnav/sim/state",
+LAYOUT_CHANNELS = ("/scan", "/grid", "/map", "/path", "/subgoal", "/goal", "/pose", "/tf", "/antnav/sim/state",
                    "/antnav/path", "/log", "/health")
 SUBPROTOCOLS = ["foxglove.websocket.v1", "foxglove.sdk.v1"]
 

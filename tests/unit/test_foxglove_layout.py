@@ -51,9 +51,9 @@ def test_the_3d_panel_draws_antnav_channels_in_the_odom_frame(channels):
     (panel,) = panels("3D")
     assert panel["followTf"] == "odom"
     visible = {t for t, cfg in panel["topics"].items() if cfg.get("visible")}
-    assert {"/scan", "/grid", "/path", "/subgoal", "/goal", "/pose"} <= visible
+    assert {"/scan", "/grid", "/map", "/path", "/subgoal", "/goal", "/pose"} <= visible
     assert set(panel["topics"]) <= set(channels)
-    assert channels["/scan"][0] == "foxglove.LaserScan" and channels["/grid"][0] == "foxglove.Grid"
+    assert channels["/scan"][0] == "foxglove.LaserScan" and channels["/grid"][0] == "foxglove.Grid" == channels["/map"][0]
     assert panel["publish"]["poseTopic"] == GOAL_TOPIC  # the pose tool sends goals the bridge accepts
 
 
