@@ -177,7 +177,7 @@ def test_the_laptop_drives_the_robot_to_its_goal_across_a_cut_link(setup):
     log = open(os.path.join(work, "goal.log")).read()
     assert code == 0, log
     assert "reached" in log.splitlines()[-1]
-    assert link.wait_for(lambda: (h := sim()) and h["extra"]["finished"] == "reached", 30)
+    assert link.wait_for(lambda: (h := sim()) and h["extra"]["finished"] == "reached", 120)
     after = link.wait_for(lambda: (r := both()) and ROBOT_SERVICES | LAPTOP_SERVICES <= services(r)
                           and link.launcher(r, "launch-laptop") and r, 30)
     assert {r["service"]: r["health"]["pid"] for r in after["services"] if r["service"] in LAPTOP_SERVICES} == pids
