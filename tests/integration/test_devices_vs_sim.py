@@ -250,7 +250,8 @@ def _antnav_sim(folder, *args, timeout):
 def test_antnav_sim_with_emulated_devices_reaches_the_goal(tmp_path):
     """The whole stack in real time, the lidar and motor services on their serial backends."""
     record = tmp_path / "devices.mcap"
-    out = _antnav_sim(tmp_path, "--emulate-devices", "--record", str(record), "--wall-limit", "240", timeout=360)  # generous: a busy host slows a real-time run
+    # generous limits: a busy host slows a real-time run down
+    out = _antnav_sim(tmp_path, "--emulate-devices", "--record", str(record), "--wall-limit", "240", timeout=360)
     lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
     assert lines, f"no JSON summary; stderr={out.stderr[-3000:]!r}"
     s = json.loads(lines[-1])
