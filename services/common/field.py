@@ -42,96 +42,132 @@ class FieldError(ValueError):
 
 _MOVES = np.ascontiguousarray(MOVES)
 
+# The kernel's marks of a cell (one byte a cell): final, or waiting in bucket k as _QUEUED + k % 3
+# (only three buckets are ever live). Blocked cells and the frame hold the distance _WALL.
+_WALL = -math.inf
+_DONE = 1
+_QUEUED = 3
+
 
 @njit(cache=True)
-def _dial(passable, seed_flat, seed_value, moves, scale):
-    """Distances (cells) from the seed cells through passable cells; inf where unreachable.
+def _dial(passable, seed_flat, seed_value, scale):
+    """Distances (cells) from the seed cells through passable cells, times ``scale``; inf where
+    unreachable.
 
     ``seed_flat`` are the flat indices of the source cells and ``seed_value`` their initial
     distances, sorted by increasing distance, so that a source joins the queue when the sweep
-    reaches its bucket; the result is multiplied by ``scale`` (the cell size). The map is copied
-    into a frame one cell wider on
-    every side (never passable), so that no move needs a bounds check.
+    reaches its bucket.
+
+    The map is copied into ``dist``, a frame one cell wider on every side, as inf (passable, not
+    reached yet) and -inf (blocked, and the frame), so that no move needs a bounds check and a
+    single comparison ``nd < dist[nb]`` per move stands for every test: it fails on a wall, on a
+    final cell (its distance is below nd) and on a cell already as near, and holds on a cell not
+    reached yet. Bucket k holds the cells whose distance lies in [k, k + 1); ``cur`` is bucket k,
+    ``nxt`` and ``nxt2`` buckets k + 1 and k + 2, where every move from bucket k lands (a move
+    costs 1 or sqrt 2). A cell is in a bucket at most once (``mark`` names the bucket); when it
+    gets a shorter distance in a lower bucket, the entry left in the higher one is skipped. Each
+    cell's distance is the smallest ``dist[u] + cost`` over its final neighbours u (or its source
+    value), whatever the order the cells of a bucket are taken in, so the result is the same
+    for every such order, bit for bit.
+
+    The working arrays are allocated here, not passed in from a cache: as arguments the compiled
+    loop ran about 15% slower (the compiler must assume they may overlap).
     """
     n_rows, n_cols = passable.shape
     w2 = n_cols + 2
     size = (n_rows + 2) * w2
-    free = np.zeros(size, dtype=np.uint8)
+    dist = np.empty(size)
+    mark = np.zeros(size, dtype=np.uint8)
+    dist[:w2] = _WALL
+    dist[size - w2:] = _WALL
     for r in range(n_rows):
-        base = (r + 1) * w2 + 1
+        base = (r + 1) * w2
+        dist[base] = _WALL
+        dist[base + w2 - 1] = _WALL
         for c in range(n_cols):
-            if passable[r, c]:
-                free[base + c] = 1
-    off = np.empty(8, dtype=np.int64)
-    side_r = np.zeros(8, dtype=np.int64)  # the two orthogonal cells a diagonal move passes
-    side_c = np.zeros(8, dtype=np.int64)
-    cost = np.ones(8)
-    diagonal = np.zeros(8, dtype=np.bool_)
-    for m in range(8):
-        off[m] = moves[m, 0] * w2 + moves[m, 1]
-        if moves[m, 0] != 0 and moves[m, 1] != 0:
-            diagonal[m] = True
-            side_r[m] = moves[m, 0] * w2
-            side_c[m] = moves[m, 1]
-            cost[m] = 1.4142135623730951
-    dist = np.full(size, np.inf)
-    queued = np.full(size, -1, dtype=np.int32)  # the bucket a cell waits in; -1 none, -2 done
+            dist[base + 1 + c] = math.inf if passable[r, c] else _WALL
+    # The moves as offsets in the frame: the straight ones (0, 1), (0, -1), (1, 0), (-1, 0), then the
+    # diagonals. The straight loop sets bit m of ``open_sides`` when the cell of move m is not a
+    # wall; ``sides[m]`` are the bits of the two straight moves diagonal m passes beside, and a
+    # diagonal whose sides are not both open is skipped (no corner cutting).
+    off = np.array([1, -1, w2, -w2, w2 + 1, w2 - 1, 1 - w2, -1 - w2])
+    sides = np.array([0, 0, 0, 0, 0b0101, 0b0110, 0b1001, 0b1010])
     n = n_rows * n_cols
-    buckets = np.empty((3, n), dtype=np.int32)
-    counts = np.zeros(3, dtype=np.int64)
+    cur = np.empty(n, dtype=np.int32)
+    nxt = np.empty(n, dtype=np.int32)
+    nxt2 = np.empty(n, dtype=np.int32)
+    n_cur = 0
+    n_nxt = 0
+    n_nxt2 = 0
     n_seeds = seed_flat.shape[0]
-    where = np.empty(n_seeds, dtype=np.int64)
-    for i in range(n_seeds):
-        s = seed_flat[i]
-        j = (s // n_cols + 1) * w2 + s % n_cols + 1
-        where[i] = j
-        if free[j] and seed_value[i] < dist[j]:
-            dist[j] = seed_value[i]
     next_seed = 0
-    pending = 0  # entries waiting in the three buckets
     k = 0
     if n_seeds > 0:
         k = int(math.floor(seed_value[0]))
     while True:
+        tag = _QUEUED + k % 3
+        tag1 = _QUEUED + (k + 1) % 3
+        tag2 = _QUEUED + (k + 2) % 3
         # Sources whose distance falls in this bucket join it now.
-        while next_seed < n_seeds:
-            if int(math.floor(seed_value[next_seed])) > k:
-                break
-            j = where[next_seed]
+        while next_seed < n_seeds and seed_value[next_seed] < k + 1:
+            s = seed_flat[next_seed]
+            v = seed_value[next_seed]
             next_seed += 1
-            if free[j] and queued[j] != -2 and queued[j] != k and int(math.floor(dist[j])) == k:
-                slot = k % 3
-                buckets[slot, counts[slot]] = j
-                counts[slot] += 1
-                queued[j] = k
-                pending += 1
-        slot = k % 3
-        for i in range(counts[slot]):
-            idx = buckets[slot, i]
-            if queued[idx] != k:
-                continue  # handled from an earlier bucket
-            queued[idx] = -2
+            j = (s // n_cols + 1) * w2 + s % n_cols + 1
+            if v < dist[j]:
+                dist[j] = v
+                if mark[j] != tag:
+                    cur[n_cur] = j
+                    n_cur += 1
+                    mark[j] = tag
+        k2 = k + 2.0
+        for i in range(n_cur):
+            idx = cur[i]
+            if mark[idx] != tag:
+                continue  # left behind when the cell moved to a lower bucket
+            mark[idx] = _DONE
             d = dist[idx]
-            for m in range(8):
+            # The straight and the diagonal moves are two loops with the same relaxation written
+            # out in each, not one loop over eight moves nor a compiled helper: the straight
+            # moves need no corner test and each loop's branches are predicted on their own
+            # (about 25% faster), and a helper taking the arrays pays reference counting on every
+            # call (several times slower).
+            open_sides = 0
+            nd = d + 1.0
+            for m in range(4):
                 nb = idx + off[m]
-                if free[nb] == 0:
-                    continue
-                if diagonal[m] and (free[idx + side_r[m]] == 0 or free[idx + side_c[m]] == 0):
-                    continue  # no corner cutting
-                nd = d + cost[m]
-                # a cell already done holds its final distance, which nd cannot beat
+                dn = dist[nb]
+                open_sides |= (dn != _WALL) << m
+                if nd < dn:
+                    dist[nb] = nd
+                    if nd >= k2:  # nd lies in [k + 1, k + 3)
+                        if mark[nb] != tag2:
+                            nxt2[n_nxt2] = nb
+                            n_nxt2 += 1
+                            mark[nb] = tag2
+                    elif mark[nb] != tag1:  # a cell already waiting in bucket k + 1 is read anew
+                        nxt[n_nxt] = nb
+                        n_nxt += 1
+                        mark[nb] = tag1
+            nd = d + SQRT2
+            for m in range(4, 8):
+                if (open_sides & sides[m]) != sides[m]:
+                    continue  # a corner cut
+                nb = idx + off[m]
                 if nd < dist[nb]:
                     dist[nb] = nd
-                    b = int(nd)
-                    if queued[nb] != b:  # a cell already waiting in bucket b is read anew
-                        s2 = b % 3
-                        buckets[s2, counts[s2]] = nb
-                        counts[s2] += 1
-                        queued[nb] = b
-                        pending += 1
-        pending -= counts[slot]
-        counts[slot] = 0
-        if pending == 0:
+                    if nd >= k2:
+                        if mark[nb] != tag2:
+                            nxt2[n_nxt2] = nb
+                            n_nxt2 += 1
+                            mark[nb] = tag2
+                    elif mark[nb] != tag1:
+                        nxt[n_nxt] = nb
+                        n_nxt += 1
+                        mark[nb] = tag1
+        cur, nxt, nxt2 = nxt, nxt2, cur
+        n_cur, n_nxt, n_nxt2 = n_nxt, n_nxt2, 0
+        if n_cur == 0 and n_nxt == 0:
             if next_seed >= n_seeds:
                 break
             k = max(k + 1, int(math.floor(seed_value[next_seed])))
@@ -141,7 +177,8 @@ def _dial(passable, seed_flat, seed_value, moves, scale):
     for r in range(n_rows):
         base = (r + 1) * w2 + 1
         for c in range(n_cols):
-            out[r, c] = dist[base + c] * scale
+            x = dist[base + c]
+            out[r, c] = x * scale if x >= 0.0 else math.inf  # walls back to inf
     return out
 
 
@@ -167,8 +204,9 @@ def goal_distance(passable: np.ndarray, seeds: np.ndarray) -> np.ndarray:
 def _distances(passable: np.ndarray, flat: np.ndarray, values: np.ndarray, scale: float = 1.0) -> np.ndarray:
     """The kernel on sources given as flat indices and initial distances (any order), times ``scale``."""
     order = np.argsort(values, kind="stable")
-    return _dial(np.ascontiguousarray(passable), np.ascontiguousarray(flat[order], dtype=np.int64),
-                 np.ascontiguousarray(values[order], dtype=np.float64), _MOVES, float(scale))
+    mask = np.ascontiguousarray(passable)
+    return _dial(mask, np.ascontiguousarray(flat[order], dtype=np.int64),
+                 np.ascontiguousarray(values[order], dtype=np.float64), float(scale))
 
 
 def octile(dr, dc):
