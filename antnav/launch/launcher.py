@@ -130,6 +130,8 @@ class Launcher:
         self._rates: dict[str, dict[str, float]] = {}
         self._said: set[str] = set()
         self._stop = threading.Event()
+        self._wake = threading.Event()  # set by stop() and by a child's exit: the loop looks at once
+        self._supervising = threading.Lock()  # the loop and the exit waiters both supervise
         self._lock = threading.Lock()
         self._t0 = time.monotonic()
         self._session = None
@@ -144,8 +146,22 @@ class Launcher:
         finally:
             log.close()
         child.started = time.monotonic()
+        # the loop sleeps until something is due; a child's exit is such a thing (respawn at once)
+        threading.Thread(target=self._await_exit, args=(child.proc,), name=f"wait-{child.entry.name}",
+                         daemon=True).start()
+
+    def _await_exit(self, proc: subprocess.Popen) -> None:
+        """Restart a child as soon as it dies (the main loop may be busy reading health)."""
+        proc.wait()
+        self._supervise()
+        self._wake.set()
 
     def _supervise(self) -> None:
+        with self._supervising:
+            if not self._stop.is_set():  # (no restart once stop_all has begun)
+                self._supervise_children()
+
+    def _supervise_children(self) -> None:
         policy = self.profile.restart
         now = time.monotonic()
         for child in self.children:
@@ -160,9 +176,13 @@ class Launcher:
                     self._say(f"{child.entry.name} exited with {proc.returncode}; not restarting "
                               f"(log: {child.log_path})")
                     continue
+                # The first death after a stable run is restarted at once (the robot's pipeline is
+                # down until then); one that dies again within stable_s waits backoff_s, doubling.
+                delay = child.backoff
                 child.backoff = policy.backoff_s if child.backoff == 0 else min(child.backoff * 2, policy.max_backoff_s)
-                child.next_start = now + child.backoff
-                self._say(f"{child.entry.name} exited with {proc.returncode}; restarting in {child.backoff:.1f} s")
+                child.next_start = now + delay
+                self._say(f"{child.entry.name} exited with {proc.returncode}; restarting "
+                          + (f"in {delay:.1f} s" if delay else "now"))
             if child.proc is None and not child.gave_up and now >= child.next_start:
                 if child.started:
                     child.restarts += 1
@@ -293,6 +313,7 @@ class Launcher:
             poll_period = self.table_period_s if self.table_period_s > 0 else HEALTH_PERIOD_S
             try:
                 while not self._stop.is_set():
+                    self._wake.clear()  # (before looking: an exit from here on wakes the next wait)
                     self._supervise()
                     now = time.monotonic()
                     if t_end is not None and now >= t_end:
@@ -304,15 +325,26 @@ class Launcher:
                             text = self.table()
                             print(("\x1b[H\x1b[2J" if tty else "") + text + ("" if tty else "\n"), file=self.out,
                                   flush=True)
-                    self._stop.wait(0.1)
+                    self._wake.wait(self._idle_s(time.monotonic(), t_end, last_poll + poll_period))
             finally:
                 self._say("stopping every service")
+                with self._supervising:
+                    self._stop.set()
                 self.stop_all()
                 self._session = None
         return 0
 
+    def _idle_s(self, now: float, t_end: float | None, next_poll: float) -> float:
+        """How long the loop may sleep: until the next poll, restart or end (a child's exit and
+        stop() wake it sooner)."""
+        due = [next_poll] + [c.next_start for c in self.children if c.proc is None and not c.gave_up]
+        if t_end is not None:
+            due.append(t_end)
+        return min(1.0, max(0.0, min(due) - now))
+
     def stop(self) -> None:
         self._stop.set()
+        self._wake.set()
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -45,5 +45,20 @@ def run_main(argv: list[str]) -> int:
     return cls.cli(argv[1:])
 
 
+def program_main(argv: list[str]) -> None:
+    """A service as the launcher starts it (`python -m antnav.launch.registry NAME ...`): run it,
+    then end the process at once. By then the service has stopped, torn down and closed its session;
+    the interpreter's own finalization (numba's and numpy's modules) would take another 0.4-0.6 s
+    of every stop and does nothing a stopped service needs."""
+    import logging
+    import os
+
+    code = run_main(argv)
+    logging.shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(run_main(sys.argv[1:]))
+    program_main(sys.argv[1:])

@@ -132,12 +132,19 @@ class Service:
         self._proc_ms: collections.deque[float] = collections.deque(maxlen=2048)  # recent handler times
         self._rate_marks: collections.deque = collections.deque(maxlen=3)  # (monotonic, msgs_in), one a second
         self.state = "ok"
+        self.startup: list[tuple[str, float]] = []  # (phase, s since exec): the "up" log line
+        self.warming = False  # while warmup() runs (said in Health.extra, see warming_services)
         self.logger = logging.getLogger(f"antnav.{self.name}")
         self.log = RateLimitedLog(self.logger, config.log_period_s)
 
     # ------------------------------------------------------------------ API for subclasses
     def setup(self) -> None:
         """Declare inputs and timers. Called once before the loop starts."""
+
+    def warmup(self) -> None:
+        """Prepare what the first input needs (compile kernels). Runs once on a thread of its own
+        after the liveliness token is declared, under the work lock, so no input or timer is
+        handled before it ends."""
 
     def teardown(self) -> None:
         """Release devices. Called once after the loop ends, before the session closes."""
@@ -217,6 +224,10 @@ class Service:
             return self._newest_stamp
         return self._wall()
 
+    def startup_mark(self, phase: str) -> None:
+        """Note when a phase of the start ended (seconds since exec), for the "up" log line."""
+        self.startup.append((phase, process_age_s()))
+
     def stop(self) -> None:
         self._stop.set()
         self._shell_wake.put(None)
@@ -245,7 +256,8 @@ class Service:
             extra={"superseded": self.superseded, "handler_errors": self.handler_errors, **self._proc_percentiles(),
                    **self._input_rates(), **self._last_error(),
                    **{f"err:{k}": v for k, v in list(self.errors.items())},
-                   **({"failing": ",".join(failing)} if failing else {}), **extra},
+                   **({"failing": ",".join(failing)} if failing else {}),
+                   **({"warming": True} if self.warming else {}), **extra},
         )
 
     def _count_error(self, topic: str, kind: str) -> None:
@@ -462,8 +474,12 @@ class Service:
         wait = getattr(self.transport, "wait_connected", None)
         if wait is not None:
             wait(f"antnav/{self.config.robot}/alive/*", 1.5)
+        self.startup_mark("linked")
         self.setup()
+        self.startup_mark("setup")
         self._declare_shell()
+        self.startup_mark("token")
+        self._start_warmup()
         self._watch_parent()
         self._mark_rates()
         self.every(1.0, self._mark_rates)
@@ -502,6 +518,27 @@ class Service:
                 self.running.clear()
                 self.teardown()
 
+    def _start_warmup(self) -> None:
+        """Run warmup() on a thread of its own, holding the work lock: the service is alive and its
+        inputs queue up meanwhile (handled in order once it is done), so a restart is back on the
+        network without waiting for kernels that only its first input needs."""
+        def warm() -> None:
+            try:
+                self.warmup()
+            except Exception as exc:  # a kernel that cannot be prepared now is compiled on first use
+                self.logger.warning("%s: warm-up failed: %r", self.name, exc)
+            finally:
+                self.startup_mark("warm")
+                self.warming = False
+                self._shell_lock.release()
+            cpu = os.times()
+            self.logger.info("%s: up (s since exec): %s; cpu %.2f s", self.name,
+                             " ".join(f"{k} {v:.3f}" for k, v in self.startup), cpu.user + cpu.system)
+
+        self.warming = True
+        self._shell_lock.acquire()  # taken here, so that nothing is handled before the warm-up
+        threading.Thread(target=warm, name=f"{self.name}-warmup", daemon=True).start()
+
     def _watch_parent(self) -> None:
         """Stop when the launcher that started this process is gone, so no service is orphaned."""
         parent = os.environ.get("ANTNAV_PARENT_PID")
@@ -529,6 +566,7 @@ class Service:
         """Declare everything without starting the loop; feed with the transport, then call drain()."""
         self.setup()
         self._declare_shell()
+        self.warmup()
         return self
 
     # ------------------------------------------------------------------ entry points
@@ -552,10 +590,12 @@ class Service:
         """Program entry: parse flags, open Zenoh, run until SIGINT/SIGTERM, always close the session."""
         logging.basicConfig(level=os.environ.get("ANTNAV_LOG", "INFO"),
                             format="%(asctime)s %(name)s %(levelname)s %(message)s", stream=sys.stderr)
+        imported = process_age_s()
         config, args = parse_service_args(cls.name, argv, cls.description, cls.add_arguments)
         tune_interpreter()
         try:
             transport = ZenohTransport(config)
+            opened = process_age_s()
         except Exception as exc:  # an endpoint that cannot be listened on (a port in use), a bad config file
             text = (str(exc).strip().splitlines() or [type(exc).__name__])[-1]
             print(f"antnav {cls.name}: cannot open the Zenoh session (listen {', '.join(config.listen) or '-'}, "
@@ -564,6 +604,7 @@ class Service:
         with transport:
             try:
                 svc = cls.from_args(config, args, transport)
+                svc.startup += [("imported", imported), ("session", opened)]
             except ConfigError as exc:
                 print(f"antnav {cls.name}: {exc}", file=sys.stderr)
                 return 2
@@ -583,6 +624,16 @@ class Service:
                 svc.logger.error("%s stopped on an error: %r", cls.name, exc)
                 return 1
         return 0
+
+
+def process_age_s() -> float:
+    """Seconds since this process was started (from /proc; 0 where there is none)."""
+    try:
+        with open("/proc/self/stat", "rb") as fh:
+            ticks = int(fh.read().rsplit(b")", 1)[-1].split()[19])
+        return time.clock_gettime(time.CLOCK_BOOTTIME) - ticks / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError, AttributeError):
+        return 0.0
 
 
 def tune_interpreter() -> None:
@@ -605,6 +656,19 @@ def state_dir() -> str:
         return env
     base = "/dev/shm" if os.path.isdir("/dev/shm") and os.access("/dev/shm", os.W_OK) else tempfile.gettempdir()
     return os.path.join(base, "antnav-state")
+
+
+def warming_services(transport: Transport, robot: str, timeout_s: float = 0.3) -> set[str]:
+    """The services of `robot` whose warm-up still runs (alive, taking inputs, not handling them yet)."""
+    out = set()
+    for _key, payload in transport.query(f"antnav/{robot}/status/*", timeout_s=timeout_s):
+        try:
+            h = Health.decode(payload)
+        except MessageError:
+            continue
+        if h.extra.get("warming"):
+            out.add(h.service)
+    return out
 
 
 def launch_session(config: ServiceConfig) -> str | None:

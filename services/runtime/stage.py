@@ -76,7 +76,8 @@ class StageSpec:
 class StageService(Service):
     """The service of a declared stage. A subclass only names its spec: `spec = PERCEPTION`.
 
-    The stage may offer `warmup()` (compile kernels before the first input), `health()` (its
+    The stage may offer `warmup()` (compile kernels before the first input; run by the shell beside
+    the service's start, Service.warmup), `health()` (its
     counters for the Health report), and `snapshot()` / `restore(state)`: then its state is
     checkpointed after every input that produced an output, and a restart of the service in the
     same launcher run goes on from it (Service.checkpoint).
@@ -95,12 +96,14 @@ class StageService(Service):
             state = self.load_checkpoint()
             if state is not None:
                 self.stage.restore(state)
-        warmup = getattr(self.stage, "warmup", None)
-        if callable(warmup):
-            warmup()
         for inp in self.spec.inputs:
             self.subscribe(inp.topic, inp.type, self._handler(getattr(self.stage, inp.handler)),
                            check_age=inp.check_age, latest_only=inp.latest_for(self.stage))
+
+    def warmup(self) -> None:
+        warmup = getattr(self.stage, "warmup", None)
+        if callable(warmup):
+            warmup()
 
     def _handler(self, method: Callable) -> Callable[[Any], None]:
         def handle(msg) -> None:

@@ -49,6 +49,7 @@ import numpy as np
 
 from antnav.messages import Event, Goal, Scan, SimState, WheelCmd, WheelTicks
 from antnav.services.runtime import Service
+from antnav.services.runtime.service import warming_services
 from antnav.services.runtime.params import build_params, check_field_types
 from antnav.services.sim.scenario import Goal as ScenarioGoal
 from antnav.services.sim.scenario import Scenario, load_scenario
@@ -264,7 +265,7 @@ class SimService(Service):
         self.publish("event", Event(stamp=self.stamp(), source=self.name, kind="sim_resumed", severity="warning",
                                     text=f"simulator restarted: the world resumes at {self.resumed_from:.2f} s",
                                     data={"sim_time_s": self.resumed_from, "step": self.core.seq}))
-        self._begin()
+        self.post(self._begin)  # from the loop: the world's catch-up need not hold back the liveliness token
 
     def _begin(self) -> None:
         """Start stepping (a fresh run at time 0, or a resumed one where its world is)."""
@@ -308,6 +309,8 @@ class SimService(Service):
             self._t_ready = now
         if now - self._t_ready < self.params.start_delay_s:
             return
+        if self.params.wait_for and warming_services(self.transport, self.config.robot) & set(self.params.wait_for):
+            return  # a service alive but still preparing its kernels (the run is timed from its start)
         self.started = True
         self.publish("event", Event(stamp=self.stamp(), source=self.name, kind="scenario", severity="info",
                                     text=f"scenario {self.scenario.name}", data=scenario_event_data(self.scenario)))
