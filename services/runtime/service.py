@@ -23,6 +23,11 @@ Health (listed under `failing`) until that handler succeeds again; the process g
 is not restarted into the same failure. A configuration error found in setup() ends the process
 with exit code 2 and one line on stderr.
 
+A start goes: link to the services alive (nothing is published before), setup() (inputs
+subscribed), the liveliness token (alive: inputs queue from here), then warmup() on a thread of
+its own under the work lock (kernels; `Health.extra.warming` meanwhile), then the loop. The phases
+are logged in one line ("up (s since exec): ...").
+
 At start (and whenever `announce_params` is called again) a service publishes its effective
 parameters on its `event` topic as an Event of kind "params", so a recording holds them (the
 recorder also asks every service it sees for them). Under a launcher a service may keep a

@@ -12,10 +12,11 @@ the recorder's restart and read as one), not from wall-clock windows in the test
   restarted motor's first command is zero. (A service upstream of the commands that dies is seen
   by the motor through its liveliness token: it stops the wheels at once, without waiting for the
   planner's commands to run out.)
-- each service is restarted by the launcher within 2 s of the kill (the new process spawned), and is
-  back on the network (its liveliness token); how long that takes is the process's own start-up
-  (Python, numpy, Zenoh, numba's cached kernels), which the test prints: on a quiet host about a
-  second, on a busy 2-core host several;
+- each service is restarted by the launcher within 2 s of the kill (the new process spawned; at
+  once, in practice), and is back on the network (its liveliness token, declared once it is linked
+  and subscribed); how long that takes is the process's own start-up (Python, numpy, Zenoh, the
+  service's modules), which the test prints (`back_s`), with when its kernels are warm and it
+  handles inputs again (`warm_s`): on a quiet 2-core host back within 2 s, on a busy one several;
 - the goal is reached with no collision; after the simulator's restart (to the end of the run) its
   true pose and the odometry agree within 5 cm;
 - the recorder's kill loses at most 1 s of what it had received, the recording goes on in a new
@@ -36,7 +37,7 @@ import time
 
 import numpy as np
 
-from antnav.messages import WheelCmd
+from antnav.messages import Health, MessageError, WheelCmd
 from antnav.services.runtime.mcapfile import iter_decoded, iter_messages, parts_of
 from antnav.stack.sim import Stack, connect
 from antnav.stack.summary import run_summary
@@ -68,6 +69,16 @@ class Reference:
             self.seen.append((time.time_ns(), key, hashlib.blake2b(payload, digest_size=12).digest()))
 
 
+def _warm(net, name: str) -> bool:
+    """The service answers its status and no longer says it is warming up."""
+    for _key, payload in net.query(f"antnav/{ROBOT}/status/{name}", timeout_s=1.0):
+        try:
+            return not Health.decode(payload).extra.get("warming")
+        except MessageError:
+            return False
+    return False
+
+
 def _zero(cmd: WheelCmd) -> bool:
     return cmd.left == 0.0 and cmd.right == 0.0
 
@@ -97,6 +108,10 @@ def test_every_service_killed_in_turn(tmp_path):
                 kills.append({"service": name, "pid": pid, "kill_ns": kill_ns, "kill_mono": kill_mono,
                               "back_s": None if back is None else back - kill_mono})
                 assert back is not None, f"{name} did not come back"
+                # alive (linked, subscribed: its inputs queue) comes before its kernels are warm
+                # (Health.extra.warming); when it handles inputs again is printed beside
+                warm = wait_for(lambda: _warm(net, name) and time.monotonic(), 60, 0.02)
+                kills[-1]["warm_s"] = None if not warm else warm - kill_mono
                 assert wait_for(lambda: child.restarts == restarts + 1 and child.proc is not None
                                   and child.proc.pid != pid, 10), f"the launcher did not restart {name}"
                 assert -signal.SIGKILL in child.exit_codes
@@ -136,8 +151,8 @@ def test_every_service_killed_in_turn(tmp_path):
             assert any(s >= kill_ns for s in timeouts), "the controller did not stop on its own"
 
     for k in kills:
-        report["kills"].append({key: k.get(key) for key in ("service", "respawn_s", "back_s", "zero_after_command_ms",
-                                                             "zero_after_kill_ms")})
+        report["kills"].append({key: k.get(key) for key in ("service", "respawn_s", "back_s", "warm_s",
+                                                             "zero_after_command_ms", "zero_after_kill_ms")})
     print("\n" + json.dumps(report, indent=1))
 
     # ---------------------------------------------------------------- the sim's restart: pose and odometry agree
