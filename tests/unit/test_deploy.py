@@ -169,3 +169,71 @@ def test_systemd_unit_runs_the_robots_share_unprivileged_and_restarts_it():
     assert "antnav launch robot --host robot" in keys["ExecStart"] and keys["KillSignal"] == "SIGTERM"
     assert keys["User"] not in ("", "root") and keys["Restart"] == "on-failure"
     assert keys["NoNewPrivileges"] == "yes" and "dialout" in keys["SupplementaryGroups"]
+
+
+class _Exited:
+    """A child process that has already ended (what the launcher's supervision sees of a crash)."""
+
+    def __init__(self, code: int = -9):
+        self.returncode = code
+
+    def poll(self):
+        return self.returncode
+
+
+class _Running:
+    returncode = None
+
+    def poll(self):
+        return None
+
+
+def test_a_dead_service_is_restarted_at_once_and_only_a_crash_loop_backs_off(tmp_path, monkeypatch):
+    path = tmp_path / "p.yaml"
+    path.write_text("robot: r\nzenoh: {router: tcp/127.0.0.1:7447, listen: tcp/127.0.0.1:0, multicast: false}\n"
+                    "restart: {enabled: true, backoff_s: 5.0, max_backoff_s: 20.0, max_restarts: 4, stable_s: 60.0}\n"
+                    "services:\n  talker: {host: robot}\n")
+    run = launcher.Launcher(parse_profile(str(path)), "all", str(tmp_path), out=open(tmp_path / "out", "w"))
+    spawned = []
+
+    def spawn(child):  # no process: a start is noted, and the child runs until the test ends it
+        spawned.append(launcher.time.monotonic())
+        child.proc = _Running()
+        child.started = spawned[-1]
+
+    monkeypatch.setattr(run, "_spawn", spawn)
+    child = run.children[0]
+    run._supervise()
+    assert len(spawned) == 1
+    # the first death: restarted in the same look, no backoff
+    child.proc = _Exited()
+    run._supervise()
+    assert len(spawned) == 2 and child.restarts == 1
+    # dead again within stable_s of that start: it waits backoff_s, then twice that
+    child.proc = _Exited()
+    run._supervise()
+    assert len(spawned) == 2 and child.proc is None and child.next_start - spawned[-1] >= 5.0
+    child.next_start = 0.0  # (its time has come)
+    run._supervise()
+    assert len(spawned) == 3
+    child.proc = _Exited()
+    run._supervise()
+    assert child.proc is None and child.next_start - spawned[-1] >= 10.0
+    # a run longer than stable_s resets it: the next death is restarted at once again
+    child.next_start = 0.0
+    run._supervise()
+    child.started -= 61.0
+    child.proc = _Exited()
+    run._supervise()
+    assert len(spawned) == 5
+    # nothing is started once the launcher stops
+    run._stop.set()
+    child.proc = _Exited()
+    child.started -= 61.0
+    run._supervise()
+    assert len(spawned) == 5 and not child.gave_up
+    # after max_restarts it is given up
+    run._stop.clear()
+    run._supervise()
+    assert child.gave_up and len(spawned) == 5
+
