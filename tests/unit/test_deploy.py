@@ -236,4 +236,3 @@ def test_a_dead_service_is_restarted_at_once_and_only_a_crash_loop_backs_off(tmp
     run._stop.clear()
     run._supervise()
     assert child.gave_up and len(spawned) == 5
-
