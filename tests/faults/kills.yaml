@@ -1,9 +1,9 @@
-# An open course for the kill test: the robot is stopped eight times on the way, and each stop
+# An open course for the kill test: the robot is stopped nine times on the way, and each stop
 # must leave it where it can drive on (two boxes beside the route, none across it).
 name: faults_kills
 description: >
   8 m across open ground with a box on either side of the route, a 3 m LiDAR at 0.4 m/s, and a
-  time limit long enough for eight service restarts on a busy machine.
+  time limit long enough for nine service restarts on a busy machine.
 start: {x: 0.0, y: 0.0, yaw: 0.0}
 goal: {x: 8.0, y: 0.0, tolerance: 0.3}
 obstacles:

@@ -1,7 +1,7 @@
 """SIGKILL of every service in turn during one real-time run (tests/faults/kills.yaml).
 
 While the robot drives, each service of the stack is killed outright, one after the other once the
-previous one is back and the robot has driven on: planner, perception, subgoal, lidar, sim, odometry,
+previous one is back and the robot has driven on: planner, perception, mapper, subgoal, lidar, sim, odometry,
 motor, recorder. The properties are read from what was recorded (the recording is split by
 the recorder's restart and read as one), not from wall-clock windows in the test:
 
@@ -47,7 +47,7 @@ from ..netutil import wait_for
 from .stackutil import SERVICES, Watch, scenario_path
 
 ROBOT = "kills"
-ORDER = ("planner", "perception", "subgoal", "lidar", "sim", "odometry", "motor", "recorder")
+ORDER = ("planner", "perception", "mapper", "subgoal", "lidar", "sim", "odometry", "motor", "recorder")
 ZERO_WITHIN_S = 0.35
 BACK_WITHIN_S = 2.0
 AGREE_M = 0.05
