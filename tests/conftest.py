@@ -25,13 +25,3 @@ def shared_data_dir() -> Path:
 def shared_data() -> Path:
     return shared_data_dir()
 
-
-def pytest_collection_modifyitems(config, items):
-    """Two workers (pytest-xdist, `--dist loadgroup`, set in pyproject.toml): the integration tier
-    runs on one of them, one test after another, since each of its tests starts a whole stack of
-    processes; the other tiers share the other worker a file at a time (a file's fixtures are made
-    once). So at most one integration stack and one other test run at once, as on a busy machine."""
-    for item in items:
-        tier = Path(item.path).relative_to(Path(__file__).parent).parts[0]
-        group = "integration" if tier == "integration" else str(Path(item.path).relative_to(Path(__file__).parent))
-        item.add_marker(pytest.mark.xdist_group(group))
