@@ -94,17 +94,25 @@ class APFParams:
 def obstacle_distance(cells: np.ndarray) -> np.ndarray:
     """Euclidean distance (cells) from every cell to the nearest OCCUPIED or EXPANDED cell.
 
-    ``inf`` everywhere when the grid holds no obstacle. Brute force over the
-    obstacle cells: a local grid has at most a few hundred cells.
+    ``inf`` everywhere when the grid holds no obstacle. Exact, in integers, in two separable
+    passes (the squared distance splits into a row and a column part): first, per cell, the
+    squared row offset to the nearest obstacle of its own column; then the minimum over the
+    columns of that plus the squared column offset. The same minimum as over every obstacle
+    cell, in O(H W (H + W)) instead of O(H W * obstacles).
     """
     cells = np.asarray(cells)
     obstacle = (cells == OCCUPIED) | (cells == EXPANDED)
     if not obstacle.any():
         return np.full(cells.shape, np.inf)
-    obs_r, obs_c = np.nonzero(obstacle)
-    rows, cols = np.indices(cells.shape)
-    d2 = (rows[..., None] - obs_r) ** 2 + (cols[..., None] - obs_c) ** 2
-    return np.sqrt(d2.min(axis=-1).astype(float))
+    n_rows, n_cols = cells.shape
+    far = (n_rows + n_cols) ** 2  # more than any squared distance inside the grid
+    r = np.arange(n_rows)
+    dr2 = (r[:, None] - r[None, :]) ** 2  # (row, obstacle row)
+    column = np.where(obstacle[None, :, :], dr2[:, :, None], far).min(axis=1)  # (row, col)
+    c = np.arange(n_cols)
+    dc2 = (c[:, None] - c[None, :]) ** 2  # (col, obstacle col)
+    d2 = (column[:, None, :] + dc2[None, :, :]).min(axis=-1)
+    return np.sqrt(d2.astype(float))
 
 
 def potential_field(cells: np.ndarray, goal: tuple[int, int], params: APFParams) -> np.ndarray:

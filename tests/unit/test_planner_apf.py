@@ -39,6 +39,22 @@ def test_obstacle_distance_by_hand():
     assert np.all(np.isinf(obstacle_distance(np.zeros((2, 2), dtype=np.int8))))
 
 
+
+def test_obstacle_distance_equals_the_brute_force_minimum():
+    """The separable passes give exactly the minimum over every obstacle cell (the definition)."""
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        shape = tuple(int(n) for n in rng.integers(1, 30, 2))
+        cells = rng.choice([FREE, OCCUPIED, EXPANDED, UNKNOWN], size=shape, p=rng.dirichlet(np.ones(4)))
+        cells = cells.astype(np.int8)
+        obs_r, obs_c = np.nonzero((cells == OCCUPIED) | (cells == EXPANDED))
+        rows, cols = np.indices(shape)
+        if obs_r.size:
+            want = np.sqrt(((rows[..., None] - obs_r) ** 2 + (cols[..., None] - obs_c) ** 2).min(axis=-1))
+        else:
+            want = np.full(shape, np.inf)
+        assert np.array_equal(obstacle_distance(cells), want)
+
 def test_potential_by_hand():
     cells = np.zeros((3, 5), dtype=np.int8)
     cells[0, 4] = OCCUPIED
