@@ -22,6 +22,7 @@ import numpy as np
 from .records import percentile, pooled_convergence
 from .results import ResultsError, load_results
 from .settings import slug
+from .stall import DEFAULT_PROGRESS_M
 
 REPORT = "report.md"
 MAX_FAILURE_PICTURES = 24
@@ -122,6 +123,11 @@ def report_markdown(doc: dict, figures: list[tuple[str, str]]) -> str:
               f"{'/'.join(_f(v, 2) for v in load1) if load1 else '-'} on {doc.get('host', {}).get('cpus', '?')} CPUs"]
     for note in doc.get("skipped") or []:
         lines.append(f"- skipped: {note} (docs/benchmarks.md, Moving AI rows)")
+    if doc.get("stall_s") is not None:
+        lines.append("- end-of-run rule (stack mode): " + (
+            f"a run ends with reason `stalled` (not reached) after {doc['stall_s']:g} s of simulated time in which "
+            f"the robot came no {DEFAULT_PROGRESS_M:g} m closer to the goal than its best (`--stall`)"
+            if doc["stall_s"] else "off (`--stall 0`): runs end at the goal, a collision or the time limit"))
     if doc.get("common_settings"):
         lines.append("- set for every run: " + ", ".join(f"`{k}={v}`" for k, v in doc["common_settings"].items()))
     lines += ["", f"**Reached: {reached} of {len(runs)} runs.**", ""]

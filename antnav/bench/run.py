@@ -3,7 +3,7 @@
     antnav bench run [--scenarios NAME...] [--movingai MAP SCEN [--count K | --rows R...] --cell M]
                      [--planners NAME...] [--seeds N | --seed S...] [--mode gridworld|stack|distributed]
                      [--set STAGE.PARAM=VALUE ...] [--compare A B] [--preset paper [--variant LABEL...]]
-                     [--out DIR] [--jobs J]
+                     [--stall S] [--out DIR] [--jobs J]
 
 Modes (each calls an existing runner): ``gridworld`` the paper's discrete world
 (``antnav.gridworld.episode.run_episode``); ``stack`` the in-process lockstep stack
@@ -11,6 +11,8 @@ Modes (each calls an existing runner): ``gridworld`` the paper's discrete world
 continuous world); ``distributed`` the same stack as processes over Zenoh in lockstep
 (``antnav.stack.sim.run``, as ``antnav sim --lockstep``). The default is ``gridworld`` for Moving
 AI rows and ``stack`` for scenarios. With no case named, every shipped scenario runs.
+In ``stack`` mode a run whose robot makes no progress towards the goal for ``--stall`` seconds of
+simulated time ends with reason ``stalled`` (``antnav.bench.stall``; 0 turns the rule off).
 
 Writes ``DIR/results.json`` (and its append log ``results.jsonl``) as runs finish, then
 ``DIR/report.md`` and the figures (``antnav.bench.report``). Worker processes (``--jobs``) are
@@ -22,6 +24,7 @@ from __future__ import annotations
 import argparse
 import functools
 import importlib
+import math
 import multiprocessing as mp
 import os
 import queue
@@ -45,6 +48,7 @@ from antnav.services.sim.scenario import ScenarioError, list_scenarios
 from . import records as rec
 from .cases import Case, movingai_case, picture, scenario_case, select_rows
 from .results import ResultsWriter
+from .stall import DEFAULT_STALL_S, STALLED, StallWatch
 from .settings import (DEFAULT_VARIANT, MODES, Setting, SettingsError, Variant, apply_to_scenario, check,
                        compare_variants, parse_setting, planner_overrides, stage_values)
 
@@ -63,6 +67,7 @@ class Task:
     mode: str
     optimal_length_m: float | None
     command: str
+    stall_s: float = DEFAULT_STALL_S  # stack mode: the end-of-run rule's window (0: off)
 
     @property
     def settings(self) -> tuple[Setting, ...]:
@@ -117,8 +122,10 @@ def _scenario_for(task: Task):
     return data, task.case.build_scenario(data)
 
 
-def continuous_record(scenario, planner: str, states, paths, plan_infos, summary: dict) -> dict:
-    """The record of a continuous run from its SimStates, Path messages and the run's summary."""
+def continuous_record(scenario, planner: str, states, paths, plan_infos, summary: dict,
+                      stall: StallWatch | None = None) -> dict:
+    """The record of a continuous run from its SimStates, Path messages and the run's summary
+    (``stall``: the rule that ended it, when its reason is ``stalled``)."""
     from antnav.services.perception.params import PerceptionParams
     from antnav.services.sim.world import World
     from antnav.stack.profile import stack_params
@@ -133,7 +140,8 @@ def continuous_record(scenario, planner: str, states, paths, plan_infos, summary
     plans = [p for p in paths if p.status in rec.PLAN_STATUSES]
     reason = summary.get("reason", "unfinished")
     detail = {"reached": "goal reached", "collision": "touched an obstacle",
-              "time_limit": f"goal not reached within the time limit ({scenario.time_limit_s:g} s)"}.get(reason, reason)
+              "time_limit": f"goal not reached within the time limit ({scenario.time_limit_s:g} s)",
+              STALLED: stall.detail() if stall is not None else "no progress towards the goal"}.get(reason, reason)
     failed = [p for p in plans if p.status != "ok"]
     if reason != "reached" and failed:
         detail += f"; {len(failed)} of {len(plans)} plans failed, last: {failed[-1].status}: {failed[-1].reason}"
@@ -153,8 +161,10 @@ def run_stack(task: Task) -> dict:
     from antnav.stack.inprocess import run_inprocess
 
     _data, scenario = _scenario_for(task)
-    run = run_inprocess(scenario, planner=task.planner, seed=task.seed)
-    return continuous_record(scenario, task.planner, run.states, run.outputs["path"], run.plan_infos, run.summary)
+    stall = StallWatch(task.stall_s) if task.stall_s else None
+    run = run_inprocess(scenario, planner=task.planner, seed=task.seed, stop=stall)
+    return continuous_record(scenario, task.planner, run.states, run.outputs["path"], run.plan_infos, run.summary,
+                             stall)
 
 
 def _absolute_files(data: dict, base_dir: str | None) -> dict:
@@ -307,7 +317,8 @@ def run_tasks(tasks: list[Task], jobs: int, on_record) -> None:
 # --------------------------------------------------------------------------- the plan
 
 
-def replay_command(case: Case, planner: str, variant: Variant, common, seed: int, mode: str) -> str:
+def replay_command(case: Case, planner: str, variant: Variant, common, seed: int, mode: str,
+                   stall_s: float = DEFAULT_STALL_S) -> str:
     """The command that runs this one run again, alone."""
     src = case.source
     parts = ["antnav", "bench", "run"]
@@ -323,6 +334,8 @@ def replay_command(case: Case, planner: str, variant: Variant, common, seed: int
     parts += ["--planners", planner, "--seed", str(seed), "--mode", mode]
     for s in settings:
         parts += ["--set", s.text]
+    if mode == "stack" and stall_s != DEFAULT_STALL_S:
+        parts += ["--stall", f"{stall_s:g}"]
     return shlex.join(parts + ["--out", "bench-replay"])
 
 
@@ -422,13 +435,15 @@ def build_tasks(args) -> tuple[list[Task], dict, list[str]]:
                 mode = modes[case.id]
                 tasks.append(Task(len(tasks), case, planner, variant, common, seed, mode,
                                   optimum[(case.id, variant.label)],
-                                  replay_command(case, planner, variant, common, seed, mode)))
+                                  replay_command(case, planner, variant, common, seed, mode, args.stall),
+                                  args.stall))
     pictures = {c.id: picture(c, modes[c.id]) for c in cases}
     header = {
         "preset": args.preset, "modes": sorted(set(modes.values())), "planners": planners,
         "variants": [{"label": v.label, "settings": v.as_dict()} for v in variants],
         "common_settings": {s.key: s.value for s in common}, "seeds": seeds, "planned_runs": len(tasks),
         "skipped": skipped, "cases": pictures,
+        "stall_s": args.stall if "stack" in modes.values() else None,
     }
     return tasks, header, planners
 
@@ -451,9 +466,19 @@ def build_parser(prog: str = "antnav bench run") -> argparse.ArgumentParser:
                     help="run every case with setting A and with setting B (STAGE.PARAM=VALUE[,...] or 'default')")
     ap.add_argument("--preset", choices=sorted(PRESETS), help="a predefined set of runs (paper: the paper's tables)")
     ap.add_argument("--variant", nargs="+", metavar="LABEL", help="with --preset: only these of its settings")
+    ap.add_argument("--stall", type=_stall, default=DEFAULT_STALL_S, metavar="S",
+                    help=f"stack mode: end a run with reason 'stalled' after S s of simulated time without "
+                         f"progress towards the goal (default {DEFAULT_STALL_S:g}; 0: off)")
     ap.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
     ap.add_argument("--jobs", type=_positive, default=1, help="worker processes (default 1: this process)")
     return ap
+
+
+def _stall(text: str) -> float:
+    value = float(text)
+    if not (value == 0 or 0 < value < math.inf):
+        raise argparse.ArgumentTypeError(f"must be 0 (off) or a positive number of seconds, got {text}")
+    return value
 
 
 def _positive(text: str) -> int:

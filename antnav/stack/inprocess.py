@@ -5,12 +5,17 @@ cycle feeds them what the simulator publishes (wheel ticks, goal, scan), with `n
 stamp, exactly as the services see it under `--clock stamps`; the commands that come out drive the
 motor stage and the world. A lockstep run
 over Zenoh must give the same trajectory; the tests hold the two to that.
+
+A run ends where the simulator ends it (goal, collision, time limit), after ``max_cycles``, or
+when ``stop`` (called with each cycle's SimState) names a reason: the run then ends at that
+state, and the summary's ``reason`` is the one ``stop`` gave (the benchmark's ``stalled``).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
-from antnav.messages import CmdVel, WheelTicks
+from antnav.messages import CmdVel, SimState, WheelTicks
 from antnav.services.motor.service import MotorParams, MotorStage
 from antnav.services.runtime.params import build_params
 from antnav.services.runtime.stage import Pipeline
@@ -32,7 +37,8 @@ class InProcessRun:
 
 
 def run_inprocess(scenario: Scenario | str, planner: str = "improved_aco", seed: int = 0,
-                  max_cycles: int | None = None) -> InProcessRun:
+                  max_cycles: int | None = None,
+                  stop: Callable[[SimState], str | None] | None = None) -> InProcessRun:
     scn = load_scenario(scenario) if isinstance(scenario, str) else scenario
     params = stack_params(scn, planner, lockstep=True, seed=seed)
     sim_params = dict(params["sim"])
@@ -44,10 +50,15 @@ def run_inprocess(scenario: Scenario | str, planner: str = "improved_aco", seed:
     run = InProcessRun(summary={}, outputs={topic: [] for topic in RECORDED})
     pipeline.stage("planner").plan_infos = run.plan_infos  # the benchmark's per-plan records
     cycles = 0
+    stopped = None
     while True:
         stamp = core.sim_stamp()
         ticks = core.ticks_msg(stamp)
         run.states.append(core.state_msg(stamp))
+        if stop is not None:
+            stopped = stop(run.states[-1])
+            if stopped:
+                break
         # what the sim publishes this cycle, in the order the services see it: the motor service
         # republishes the simulator's counts on wheel_ticks (same stamp and counts), then goal, scan
         inputs = [WheelTicks(stamp=ticks.stamp, left=ticks.left, right=ticks.right), core.goal_msg(stamp),
@@ -69,4 +80,6 @@ def run_inprocess(scenario: Scenario | str, planner: str = "improved_aco", seed:
             run.states.append(core.state_msg(core.sim_stamp()))
             break
     run.summary = core.summary()
+    if stopped:
+        run.summary["reason"] = stopped
     return run
