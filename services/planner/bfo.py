@@ -57,6 +57,7 @@ from antnav.services.planner.base import (
 )
 
 _BLOCKED_PENALTY = 1e6
+_EXP_ZERO = 746.0  # exp(-t) underflows to exactly 0.0 for t > 745.14 (IEEE double)
 
 # Kernel return codes.
 _REACHED, _DEAD_END, _OUT_OF_STEPS = 0, 1, 2
@@ -124,7 +125,9 @@ def _cost(y, x, passable, obst_r, obst_c, gr, gc, k_goal, k_obst, inv_two_sigma2
     rep = 0.0
     for i in range(obst_r.shape[0]):
         d2 = (y - obst_r[i]) ** 2 + (x - obst_c[i]) ** 2
-        rep += math.exp(-d2 * inv_two_sigma2)
+        t = d2 * inv_two_sigma2
+        if t < _EXP_ZERO:  # beyond it exp(-t) is exactly 0.0 and adds nothing: skipped, the sum is the same
+            rep += math.exp(-t)
     j += k_obst * rep
     r = int(math.floor(y + 0.5))
     c = int(math.floor(x + 0.5))
