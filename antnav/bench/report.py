@@ -121,6 +121,10 @@ def report_markdown(doc: dict, figures: list[tuple[str, str]]) -> str:
               f"- wall time: {_f(doc.get('wall_s'), 1, ' s')}; load average (1, 5, 15 min) at start "
               f"{'/'.join(_f(v, 2) for v in load0) if load0 else '-'}, at end "
               f"{'/'.join(_f(v, 2) for v in load1) if load1 else '-'} on {doc.get('host', {}).get('cpus', '?')} CPUs"]
+    cpu = [r["cpu_s"] for r in runs if r.get("cpu_s") is not None]
+    if cpu:
+        lines.append(f"- CPU time of the runs: {sum(cpu):.1f} s in all, {sum(cpu) / len(cpu):.2f} s per run on "
+                     f"average (the workers' own time, which other load on the machine does not add to)")
     for note in doc.get("skipped") or []:
         lines.append(f"- skipped: {note} (docs/benchmarks.md, Moving AI rows)")
     if doc.get("stall_s") is not None:

@@ -48,9 +48,9 @@ from antnav.services.sim.scenario import ScenarioError, list_scenarios
 from . import records as rec
 from .cases import Case, movingai_case, picture, scenario_case, select_rows
 from .results import ResultsWriter
-from .stall import DEFAULT_STALL_S, STALLED, StallWatch
 from .settings import (DEFAULT_VARIANT, MODES, Setting, SettingsError, Variant, apply_to_scenario, check,
                        compare_variants, parse_setting, planner_overrides, stage_values)
+from .stall import DEFAULT_STALL_S, STALLED, StallWatch
 
 PRESETS = {"paper": "antnav.gridworld.paper"}  # name -> module with preset(mode) -> (cases, pairs)
 DEFAULT_OUT = "bench-results"
@@ -222,7 +222,7 @@ def base_record(task: Task) -> dict:
 def execute(task: Task) -> dict:
     """Run one task; a run that raises becomes a record with reason ``error`` (counted, not fatal)."""
     record = base_record(task)
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     try:
         body = RUNNERS[task.mode](task)
     except Exception as exc:  # noqa: BLE001 - any failure of one run is that run's result
@@ -236,6 +236,7 @@ def execute(task: Task) -> dict:
     opt, length = task.optimal_length_m, record.get("path_length_m")
     record["length_ratio"] = length / opt if record["reached"] and opt and length is not None else None
     record["wall_s"] = round(time.perf_counter() - t0, 3)
+    record["cpu_s"] = round(time.process_time() - cpu0, 3)  # this process's CPU: what the run costs on a shared machine
     return record
 
 

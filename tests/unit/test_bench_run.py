@@ -60,6 +60,7 @@ def test_one_record_per_run_with_the_fields(room, shared_data):
         assert r["mode"] == "gridworld" and r["map"] == "room-32-32-4.map" and r["time_s"] is None
         assert r["optimal_length_m"] == pytest.approx(entries[r["scen_row"]].optimal_length)
         assert r["min_clearance_m"] >= 0.5  # a point robot at cell centres, never in a blocked cell
+        assert 0.0 <= r["cpu_s"] <= r["wall_s"] + 0.05  # one process's CPU over the run: never more than its wall time
         if r["reached"]:
             # the .scen optimum is exact for 8-connected moves without corner cutting
             assert r["length_ratio"] >= 1.0 - 1e-9
