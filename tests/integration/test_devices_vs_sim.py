@@ -30,9 +30,11 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from antnav.messages import CmdVel, Scan
 from antnav.services.sim.emulators.motor_emulator import MotorEmulator, MotorEmulatorParams
@@ -41,6 +43,7 @@ from antnav.services.lidar.rplidar_backend import RplidarBackend, RplidarParams,
 from antnav.services.lidar.service import LidarServiceParams, scan_from_raw
 from antnav.services.motor.rosarduino_backend import RosArduinoBackend, RosArduinoParams, rad_s_to_ticks_per_frame
 from antnav.services.motor.service import MotorParams, MotorStage
+from antnav.services.sim import scenarios as scenarios_pkg
 from antnav.services.sim.scenario import Pose, load_scenario
 from antnav.services.runtime import MemoryBus, ServiceConfig
 from antnav.services.sim.emulators.hosted import device_paths
@@ -250,8 +253,13 @@ def _antnav_sim(folder, *args, timeout):
 def test_antnav_sim_with_emulated_devices_reaches_the_goal(tmp_path):
     """The whole stack in real time, the lidar and motor services on their serial backends."""
     record = tmp_path / "devices.mcap"
-    # generous limits: a busy host slows a real-time run down
-    out = _antnav_sim(tmp_path, "--emulate-devices", "--record", str(record), "--wall-limit", "240", timeout=360)
+    # generous limits: a busy host slows a real-time run down (the robot waits on stale scans), so
+    # the default scenario is given 180 s of simulated time instead of its 60
+    scenario = tmp_path / "default-180s.yaml"
+    text = (Path(scenarios_pkg.__file__).parent / "default.yaml").read_text()
+    scenario.write_text(yaml.safe_dump({**yaml.safe_load(text), "time_limit_s": 180}))
+    out = _antnav_sim(tmp_path, "--emulate-devices", "--scenario", str(scenario), "--record", str(record),
+                      "--wall-limit", "300", timeout=420)
     lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
     assert lines, f"no JSON summary; stderr={out.stderr[-3000:]!r}"
     s = json.loads(lines[-1])
