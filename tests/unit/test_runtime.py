@@ -233,6 +233,7 @@ def _running(svc):
     thread = threading.Thread(target=svc.run, kwargs={"duration_s": 20.0}, daemon=True)
     thread.start()
     assert svc.running.wait(5.0)
+    _wait_warm(svc)
     return thread
 
 
@@ -249,15 +250,33 @@ def _stop(svc, thread):
     assert not thread.is_alive()
 
 
+def _wait_warm(svc, timeout_s=10.0):
+    """Until the warm-up thread has let the work lock go (`running` is set before it has)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if not svc.warming and svc._shell_lock.acquire(False):
+            svc._shell_lock.release()
+            return
+        time.sleep(0.01)
+    raise AssertionError("the warm-up never let the work lock go")
+
+
 def test_an_idle_service_handles_an_arrival_at_once_on_the_delivering_thread():
     bus = MemoryBus()
     svc = Recording(ServiceConfig(service="recording", robot="r"), bus.transport())
     thread = _running(svc)
     peer = bus.transport()
-    for i in range(3):
+    at_once = 0
+    for i in range(20):
         peer.publish("antnav/r/odom", odom(i + 1).encode())
-        assert svc.seen[-1] == (i + 1, threading.get_ident())  # handled before publish() returned
+        # handled before publish() returned, on this thread; the loop's own timers take the lock
+        # for a moment once a second, and an arrival in that moment is queued instead
+        at_once += bool(svc.seen) and svc.seen[-1] == (i + 1, threading.get_ident())
+        time.sleep(0.005)
+    _wait_seen(svc, 20, 5.0)
     _stop(svc, thread)
+    assert at_once >= 18
+    assert [seq for seq, _ in svc.seen] == list(range(1, 21))
     assert svc.overlaps == 0
 
 
