@@ -2,9 +2,10 @@
 profile as its own process.
 
 The launcher runs this host's Zenoh router in its own process (no separate binary) on the profile's
-loopback endpoint (`zenoh.router`); each service is started as a new program (never a fork of this
-process, which has a session open) that connects to it in peer mode and listens on loopback only,
-so the services of a host link to each other directly and nothing of them faces the network. On
+loopback endpoint (`zenoh.router`); each service is a fork of the launcher's fork server (a fresh
+interpreter with the stages' kernels loaded, never a fork of this process, which has a session open:
+antnav/launch/forkserver.py) that connects to it in peer mode and listens on loopback only, so the
+services of a host link to each other directly and nothing of them faces the network. On
 the robot the router also listens on `zenoh.network` (TLS with mutual authentication and the
 profile's access control, see antnav/launch/network.py); on a laptop it links to the robot's
 router at `zenoh.robot_endpoint` and reconnects by itself after a loss of the link.
@@ -39,6 +40,7 @@ from antnav.services.runtime.config import ConfigError, ServiceConfig
 from antnav.services.runtime.transport import ZenohTransport
 
 from .check import check_profile
+from .forkserver import PROGRAM, ServiceProcess, warm_up
 from .network import LinkError, check_reachable, check_secure, diagnose_tls, plaintext, router_settings, zenoh_conf
 from .profile import Profile, ServiceEntry, dump_profile, parse_profile
 from .status import delivery_problems
@@ -52,7 +54,7 @@ class Child:
     entry: ServiceEntry
     argv: list[str]
     log_path: str
-    proc: subprocess.Popen | None = None
+    proc: ServiceProcess | None = None
     started: float = 0.0
     restarts: int = 0
     next_start: float = 0.0
@@ -64,8 +66,7 @@ class Child:
 def service_argv(profile: Profile, entry: ServiceEntry, profile_path: str | None = None) -> list[str]:
     """A service's command line: a peer of this host's router, listening on loopback only."""
     target = entry.cls or entry.name
-    argv = [sys.executable, "-m", "antnav.launch.registry", target,
-            "--robot", profile.robot, "--mode", "peer", "--connect", profile.router, "--listen", profile.listen,
+    argv = PROGRAM + [target, "--robot", profile.robot, "--mode", "peer", "--connect", profile.router, "--listen", profile.listen,
             "--multicast", "off", "--profile", profile_path or profile.path]
     return argv + list(entry.args)
 
@@ -139,18 +140,13 @@ class Launcher:
     # ------------------------------------------------------------------ processes
     def _spawn(self, child: Child) -> None:
         env = dict(os.environ, ANTNAV_PARENT_PID=str(os.getpid()), PYTHONUNBUFFERED="1")
-        log = open(child.log_path, "ab")
-        try:
-            child.proc = subprocess.Popen(child.argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
-                                          env=env, close_fds=True)
-        finally:
-            log.close()
+        child.proc = ServiceProcess(child.argv[len(PROGRAM):], child.log_path, env)
         child.started = time.monotonic()
         # the loop sleeps until something is due; a child's exit is such a thing (respawn at once)
         threading.Thread(target=self._await_exit, args=(child.proc,), name=f"wait-{child.entry.name}",
                          daemon=True).start()
 
-    def _await_exit(self, proc: subprocess.Popen) -> None:
+    def _await_exit(self, proc: ServiceProcess) -> None:
         """Restart a child as soon as it dies (the main loop may be busy reading health)."""
         proc.wait()
         self._supervise()
@@ -301,6 +297,7 @@ class Launcher:
     # ------------------------------------------------------------------ main loop
     def run(self, duration_s: float | None = None) -> int:
         tty = hasattr(self.out, "isatty") and self.out.isatty()
+        warm_up()  # the fork server prepares itself while the router opens
         with self.open_router() as transport:
             transport.watch_alive(f"antnav/{self.profile.robot}/alive/*", self._on_alive)
             transport.queryable(status_key(self.profile.robot, self.name), lambda _k: self.report().encode())

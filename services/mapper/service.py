@@ -167,7 +167,8 @@ MAPPER = StageSpec(
     name="mapper", description="scan + odom -> map (occupancy memory in the odometry frame, cleared where beams pass)",
     # every scan counts (no latest_only): the memory is the sum of all of them
     inputs=(Input("odom", Odometry, "on_odom"), Input("scan", Scan, "on_scan")),
-    outputs=(Map,), build=stage_from_params, replay=replay)
+    outputs=(Map,), build=stage_from_params, replay=replay,
+    prepare=compile_kernels)
 
 
 class MapperService(StageService):

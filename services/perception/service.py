@@ -125,7 +125,8 @@ PERCEPTION = StageSpec(
     name="perception", description="scan + odom -> local grid (Eq. 1, sectors, expansion)",
     inputs=(Input("odom", Odometry, "on_odom"),
             Input("scan", Scan, "on_scan", latest_only=lambda stage: stage.stage.pairing == "latest")),
-    outputs=(Grid,), build=stage_from_params, replay=replay)
+    outputs=(Grid,), build=stage_from_params, replay=replay,
+    prepare=compile_kernels)
 
 
 class PerceptionService(StageService):

@@ -16,7 +16,7 @@ import numpy as np
 from antnav.messages import CmdVel, Grid, Path, SubGoal
 from antnav.services.common.grid import local_grid
 from antnav.services.planner.follower import FollowerParams, follow
-from antnav.services.planner.registry import DEFAULT_PLANNER, make_planner
+from antnav.services.planner.registry import DEFAULT_PLANNER, make_planner, planner_names
 from antnav.services.runtime.config import ConfigError
 from antnav.services.runtime.params import build_params, split_params
 from antnav.services.runtime.stage import Input, StageService, StageSpec, by_stamp
@@ -44,9 +44,7 @@ class PlannerStage:
 
     def warmup(self) -> None:
         """Compile the planner's kernels (numba) before the first grid arrives, where it has any."""
-        warmup = getattr(self.planner, "warmup", None)
-        if callable(warmup):
-            warmup()
+        _warm(self.planner)
 
     def on_grid(self, grid: Grid, stamp: int) -> list[Path | CmdVel]:
         self.grids[grid.stamp] = grid
@@ -136,10 +134,23 @@ def replay(stage: PlannerStage, rec: dict):
             yield cmds[sg.stamp], new_cmd, None
 
 
+def _warm(planner) -> None:
+    warmup = getattr(planner, "warmup", None)
+    if callable(warmup):
+        warmup()
+
+
+def warm_every_planner() -> None:
+    """The kernels of every registered planner (a service forked from the fork server may run any)."""
+    for name in planner_names():
+        _warm(make_planner(name))
+
+
 PLANNER = StageSpec(
     name="planner", description="grid + sub-goal -> path (improved ACO by default) and cmd_vel (shared follower)",
     inputs=(Input("grid", Grid, "on_grid"), Input("subgoal", SubGoal, "on_subgoal")),
-    outputs=(Path, CmdVel), build=stage_from_params, replay=replay)
+    outputs=(Path, CmdVel), build=stage_from_params, replay=replay,
+    prepare=warm_every_planner)
 
 
 class PlannerService(StageService):

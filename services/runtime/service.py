@@ -146,10 +146,17 @@ class Service:
     def setup(self) -> None:
         """Declare inputs and timers. Called once before the loop starts."""
 
+    @classmethod
+    def prepare(cls) -> None:
+        """Load what every instance of the class needs, before any exists (compiled kernels).
+        The launcher's fork server calls it once, so that a service forked from it starts warm."""
+
     def warmup(self) -> None:
         """Prepare what the first input needs (compile kernels). Runs once on a thread of its own
         after the liveliness token is declared, under the work lock, so no input or timer is
-        handled before it ends."""
+        handled before it ends. By default the class's prepare() (at once where the fork server
+        has run it)."""
+        self.prepare()
 
     def teardown(self) -> None:
         """Release devices. Called once after the loop ends, before the session closes."""
@@ -545,15 +552,17 @@ class Service:
         threading.Thread(target=warm, name=f"{self.name}-warmup", daemon=True).start()
 
     def _watch_parent(self) -> None:
-        """Stop when the launcher that started this process is gone, so no service is orphaned."""
+        """Stop when the launcher that started this process is gone, so no service is orphaned. The
+        parent is the launcher, or its fork server, which ends with the launcher: either way a
+        process whose parent changes has been orphaned."""
         parent = os.environ.get("ANTNAV_PARENT_PID")
         if not parent or not parent.isdigit():
             return
-        parent_pid = int(parent)
+        parent_pid = os.getppid()
 
         def check() -> None:
             if os.getppid() != parent_pid:
-                self.logger.warning("%s: launcher %d is gone; stopping", self.name, parent_pid)
+                self.logger.warning("%s: launcher %s is gone; stopping", self.name, parent)
                 self.stop()
 
         self.every(0.5, check)

@@ -63,6 +63,7 @@ class StageSpec:
     build: Callable[[dict, int], Any]  # (parameter block, seed) -> stage; ConfigError if invalid
     host: str = "laptop"  # robot or laptop: where a two-host profile puts it unless told otherwise
     replay: Replay | None = None  # recompute recorded outputs from the inputs they name
+    prepare: Callable[[], None] | None = None  # load the stage's kernels before any stage is built
 
     @property
     def input_topics(self) -> tuple[str, ...]:
@@ -99,6 +100,11 @@ class StageService(Service):
         for inp in self.spec.inputs:
             self.subscribe(inp.topic, inp.type, self._handler(getattr(self.stage, inp.handler)),
                            check_age=inp.check_age, latest_only=inp.latest_for(self.stage))
+
+    @classmethod
+    def prepare(cls) -> None:
+        if cls.spec.prepare is not None:
+            cls.spec.prepare()
 
     def warmup(self) -> None:
         warmup = getattr(self.stage, "warmup", None)

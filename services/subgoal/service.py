@@ -228,7 +228,8 @@ SUBGOAL = StageSpec(
     inputs=(Input("goal", Goal, "on_goal", check_age=False),
             Input("map", Map, "on_map", latest_only=lambda stage: not stage.waits_for_maps),
             Input("grid", Grid, "on_grid", latest_only=lambda stage: not stage.waits_for_maps)),
-    outputs=(SubGoal, Event), build=stage_from_params, replay=replay)
+    outputs=(SubGoal, Event), build=stage_from_params, replay=replay,
+    prepare=compile_kernels)
 
 
 class SubgoalService(StageService):

@@ -8,15 +8,15 @@ the recorder's restart and read as one), not from wall-clock windows in the test
 - the wheels are at zero within 350 ms of the kill or of the last command in force, whichever is
   earlier (for the motor, the last wheel command the controller received; else the last cmd_vel
   the motor executed): the first zero wheel command or the simulated controller's own stop
-  ("wheel_timeout") after the kill; no wheel command of an earlier cmd_vel after that; the
+  ("wheel_timeout", unless the restarted motor's zero came within its timeout) after the kill; no wheel command of an earlier cmd_vel after that; the
   restarted motor's first command is zero. (A service upstream of the commands that dies is seen
   by the motor through its liveliness token: it stops the wheels at once, without waiting for the
   planner's commands to run out.)
-- each service is restarted by the launcher within 2 s of the kill (the new process spawned; at
-  once, in practice), and is back on the network (its liveliness token, declared once it is linked
-  and subscribed); how long that takes is the process's own start-up (Python, numpy, Zenoh, the
-  service's modules), which the test prints (`back_s`), with when its kernels are warm and it
-  handles inputs again (`warm_s`): on a quiet 2-core host back within 2 s, on a busy one several;
+- each service is back within 2 s of the kill: restarted by the launcher (a fork of its fork
+  server, with the kernels loaded: antnav/launch/forkserver.py), on the network (its liveliness
+  token, declared once it is linked and subscribed) and handling inputs (no longer warming up);
+  the test prints each time (`respawn_s`, `back_s`, `warm_s`: 0.04, 0.13-0.36 and 0.14-0.37 s on
+  a quiet 2-core host);
 - the goal is reached with no collision; after the simulator's restart (to the end of the run) its
   true pose and the odometry agree within 5 cm;
 - the recorder's kill loses at most 1 s of what it had received, the recording goes on in a new
@@ -42,6 +42,7 @@ from antnav.services.runtime.mcapfile import iter_decoded, iter_messages, parts_
 from antnav.stack.sim import Stack, connect
 from antnav.stack.summary import run_summary
 from antnav.services.sim.scenario import load_scenario
+from antnav.services.sim.service import SimParams
 
 from ..netutil import wait_for
 from .stackutil import SERVICES, Watch, scenario_path
@@ -49,6 +50,7 @@ from .stackutil import SERVICES, Watch, scenario_path
 ROBOT = "kills"
 ORDER = ("planner", "perception", "mapper", "subgoal", "lidar", "sim", "odometry", "motor", "recorder")
 ZERO_WITHIN_S = 0.35
+WHEEL_TIMEOUT_S = SimParams().wheel_timeout_s
 BACK_WITHIN_S = 2.0
 AGREE_M = 0.05
 LOST_AT_MOST_S = 1.0
@@ -148,10 +150,15 @@ def test_every_service_killed_in_turn(tmp_path):
         if name == "motor":
             first = next(c for s, c in cmds if s > kill_ns)
             assert _zero(first) and first.reason == "start", first
-            assert any(s >= kill_ns for s in timeouts), "the controller did not stop on its own"
+            # the controller stops on its own after its timeout, unless the restarted motor's first
+            # command (a zero) came sooner
+            first_ns = next(s for s, c in cmds if s > kill_ns)
+            assert any(s >= kill_ns for s in timeouts) or first_ns - last_ns <= WHEEL_TIMEOUT_S * 1e9, \
+                "the wheels were left running past the controller's timeout"
+            k["stopped_by"] = "controller" if any(s >= kill_ns for s in timeouts) else "restarted motor"
 
     for k in kills:
-        report["kills"].append({key: k.get(key) for key in ("service", "respawn_s", "back_s", "warm_s",
+        report["kills"].append({key: k.get(key) for key in ("service", "respawn_s", "back_s", "warm_s", "stopped_by",
                                                              "zero_after_command_ms", "zero_after_kill_ms")})
     print("\n" + json.dumps(report, indent=1))
 
@@ -239,6 +246,6 @@ def test_every_service_killed_in_turn(tmp_path):
     assert summary["reached"] is True and summary["collisions"] == 0
     assert summary["sim_time_s"] == result["sim_time_s"] < 400
 
-    # ---------------------------------------------------------------- restarted within 2 s
+    # ---------------------------------------------------------------- back within 2 s
     for k in kills:
-        assert k["respawn_s"] <= BACK_WITHIN_S, k
+        assert k["respawn_s"] <= k["back_s"] <= k["warm_s"] <= BACK_WITHIN_S, k

@@ -63,3 +63,32 @@ def test_antnav_sim_flags_put_the_wait_and_the_bridge_in_the_profile(tmp_path):
     plain = sim_profile(load_scenario("default"), "improved_aco", True, 0, str(tmp_path / "r.mcap"), 7447)
     _extras(plain, argparse.Namespace(wait_goal=False, foxglove=None, lockstep=True))
     assert "foxglove" not in plain["services"] and "wait_for_goal" not in plain["services"]["sim"]["params"]
+
+
+def test_the_simulated_controller_stops_the_wheels_after_its_timeout_of_silence():
+    """The motor's process can die between two set-points: the controller stops on its own (in
+    the stack the restarted motor's first zero may come sooner; tests/faults/test_kills.py)."""
+    import time
+
+    from antnav.messages import WheelCmd
+
+    bus = MemoryBus()
+    cfg = ServiceConfig(service="sim", robot="r", params={"scenario": "default", "lockstep": False})
+    sim, _t = memory_service(SimService, bus, cfg)
+    motor = bus.transport()
+    motor.publish("antnav/r/sim/wheel_cmd", WheelCmd(stamp=1, source_stamp=1, scan_stamp=1, left=3.0, right=3.0,
+                                                     reason="follow").encode())
+    sim.drain()
+    assert sim.core.wheels == (3.0, 3.0)
+    sim._controller_timeout()  # just after the command: within the timeout, the wheels go on
+    assert sim.core.wheels == (3.0, 3.0)
+    timeout_s = sim.params.wheel_timeout_s
+    deadline = time.monotonic() + 30.0
+    while sim.core.wheels != (0.0, 0.0) and time.monotonic() < deadline:
+        time.sleep(0.01)
+        sim._controller_timeout()
+    assert sim.core.wheels == (0.0, 0.0)
+    stops = [Event.decode(p) for k, p in bus.published if k == "antnav/r/event"]
+    stops = [e for e in stops if e.kind == "wheel_timeout"]
+    assert len(stops) == 1 and stops[0].data["silence_ms"] > timeout_s * 1e3
+    assert stops[0].data["left"] == 3.0 and stops[0].data["last_command_stamp"] == 1
