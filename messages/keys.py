@@ -1,6 +1,4 @@
 """Key expressions (DESIGN.md): antnav/<robot>/<topic>, alive/, param/ and status/ per service."""
-from __future__ import annotations
-
 import re
 
 PREFIX = "antnav"

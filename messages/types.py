@@ -5,8 +5,6 @@ carries that message's stamp (`source_stamp`), and everything downstream of a sc
 the scan's stamp (`scan_stamp`), so latency and staleness are measurable end to end and a
 replay can pair each output with the inputs it came from.
 """
-from typing import ClassVar
-
 from .codec import Array, Bool, Float, Int, Message, Str, Table, empty
 
 STAMP = "time in ns from the producer's clock"
@@ -15,7 +13,7 @@ STAMP = "time in ns from the producer's clock"
 class Scan(Message):
     """One full LiDAR revolution. Beam i points at angle_min + i * angle_increment, counter-clockwise
     from the robot's +x axis. ranges: metres; inf = no return within range_max; NaN = invalid reading."""
-    TOPIC: ClassVar[str] = "scan"
+    TOPIC = "scan"
     stamp: Int(STAMP + " at the end of the revolution", ge=0)
     seq: Int("revolution counter of the driver", ge=0)
     angle_min: Float("angle of beam 0, rad, CCW from +x")
@@ -31,7 +29,7 @@ class Scan(Message):
 
 class WheelTicks(Message):
     """Cumulative encoder counts as the controller reports them (they may wrap or reset)."""
-    TOPIC: ClassVar[str] = "wheel_ticks"
+    TOPIC = "wheel_ticks"
     stamp: Int(STAMP, ge=0)
     left: Int("left wheel cumulative ticks")
     right: Int("right wheel cumulative ticks")
@@ -40,7 +38,7 @@ class WheelTicks(Message):
 
 class Odometry(Message):
     """Robot pose in the odometry frame and body velocities."""
-    TOPIC: ClassVar[str] = "odom"
+    TOPIC = "odom"
     stamp: Int(STAMP, ge=0)
     source_stamp: Int("stamp of the WheelTicks (or source sample) it was integrated from", ge=0)
     x: Float("m")
@@ -54,7 +52,7 @@ class Grid(Message):
     """The local grid of the paper (services/common/grid.py): codes 0 free, 1 occupied, 2 expanded,
     3 unknown; cells[row, col], col along +x, row along +y; cell (r, c) centred at
     (origin_x + c * resolution, origin_y + r * resolution)."""
-    TOPIC: ClassVar[str] = "grid"
+    TOPIC = "grid"
     stamp: Int(STAMP, ge=0)
     source_stamp: Int("stamp of the Scan", ge=0)
     odom_stamp: Int("stamp of the Odometry used for the pose", ge=0)
@@ -72,7 +70,7 @@ class Grid(Message):
 
 class Goal(Message):
     """Where the robot should go, in the odometry frame."""
-    TOPIC: ClassVar[str] = "goal"
+    TOPIC = "goal"
     stamp: Int(STAMP, ge=0)
     x: Float("m")
     y: Float("m")
@@ -84,7 +82,7 @@ class Goal(Message):
 class SubGoal(Message):
     """The sub-goal chosen by the multi-constraint cost (Eq. 2-4), with every candidate's terms.
     candidates: rows of (row, col, ds, theta1, theta2, nor_ds, nor_theta1, nor_theta2, cost)."""
-    TOPIC: ClassVar[str] = "subgoal"
+    TOPIC = "subgoal"
     stamp: Int(STAMP, ge=0)
     source_stamp: Int("stamp of the Grid", ge=0)
     scan_stamp: Int("stamp of the Scan behind the Grid", ge=0)
@@ -103,7 +101,7 @@ class SubGoal(Message):
 
 class Path(Message):
     """A planned sub-path on the grid, or the typed reason there is none (STYLE.md 3)."""
-    TOPIC: ClassVar[str] = "path"
+    TOPIC = "path"
     stamp: Int(STAMP, ge=0)
     source_stamp: Int("stamp of the SubGoal", ge=0)
     scan_stamp: Int("stamp of the Scan behind it", ge=0)
@@ -119,7 +117,7 @@ class Path(Message):
 
 class CmdVel(Message):
     """Velocity command for a differential-drive base."""
-    TOPIC: ClassVar[str] = "cmd_vel"
+    TOPIC = "cmd_vel"
     stamp: Int(STAMP, ge=0)
     source_stamp: Int("stamp of the Path it follows (0 for a stop)", ge=0)
     scan_stamp: Int("stamp of the Scan it answers (0 if none)", ge=0)
@@ -130,7 +128,7 @@ class CmdVel(Message):
 
 class Event(Message):
     """Something worth a line in the log and the recording: a collision, a safety stop, a goal reached."""
-    TOPIC: ClassVar[str] = "event"
+    TOPIC = "event"
     stamp: Int(STAMP, ge=0)
     source: Str("service that raised it")
     kind: Str("machine-readable kind, e.g. collision, deadline_stop, goal_reached")
@@ -141,7 +139,7 @@ class Event(Message):
 
 class Health(Message):
     """A service's status report, returned by its status queryable."""
-    TOPIC: ClassVar[str] = "health"
+    TOPIC = "health"
     stamp: Int(STAMP, ge=0)
     service: Str("service name")
     robot: Str("robot name")
@@ -159,7 +157,7 @@ class Health(Message):
 
 class WheelCmd(Message):
     """Wheel speed set-points from the motor service to its device (the simulator's `sim` backend)."""
-    TOPIC: ClassVar[str] = "sim/wheel_cmd"
+    TOPIC = "sim/wheel_cmd"
     stamp: Int(STAMP, ge=0)
     source_stamp: Int("stamp of the CmdVel it executes (0 for a safety stop)", ge=0)
     scan_stamp: Int("stamp of the Scan the command answers (0 if none)", ge=0)
@@ -170,7 +168,7 @@ class WheelCmd(Message):
 
 class SimState(Message):
     """Ground truth from the simulator: the robot's true pose and the moving obstacles, for plots and scoring."""
-    TOPIC: ClassVar[str] = "sim/state"
+    TOPIC = "sim/state"
     stamp: Int("simulation time, ns", ge=0)
     x: Float("true x, m")
     y: Float("true y, m")
@@ -188,7 +186,7 @@ class Map(Message):
     margin of an occupied cell, unknown cells included), 3 unknown. Window cell (r, c) is centred at
     (origin_x + c * resolution, origin_y + r * resolution); `cells` holds the window's rows row0.. and
     columns col0.., the part that is known; every other window cell is unknown."""
-    TOPIC: ClassVar[str] = "map"
+    TOPIC = "map"
     stamp: Int(STAMP, ge=0)
     source_stamp: Int("stamp of the last Scan integrated", ge=0)
     odom_stamp: Int("stamp of the Odometry that Scan was paired with", ge=0)
