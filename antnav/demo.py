@@ -9,7 +9,7 @@ from __future__ import annotations
 import msgspec
 
 from antnav.messages import ALL_TYPES
-from antnav.messages.examples import example_messages
+from antnav.examples import example_messages
 from antnav.services.runtime import Service
 
 

@@ -14,7 +14,7 @@ import functools
 import numpy as np
 
 from antnav.messages import MessageError
-from antnav.messages.examples import example_messages
+from antnav.examples import example_messages
 from antnav.services.runtime.mcapfile import expected_type
 
 from .test_decoder_fuzz import inputs

@@ -14,7 +14,7 @@ import msgpack
 import pytest
 
 from antnav.messages import ALL_TYPES, MAX_PAYLOAD_BYTES, MessageError, decode_any
-from antnav.messages.examples import example_messages
+from antnav.examples import example_messages
 
 PER_TYPE = 10_200  # inputs per type (the floor is 10,000)
 EXAMPLES = {type(m): m for m in example_messages()}

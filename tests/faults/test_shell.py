@@ -14,7 +14,7 @@ import msgpack
 import pytest
 
 from antnav.messages import Goal, Grid, Health, Odometry
-from antnav.messages.examples import example_messages
+from antnav.examples import example_messages
 from antnav.messages.keys import status_key, topic_key
 from antnav.services.runtime import MemoryBus, ServiceConfig, memory_service
 from antnav.services.runtime.service import FAILING_STREAK, Service

@@ -10,7 +10,7 @@ import pytest
 
 from antnav.foxglove.service import BridgeParams, FoxgloveBridge
 from antnav.messages import Event, Goal
-from antnav.messages.examples import example_messages
+from antnav.examples import example_messages
 from antnav.services.runtime import MemoryBus, ServiceConfig
 from tests.foxglove_util import Decoders, FoxgloveWsClient, channel_schema, grid_codes, scan_ranges
 from tests.netutil import wait_for

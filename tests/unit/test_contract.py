@@ -23,7 +23,7 @@ from hypothesis import strategies as st
 
 from antnav import messages as m
 from antnav.messages import MessageError
-from antnav.messages.examples import example_messages
+from antnav.examples import example_messages
 
 EXAMPLES = {type(msg): msg for msg in example_messages()}
 SCHEMAS = {cls: cls.json_schema() for cls in m.ALL_TYPES}

@@ -10,7 +10,7 @@ import pytest
 from antnav.foxglove import mapping
 from antnav.foxglove.mapping import ROUTES, routes_for
 from antnav.messages import ALL_TYPES, Scan
-from antnav.messages.examples import example_messages
+from antnav.examples import example_messages
 from antnav.services.common.grid import EXPANDED, FREE, OCCUPIED, UNKNOWN
 from antnav.services.sim.scenario import load_scenario
 from antnav.services.sim.service import SimCore, SimParams

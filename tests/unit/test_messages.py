@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from antnav import messages as m
 from antnav.messages import MessageError
 from antnav.messages.codec import MAX_PAYLOAD_BYTES
-from antnav.messages.examples import example_messages
+from antnav.examples import example_messages
 
 
 def samples() -> list[m.Message]:

@@ -1,11 +1,11 @@
-"""One well-formed example of every message type, for the demo talker, the benchmarks and tests."""
+"""One well-formed example of every message type, for the demo talker and the tests."""
 from __future__ import annotations
 
 import math
 
 import numpy as np
 
-from . import types as t
+from antnav.messages import types as t
 
 
 def example_scan(stamp: int, seq: int = 0, beams: int = 720, seed: int = 1) -> t.Scan:
