@@ -552,16 +552,16 @@ class Service:
         threading.Thread(target=warm, name=f"{self.name}-warmup", daemon=True).start()
 
     def _watch_parent(self) -> None:
-        """Stop when the launcher that started this process is gone, so no service is orphaned. The
-        parent is the launcher, or its fork server, which ends with the launcher: either way a
-        process whose parent changes has been orphaned."""
-        parent = os.environ.get("ANTNAV_PARENT_PID")
-        if not parent or not parent.isdigit():
+        """Stop when the launcher that started this process is gone, so no service is orphaned.
+        The launcher is watched by its pid and start time, not as the parent: a service's parent
+        is the launcher's fork server, which lives on while any of its children does."""
+        parent = os.environ.get("ANTNAV_PARENT_PID", "")
+        if not parent.isdigit():
             return
-        parent_pid = os.getppid()
+        started = process_start(int(parent))
 
         def check() -> None:
-            if os.getppid() != parent_pid:
+            if started is None or process_start(int(parent)) != started:
                 self.logger.warning("%s: launcher %s is gone; stopping", self.name, parent)
                 self.stop()
 
@@ -685,17 +685,33 @@ def warming_services(transport: Transport, robot: str, timeout_s: float = 0.3) -
     return out
 
 
+def process_start(pid: int) -> str | None:
+    """A running process's start time (clock ticks since boot, from /proc), which tells it from a
+    later process with the same pid; None when there is no such process or it has exited (a
+    zombie). Without /proc, "" for a process that exists."""
+    if not os.path.exists("/proc/self/stat"):
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return None
+        except PermissionError:  # someone else's: it exists
+            pass
+        return ""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            fields = fh.read().rsplit(b")", 1)[-1].split()
+    except OSError:
+        return None
+    return None if fields[0] in (b"Z", b"X") else fields[19].decode()
+
+
 def launch_session(config: ServiceConfig) -> str | None:
     """The launcher run a process belongs to: the launcher's pid (ANTNAV_PARENT_PID) and start
     time, the profile and the robot; None when no launcher started this process."""
     parent = os.environ.get("ANTNAV_PARENT_PID", "")
     if not parent.isdigit():
         return None
-    try:
-        with open(f"/proc/{parent}/stat", "rb") as fh:
-            started = fh.read().rsplit(b")", 1)[-1].split()[19].decode()
-    except (OSError, IndexError):
-        started = ""
+    started = process_start(int(parent)) or ""
     text = f"{parent}:{started}:{os.path.abspath(config.profile) if config.profile else ''}:{config.robot}"
     return hashlib.sha1(text.encode()).hexdigest()[:12]
 
