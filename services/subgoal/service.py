@@ -2,7 +2,7 @@
 
 The pose is the one the grid was built at (carried in the Grid message), so the sub-goal is
 consistent with the cells it was chosen from. Parameters: the fields of `SubgoalParams`, plus
-`map_pairing` and `field_near_m` (`SubgoalStageParams`).
+`map_pairing`, `field_near_m` and `finish_fraction` (`SubgoalStageParams`).
 
 With `distance: map` (the default) ds comes from the goal-distance field of the mapper's `Map`
 (docs/mapper.md); the field is computed again only when the goal changes, the map's window moves,
@@ -12,7 +12,15 @@ grid of scan S with the newest map of a scan at or before S, once a map of scan 
 arrived (exact and deterministic, for lockstep simulation and replay, where the mapper publishes
 a map per scan). With `distance: euclidean` maps are ignored.
 
-Status values: "ok", "reached" (the robot is within the goal tolerance), "no_goal" (no goal
+Inside the goal's tolerance the finish rule (`finish.py`) decides: "reached" within
+`finish_fraction` of the tolerance, or where the grid brings the robot no closer (the robot in
+the goal's cell, the goal's cell not free or out of reach; the reason says which); otherwise the
+sub-goal is the goal's cell, so the robot drives on and ends well inside the tolerance, with the
+rest of it a margin for odometry error. `finish_fraction: 1` is the rule of recordings made before
+(reached as soon as the estimated pose is within the tolerance): replay those with
+`--param finish_fraction=1`.
+
+Status values: "ok", "reached" (the robot is at the goal: the finish rule above), "no_goal" (no goal
 received yet, or the goal was cancelled: a `Goal` with `cancel` set; reason "goal cancelled"),
 "no_subgoal" (no reachable frontier cell: the robot is boxed in), "unreachable" (with
 `distance: map`: no way to the goal on the known map). The first "unreachable" for a goal also
@@ -37,6 +45,7 @@ from antnav.services.runtime.params import build_params, split_params
 from antnav.services.runtime.stage import Input, StageService, StageSpec, by_stamp
 from antnav.services.subgoal.cost import SubgoalParams, select_subgoal, warmup as compile_kernels
 from antnav.services.subgoal.errors import GoalUnreachable, NoSubgoal
+from antnav.services.subgoal.finish import finish
 
 MAP_PAIRINGS = ("latest", "wait")
 
@@ -45,6 +54,7 @@ MAP_PAIRINGS = ("latest", "wait")
 class SubgoalStageParams:
     map_pairing: str = "latest"
     field_near_m: float = 3.0
+    finish_fraction: float = 0.5  # reached within this fraction of the goal's tolerance (finish.py)
 
     def __post_init__(self):
         if self.map_pairing not in MAP_PAIRINGS:
@@ -52,22 +62,34 @@ class SubgoalStageParams:
         if isinstance(self.field_near_m, bool) or not isinstance(self.field_near_m, (int, float)) \
                 or not (math.isfinite(self.field_near_m) and self.field_near_m >= 0):
             raise ValueError(f"field_near_m must be a number >= 0, got {self.field_near_m!r}")
+        if isinstance(self.finish_fraction, bool) or not isinstance(self.finish_fraction, (int, float)) \
+                or not (math.isfinite(self.finish_fraction) and 0 <= self.finish_fraction <= 1):
+            raise ValueError(f"finish_fraction must be a number in [0, 1], got {self.finish_fraction!r}")
 
 
 def subgoal_message(grid: Grid, goal: Goal | None, params: SubgoalParams, stamp: int,
-                    field: GoalField | None = None, map_stamp: int = 0) -> SubGoal:
+                    field: GoalField | None = None, map_stamp: int = 0,
+                    finish_fraction: float = SubgoalStageParams.finish_fraction) -> SubGoal:
     """The algorithm of the stage: the sub-goal of one grid for the goal in force (and, with
-    `distance: map`, the goal-distance field of the map of stamp `map_stamp` paired with the grid)."""
+    `distance: map`, the goal-distance field of the map of stamp `map_stamp` paired with the grid);
+    inside the goal's tolerance, the finish rule with `finish_fraction` (finish.py)."""
     base = dict(stamp=stamp, source_stamp=grid.stamp, scan_stamp=grid.source_stamp,
                 map_stamp=map_stamp if field is not None else 0)
     if goal is None or goal.cancel:  # a cancel is answered like no goal: the planner stops the robot
         return SubGoal(**base, status="no_goal", row=-1, col=-1, x=grid.x, y=grid.y, is_goal=False,
                        reason="goal cancelled" if goal is not None else "no goal received yet")
     where = dict(goal_x=goal.x, goal_y=goal.y)
-    if math.hypot(goal.x - grid.x, goal.y - grid.y) <= goal.tolerance:
-        return SubGoal(**base, **where, status="reached", row=-1, col=-1, x=goal.x, y=goal.y, is_goal=True)
+    lg = local_grid(grid)
+    end = finish(lg, (grid.x, grid.y), (goal.x, goal.y), goal.tolerance, finish_fraction)
+    if end is not None and end.reached:
+        return SubGoal(**base, **where, status="reached", row=-1, col=-1, x=goal.x, y=goal.y, is_goal=True,
+                       reason=end.reason)
+    if end is not None:  # inside the tolerance: on to the goal's own cell
+        cx, cy = lg.cell_center(end.row, end.col)
+        return SubGoal(**base, **where, status="ok", row=end.row, col=end.col, x=float(cx), y=float(cy),
+                       is_goal=True)
     try:
-        r = select_subgoal(local_grid(grid), (grid.x, grid.y, grid.yaw), (goal.x, goal.y), params, field)
+        r = select_subgoal(lg, (grid.x, grid.y, grid.yaw), (goal.x, goal.y), params, field)
     except GoalUnreachable as exc:
         return SubGoal(**base, **where, status="unreachable", row=-1, col=-1, x=grid.x, y=grid.y, is_goal=False,
                        reason=exc.reason)
@@ -162,7 +184,8 @@ class SubgoalStage:
         except (FieldError, MessageError):
             self.bad_maps += 1
             field = None  # a map that cannot be read: as if none had come
-        sg = subgoal_message(grid, self.goal, self.params, stamp, field, msg.stamp if msg is not None else 0)
+        sg = subgoal_message(grid, self.goal, self.params, stamp, field, msg.stamp if msg is not None else 0,
+                             self.stage.finish_fraction)
         if sg.status == "unreachable" and self.goal is not None:
             if self._reported != self.goal.goal_id:
                 self._reported = self.goal.goal_id
@@ -197,7 +220,7 @@ class SubgoalStage:
 
 def stage_from_params(values: dict, _seed: int = 0, where: str = "subgoal") -> SubgoalStage:
     own, _ = split_params(values, (), where)
-    stage_keys = {"map_pairing", "field_near_m"}
+    stage_keys = {"map_pairing", "field_near_m", "finish_fraction"}
     stage = build_params(SubgoalStageParams, {k: v for k, v in own.items() if k in stage_keys}, where)
     params = build_params(SubgoalParams, {k: v for k, v in own.items() if k not in stage_keys}, where)
     return SubgoalStage(params, stage)
