@@ -9,6 +9,7 @@ over Zenoh must give the same trajectory; the tests hold the two to that.
 A run ends where the simulator ends it (goal, collision, time limit), after ``max_cycles``, or
 when ``stop`` (called with each cycle's SimState) names a reason: the run then ends at that
 state, and the summary's ``reason`` is the one ``stop`` gave (the benchmark's ``stalled``).
+``sim`` overrides simulator parameters (e.g. ``{"reached_at": "rest"}``: judge where the robot stops).
 """
 from __future__ import annotations
 
@@ -38,12 +39,14 @@ class InProcessRun:
 
 def run_inprocess(scenario: Scenario | str, planner: str = "improved_aco", seed: int = 0,
                   max_cycles: int | None = None,
-                  stop: Callable[[SimState], str | None] | None = None) -> InProcessRun:
+                  stop: Callable[[SimState], str | None] | None = None,
+                  sim: dict | None = None) -> InProcessRun:
     scn = load_scenario(scenario) if isinstance(scenario, str) else scenario
     params = stack_params(scn, planner, lockstep=True, seed=seed)
     sim_params = dict(params["sim"])
     sim_params.pop("wait_for")
     sim_params.pop("scenario")
+    sim_params.update(sim or {})  # overrides of the simulator's parameters (SimParams)
     core = SimCore(scn, build_params(SimParams, sim_params, "sim"))
     motor = MotorStage(build_params(MotorParams, params["motor"], "motor"))
     pipeline = Pipeline.build(STAGES.values(), params, seed)

@@ -13,6 +13,10 @@ Goals: the run's goal is the scenario's (goal_id 1), until a `Goal` with a highe
 `goal` from outside (`antnav goal`, a viewer through `antnav foxglove`, any publisher): the world
 then measures "reached" against that one, and the sim republishes it. With `wait_for_goal` the
 run starts only once such a goal has arrived, and the scenario's goal is never used.
+`reached_at` says when the run ends "reached": "entry" (default), the moment the robot's true
+centre enters the goal's tolerance; "rest", once it is inside with its wheels stopped, so the
+summary's `distance_to_goal_m` is where the stack left the robot (a run whose stack stops it
+outside the circle then ends only by the time limit).
 
 Clocks:
   real time  the world advances with the wall clock (times `speedup`); stamps are wall time.
@@ -78,12 +82,17 @@ class SimParams:
     publish_goal: bool = True  # publish the scenario's goal; false: the goal comes from elsewhere (`antnav goal`)
     wheel_timeout_s: float = 0.25  # real time: the controller stops the wheels after this long without a command
     resume: bool = True  # a restart in the same launcher run continues the world from its checkpoint
+    # when the run ends "reached": "entry", the moment the robot's centre enters the goal's tolerance;
+    # "rest", once it is inside with its wheels stopped (where the stack left it)
+    reached_at: str = "entry"
 
     def __post_init__(self):
         check_field_types(self)
         for name in ("physics_dt", "ticks_hz", "state_hz", "speedup", "lockstep_timeout_s", "wheel_timeout_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0")
+        if self.reached_at not in ("entry", "rest"):
+            raise ValueError(f"reached_at must be 'entry' or 'rest', got {self.reached_at!r}")
         if self.emulate_devices and self.lockstep:
             raise ValueError("emulate_devices runs in real time only: the emulated devices keep wall-clock "
                              "time, so they cannot wait for the pipeline as lockstep does")
@@ -132,7 +141,7 @@ class SimCore:
 
     def finished(self) -> str | None:
         w = self.world
-        if w.reached_goal:
+        if w.reached_goal and (self.params.reached_at == "entry" or self.wheels == (0.0, 0.0)):
             return "reached"
         if self.params.stop_on_collision and w.collisions > 0:
             return "collision"

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import math
 
+import pytest
+
 from antnav.messages import Event, Goal
 from antnav.services.runtime import MemoryBus, ServiceConfig, memory_service
 from antnav.services.sim.scenario import load_scenario
@@ -63,3 +65,18 @@ def test_antnav_sim_flags_put_the_wait_and_the_bridge_in_the_profile(tmp_path):
     plain = sim_profile(load_scenario("default"), "improved_aco", True, 0, str(tmp_path / "r.mcap"), 7447)
     _extras(plain, argparse.Namespace(wait_goal=False, foxglove=None, lockstep=True))
     assert "foxglove" not in plain["services"] and "wait_for_goal" not in plain["services"]["sim"]["params"]
+
+
+def test_reached_at_rest_ends_the_run_only_once_the_wheels_stop_inside_the_tolerance():
+    scenario = load_scenario("default")
+    entry = SimCore(scenario, SimParams(scenario="default"))
+    rest = SimCore(scenario, SimParams(scenario="default", reached_at="rest"))
+    for core in (entry, rest):
+        core.adopt_goal(Goal(stamp=0, x=0.2, y=0.0, tolerance=0.3, goal_id=2))  # the robot is inside it
+        core.wheels = (1.0, 1.0)
+    assert entry.finished() == "reached"
+    assert rest.finished() is None  # still driving: the run goes on
+    rest.wheels = (0.0, 0.0)
+    assert rest.finished() == "reached"
+    with pytest.raises(ValueError, match="reached_at"):
+        SimParams(reached_at="exit")
