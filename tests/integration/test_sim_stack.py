@@ -53,6 +53,23 @@ def test_every_shipped_scenario_reaches_its_goal_in_lockstep(lockstep_runs, name
     assert s["cycles"] > 10 and s["path_length_m"] > 1.0
 
 
+@pytest.mark.parametrize("name", ["default", "corridor", "rooms"])
+def test_the_robot_ends_well_inside_the_goal_tolerance(lockstep_runs, name):
+    """The lockstep run (above) ends the moment the true pose enters the tolerance, with the stack
+    still driving on; judged where the stack stops the robot (the sim's `reached_at: rest`, in
+    process: the same stages, tested equal below), it ends in the inner part of the circle, the
+    sub-goal's finish radius (half the tolerance) plus the odometry's error, never on the edge."""
+    _code, s = lockstep_runs[name]
+    tolerance = load_scenario(name).goal.tolerance
+    rest = run_inprocess(name, sim={"reached_at": "rest"})
+    last = rest.outputs["subgoal"][-1]
+    print(f"{name}: true final distance {rest.summary['distance_to_goal_m']:.3f} m of {tolerance} m "
+          f"(the lockstep run's, judged at entry: {s['distance_to_goal_m']:.3f} m)")
+    assert rest.summary["reason"] == "reached" and rest.summary["collisions"] == 0, rest.summary
+    assert last.status == "reached" and last.reason == ""  # by the finish radius, not the grid's limit
+    assert rest.summary["distance_to_goal_m"] <= 0.6 * tolerance
+
+
 TRAPS = ["u_trap", "dead_end", "maze", "rooms"]
 
 
