@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import math
 
+import pytest
+
 from antnav.messages import Event, Goal
 from antnav.services.runtime import MemoryBus, ServiceConfig, memory_service
 from antnav.services.sim.scenario import load_scenario
@@ -92,3 +94,18 @@ def test_the_simulated_controller_stops_the_wheels_after_its_timeout_of_silence(
     stops = [e for e in stops if e.kind == "wheel_timeout"]
     assert len(stops) == 1 and stops[0].data["silence_ms"] > timeout_s * 1e3
     assert stops[0].data["left"] == 3.0 and stops[0].data["last_command_stamp"] == 1
+
+
+def test_reached_at_rest_ends_the_run_only_once_the_wheels_stop_inside_the_tolerance():
+    scenario = load_scenario("default")
+    entry = SimCore(scenario, SimParams(scenario="default"))
+    rest = SimCore(scenario, SimParams(scenario="default", reached_at="rest"))
+    for core in (entry, rest):
+        core.adopt_goal(Goal(stamp=0, x=0.2, y=0.0, tolerance=0.3, goal_id=2))  # the robot is inside it
+        core.wheels = (1.0, 1.0)
+    assert entry.finished() == "reached"
+    assert rest.finished() is None  # still driving: the run goes on
+    rest.wheels = (0.0, 0.0)
+    assert rest.finished() == "reached"
+    with pytest.raises(ValueError, match="reached_at"):
+        SimParams(reached_at="exit")
