@@ -238,6 +238,7 @@ class SimService(Service):
         self._ticks_due = False
         self._epoch_ns: int | None = None  # real time: wall clock (ns) of world time 0
         self._wall0: float | None = None  # real time: monotonic s of world time 0, once the run has begun
+        self._held_events: list[Event] = []  # goals taken before the run started, said at its start
         # The emulated devices read and drive the world from their own threads.
         self.world_lock = threading.Lock()
         self.devices = None
@@ -323,6 +324,9 @@ class SimService(Service):
         if self.params.wait_for and warming_services(self.transport, self.config.robot) & set(self.params.wait_for):
             return  # a service alive but still preparing its kernels (the run is timed from its start)
         self.started = True
+        for event in self._held_events:
+            self.publish("event", event)
+        self._held_events.clear()
         self.publish("event", Event(stamp=self.stamp(), source=self.name, kind="scenario", severity="info",
                                     text=f"scenario {self.scenario.name}", data=scenario_event_data(self.scenario)))
         self._begin()
@@ -514,11 +518,14 @@ class SimService(Service):
             adopted = self.core.adopt_goal(goal)
         if adopted:
             what = "a cancel" if goal.cancel else f"({goal.x:.2f}, {goal.y:.2f})"
-            self.publish("event", Event(stamp=self.stamp(), source=self.name, kind="goal", severity="info",
-                                        text=f"goal {goal.goal_id} from outside: {what}",
-                                        data={"goal_id": goal.goal_id, "x": goal.x, "y": goal.y,
-                                              "tolerance": goal.tolerance}))
-            if self.started and not self.params.lockstep:
+            event = Event(stamp=self.stamp(), source=self.name, kind="goal", severity="info",
+                          text=f"goal {goal.goal_id} from outside: {what}",
+                          data={"goal_id": goal.goal_id, "x": goal.x, "y": goal.y, "tolerance": goal.tolerance})
+            if not self.started:  # said when the run starts, once the recorder is sure to be there
+                self._held_events.append(event)
+                return
+            self.publish("event", event)
+            if not self.params.lockstep:
                 self.publish("goal", self.core.goal_msg(self.stamp()))
 
     def on_device_wheels(self, left: float, right: float) -> None:

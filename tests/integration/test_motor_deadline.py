@@ -52,9 +52,9 @@ def test_wheels_stop_within_the_deadline_and_resume_on_a_fresh_command():
                 n_before = len(targets)
             last = 0.0
             for k in range(12):  # 0.6 s of driving at 20 Hz
+                last = time.monotonic()  # (before: an idle motor handles the command inside publish())
                 net.publish(topic_key(ROBOT, "cmd_vel"),
                             CmdVel(stamp=time.time_ns(), source_stamp=1, scan_stamp=1, v=0.2, omega=0.1 * k).encode())
-                last = time.monotonic()
                 time.sleep(0.05)
 
             def stopped():
