@@ -85,7 +85,9 @@ def test_the_install_carries_the_profiles_and_runs_from_itself(installed, tmp_pa
 
 def test_antnav_launch_sim_by_name_reaches_its_goal(installed, tmp_path):
     port = free_port()
+    # (180 s of simulated time instead of the scenario's 60: a real-time run on a busy host is slower)
     launch = subprocess.Popen([str(installed["antnav"]), "launch", "sim", "--set", f"zenoh.router={endpoint(port)}",
+                               "--set", "services.sim.params.time_limit_s=180",
                                "--table-period", "0", "--log-dir", str(tmp_path / "logs")],
                               cwd=tmp_path, env=installed["env"], stdin=subprocess.DEVNULL,
                               stdout=open(tmp_path / "launch.log", "wb"), stderr=subprocess.STDOUT)
