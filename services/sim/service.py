@@ -237,7 +237,6 @@ class SimService(Service):
         self.resumed_from: float | None = None  # simulated time of the checkpoint resumed from
         self._ticks_due = False
         self._epoch_ns: int | None = None  # real time: wall clock (ns) of world time 0
-        self._wall0: float | None = None  # real time: monotonic s of world time 0, once the run has begun
         self._held_events: list[Event] = []  # goals taken before the run started, said at its start
         # The emulated devices read and drive the world from their own threads.
         self.world_lock = threading.Lock()
@@ -246,8 +245,7 @@ class SimService(Service):
             from antnav.services.sim.emulators.hosted import SimDevices
 
             self.devices = SimDevices(self.scenario, lambda: self.core.world, self.on_device_wheels,
-                                      self.world_lock, p.device_dir, auto_stop_s=p.wheel_timeout_s,
-                                      catch_up=self._device_catch_up).start()
+                                      self.world_lock, p.device_dir, auto_stop_s=p.wheel_timeout_s).start()
         state = self.load_checkpoint() if p.resume else None
         if state is not None and (state.get("scenario"), state.get("seed"), state.get("lockstep")) == (
                 p.scenario, p.seed, p.lockstep):
@@ -428,12 +426,8 @@ class SimService(Service):
             data={"silence_ms": silence * 1e3, "timeout_ms": self.params.wheel_timeout_s * 1e3,
                   "last_command_stamp": self._last_cmd_stamp, "left": float(left), "right": float(right)}))
 
-    def advance_realtime(self) -> None:
-        """The world's physics up to the wall clock, at most half a second at a time (with
-        `world_lock` held). An emulated device calls it before it samples the world, so that it
-        reads the world of the moment, as on a robot: two encoder reads then count the motion
-        between them, never the world's catch-up after a stall of this process arriving a few
-        milliseconds after the last read (which the odometry would take for a glitch and drop)."""
+    def _step_realtime(self) -> str | None:
+        """Advance the world to the wall clock and publish what falls due; the run's end reason, if any."""
         core, p = self.core, self.params
         target = (time.monotonic() - self._wall0) * p.speedup
         behind = target - core.world.time_s
@@ -450,15 +444,6 @@ class SimService(Service):
             self._controller_timeout()
         if behind >= p.physics_dt:
             core.advance(math.floor(behind / p.physics_dt) * p.physics_dt)
-
-    def _device_catch_up(self) -> None:
-        if self._wall0 is not None and self.finished_reason is None:  # (once the run has begun)
-            self.advance_realtime()
-
-    def _step_realtime(self) -> str | None:
-        """Advance the world to the wall clock and publish what falls due; the run's end reason, if any."""
-        core, p = self.core, self.params
-        self.advance_realtime()
         self._publish_collisions()
         t = core.world.time_s
         stamp = self.stamp()

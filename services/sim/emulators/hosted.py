@@ -72,16 +72,14 @@ class SimDevices:
 
     `world` is a callable returning the current `World` (the service may replace its core);
     `on_wheels(left_rad_s, right_rad_s)` receives the controller's wheel speeds and is called
-    with `lock` held; `catch_up()`, also called with `lock` held, brings the world to the present
-    before a device samples it.
+    with `lock` held.
     """
 
     def __init__(self, scenario: Scenario, world: Callable[[], object], on_wheels: Callable[[float, float], None],
-                 lock: threading.Lock, device_dir: str, auto_stop_s: float = 2.0,
-                 catch_up: Callable[[], None] = lambda: None):
+                 lock: threading.Lock, device_dir: str, auto_stop_s: float = 2.0):
         self.paths = device_paths(device_dir)
         os.makedirs(device_dir, exist_ok=True)
-        self._world, self._on_wheels, self._lock, self._catch_up = world, on_wheels, lock, catch_up
+        self._world, self._on_wheels, self._lock = world, on_wheels, lock
         lidar_params = RplidarEmulatorParams(scan_rate_hz=scenario.lidar.rate_hz)
         # auto_stop_s: the firmware's AUTO_STOP_INTERVAL (2 s by default; the simulator sets its
         # wheel timeout, so the emulated controller stops the wheels on its own as quickly)
@@ -94,7 +92,6 @@ class SimDevices:
     # -- the world's side, each called on an emulator thread ---------------------------------
     def _ranges(self) -> tuple[np.ndarray, np.ndarray]:
         with self._lock:
-            self._catch_up()
             world = self._world()
             return world.beam_angles, world.scan()
 
@@ -104,7 +101,6 @@ class SimDevices:
 
     def _ticks(self) -> tuple[int, int]:
         with self._lock:
-            self._catch_up()
             left, right = self._world().ticks()
         return int(left), int(right)
 
