@@ -8,7 +8,7 @@ the recorder's restart and read as one), not from wall-clock windows in the test
 - the wheels are at zero within 350 ms of the kill or of the last command in force, whichever is
   earlier (for the motor, the last wheel command the controller received; else the last cmd_vel
   the motor executed): the first zero wheel command or the simulated controller's own stop
-  ("wheel_timeout", unless the restarted motor's zero came within its timeout) after the kill; no wheel command of an earlier cmd_vel after that; the
+  ("wheel_timeout", unless the restarted motor's zero came first) after the kill; no wheel command of an earlier cmd_vel after that; the
   restarted motor's first command is zero. (A service upstream of the commands that dies is seen
   by the motor through its liveliness token: it stops the wheels at once, without waiting for the
   planner's commands to run out.)
@@ -42,7 +42,6 @@ from antnav.services.runtime.mcapfile import iter_decoded, iter_messages, parts_
 from antnav.stack.sim import Stack, connect
 from antnav.stack.summary import run_summary
 from antnav.services.sim.scenario import load_scenario
-from antnav.services.sim.service import SimParams
 
 from ..netutil import wait_for
 from .stackutil import SERVICES, Watch, scenario_path
@@ -50,7 +49,6 @@ from .stackutil import SERVICES, Watch, scenario_path
 ROBOT = "kills"
 ORDER = ("planner", "perception", "mapper", "subgoal", "lidar", "sim", "odometry", "motor", "recorder")
 ZERO_WITHIN_S = 0.35
-WHEEL_TIMEOUT_S = SimParams().wheel_timeout_s
 BACK_WITHIN_S = 2.0
 AGREE_M = 0.05
 LOST_AT_MOST_S = 1.0
@@ -151,10 +149,8 @@ def test_every_service_killed_in_turn(tmp_path):
             first = next(c for s, c in cmds if s > kill_ns)
             assert _zero(first) and first.reason == "start", first
             # the controller stops on its own after its timeout, unless the restarted motor's first
-            # command (a zero) came sooner
-            first_ns = next(s for s, c in cmds if s > kill_ns)
-            assert any(s >= kill_ns for s in timeouts) or first_ns - last_ns <= WHEEL_TIMEOUT_S * 1e9, \
-                "the wheels were left running past the controller's timeout"
+            # command (a zero) reached it before the controller's next look (either way within
+            # ZERO_WITHIN_S, asserted above; the controller's own stop: tests/unit/test_sim_goals.py)
             k["stopped_by"] = "controller" if any(s >= kill_ns for s in timeouts) else "restarted motor"
 
     for k in kills:
