@@ -29,7 +29,13 @@ LAPTOP_SERVICES = {"perception", "subgoal", "planner", "recorder"}
 
 
 def services(report) -> set[str]:
-    return {row["service"] for row in (report or {}).get("services", []) if row["health"] is not None}
+    """The services whose health answered (a row for one alive but silent says False or None)."""
+    return {row["service"] for row in (report or {}).get("services", []) if isinstance(row["health"], dict)}
+
+
+def laptop_pids(report) -> dict[str, int]:
+    return {r["service"]: r["health"]["pid"] for r in report["services"]
+            if r["service"] in LAPTOP_SERVICES and isinstance(r["health"], dict)}
 
 
 @pytest.fixture(scope="module")
@@ -142,7 +148,7 @@ def test_the_laptop_drives_the_robot_to_its_goal_across_a_cut_link(setup):
     assert first["elapsed_s"] <= 2.0  # the status answer: bounded by its 1 s query timeout
     direct = link.status(hosts, "laptop", "--robot", "bot", "--connect", setup["tls"], "--profile", setup["profile"])
     assert ROBOT_SERVICES <= services(direct) and direct["elapsed_s"] <= 2.0
-    pids = {r["service"]: r["health"]["pid"] for r in first["services"] if r["service"] in LAPTOP_SERVICES}
+    pids = laptop_pids(first)
     print(f"\nstatus across the link: {first['elapsed_s'] * 1e3:.0f} ms via the laptop's router, "
           f"{direct['elapsed_s'] * 1e3:.0f} ms direct over TLS")
 
@@ -180,6 +186,6 @@ def test_the_laptop_drives_the_robot_to_its_goal_across_a_cut_link(setup):
     assert link.wait_for(lambda: (h := sim()) and h["extra"]["finished"] == "reached", 120)
     after = link.wait_for(lambda: (r := both()) and ROBOT_SERVICES | LAPTOP_SERVICES <= services(r)
                           and link.launcher(r, "launch-laptop") and r, 30)
-    assert {r["service"]: r["health"]["pid"] for r in after["services"] if r["service"] in LAPTOP_SERVICES} == pids
+    assert laptop_pids(after) == pids
     laptop = link.launcher(after, "launch-laptop")
     assert all(laptop[f"restarts.{s}"] == 0 for s in LAPTOP_SERVICES)  # reconnected, none restarted
