@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -73,11 +74,8 @@ class ServiceProcess:
             except ProcessLookupError:  # exited a moment ago; the reaper is about to say so
                 pass
 
-    def terminate(self) -> None:
-        self.send_signal(15)
-
     def kill(self) -> None:
-        self.send_signal(9)
+        self.send_signal(signal.SIGKILL)
 
 
 def _child(args: list[str], log_path: str, env: dict[str, str], cwd: str) -> None:

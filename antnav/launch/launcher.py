@@ -66,8 +66,8 @@ class Child:
 def service_argv(profile: Profile, entry: ServiceEntry, profile_path: str | None = None) -> list[str]:
     """A service's command line: a peer of this host's router, listening on loopback only."""
     target = entry.cls or entry.name
-    argv = PROGRAM + [target, "--robot", profile.robot, "--mode", "peer", "--connect", profile.router, "--listen", profile.listen,
-            "--multicast", "off", "--profile", profile_path or profile.path]
+    argv = PROGRAM + [target, "--robot", profile.robot, "--mode", "peer", "--connect", profile.router,
+                      "--listen", profile.listen, "--multicast", "off", "--profile", profile_path or profile.path]
     return argv + list(entry.args)
 
 
@@ -139,7 +139,7 @@ class Launcher:
 
     # ------------------------------------------------------------------ processes
     def _spawn(self, child: Child) -> None:
-        env = dict(os.environ, ANTNAV_PARENT_PID=str(os.getpid()), PYTHONUNBUFFERED="1")
+        env = dict(os.environ, ANTNAV_PARENT_PID=str(os.getpid()))
         child.proc = ServiceProcess(child.argv[len(PROGRAM):], child.log_path, env)
         child.started = time.monotonic()
         # the loop sleeps until something is due; a child's exit is such a thing (respawn at once)
