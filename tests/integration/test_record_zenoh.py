@@ -112,7 +112,8 @@ def test_sigkill_leaves_a_file_recover_gets_a_gap_free_prefix(tmp_path):
     out, rec, send = start_pair(tmp_path, f"kl{os.getpid()}", 2500, 500.0, ("--flush-period", str(flush)))
     try:
         # wait until a good part of the run is flushed to disk, then kill the recorder outright
-        assert wait_for(lambda: flushed_messages(out) >= 500, 60), "nothing was flushed"
+        # (flushed counts every message, the few events too; the scans are counted below)
+        assert wait_for(lambda: flushed_messages(out) >= 600, 60), "nothing was flushed"
         assert send.poll() is None, "the sender finished before the kill"
         rec.send_signal(signal.SIGKILL)
         rec.communicate(timeout=10)
