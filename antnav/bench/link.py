@@ -245,6 +245,10 @@ def robots_seen(endpoint: str, seconds: float) -> dict:
     return {"data": sorted(data), "tokens": sorted(tokens)}
 
 
+# The motor's deadline (0.3 s) and one look of the controller: the wheels stop this soon after a cut.
+WHEEL_STOP_TARGET_MS = 350.0
+
+
 def wheel_stop(sim_extra: dict, t_cut: int, t_cut_done: int) -> dict:
     """How long the wheels kept turning after the link was cut, from the simulator's wheel commands.
 
@@ -357,6 +361,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="antnav bench link", description=__doc__.split("\n\n")[0])
     parser.add_argument("--keep", action="store_true", help="keep the work folder (logs, recording)")
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--check", action="store_true",
+                        help=f"exit 1 unless the wheels stopped within {WHEEL_STOP_TARGET_MS:.0f} ms of the cut")
     args = parser.parse_args(argv)
     why = namespaces_unavailable()
     if why:
@@ -376,7 +382,14 @@ def main(argv: list[str] | None = None) -> int:
     else:
         for key, value in figures.items():
             print(f"{key:36s} {value:.3f}" if isinstance(value, float) else f"{key:36s} {value}")
-    return 0 if figures.get("goal_exit_code") == 0 else 1
+    if figures.get("goal_exit_code") != 0:
+        return 1
+    if args.check:
+        stop = figures.get("wheel_stop_after_cut_ms_at_most")
+        met = stop is not None and stop <= WHEEL_STOP_TARGET_MS
+        print(f"target wheel stop after the cut <= {WHEEL_STOP_TARGET_MS:.0f} ms: {'met' if met else 'not met'}")
+        return 0 if met else 1
+    return 0
 
 
 if __name__ == "__main__":

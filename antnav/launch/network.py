@@ -35,6 +35,16 @@ VIEWER_OUT = ["put", "delete", "reply", "liveliness_token", "declare_queryable"]
 DISCOVERY = ["antnav/*/alive/*", "antnav/*/status/*"]
 # A laptop's router reconnects quickly once the link is back (Zenoh's default backs off to 4 s).
 RECONNECT = {"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2}
+# What a router sends on drops when its queue is full, whatever the publisher asked for. Services
+# publish with congestion control "block", so that a busy host holds a publisher back rather than
+# lose a message for a local subscriber (they reach each other directly, peer to peer, not through
+# the router). A router only forwards to other hosts and to tools; there "block" would pass a cut
+# or slow link back onto this host: the router's queue towards the lost host fills, the router
+# stops reading from the services, and their publishers block, the motor's deadline loop among
+# them, until the link is declared lost. With "drop" a cut link loses what it cannot carry and
+# nothing on this host waits for it.
+ROUTER_QOS = [{"id": "router-egress-drops", "messages": ["put", "delete", "query"], "flows": ["egress"],
+               "overwrite": {"congestion_control": "drop"}}]
 
 
 class LinkError(RuntimeError):
@@ -114,7 +124,7 @@ def router_settings(profile: Profile, host: str, insecure: bool = False) -> dict
         connect.append(plaintext(profile.robot_endpoint) if insecure else profile.robot_endpoint)
     out: dict[str, Any] = {"mode": "router", "listen/endpoints": listen, "connect/endpoints": connect,
                            "scouting/multicast/enabled": bool(profile.multicast and insecure),
-                           "transport/shared_memory/enabled": False}
+                           "transport/shared_memory/enabled": False, "qos/network": ROUTER_QOS}
     if connect:
         out["connect/retry"] = RECONNECT
     if any(ep.startswith("tls/") for ep in listen + connect):

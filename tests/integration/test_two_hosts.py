@@ -158,24 +158,31 @@ def test_the_laptop_drives_the_robot_to_its_goal_across_a_cut_link(setup):
     moving = link.wait_for(lambda: (h := sim()) and h["extra"]["wheels_moving"] and h["extra"]["sim_time_s"] > 3, 120)
     assert moving, open(os.path.join(work, "goal.log")).read()
 
+    motor = lambda: link.health(link.status(hosts, "robot", "--robot", "bot"), "motor")  # noqa: E731
+    # (asked until it answers: one status query may miss a busy service)
+    before = link.wait_for(motor, 30)
+    assert before, "the motor did not answer"
+    before = before["extra"]["deadline_stops"]
     t_cut, t_cut_done = hosts.link(up=False)
     try:
         stopped = link.wait_for(lambda: (h := sim()) and not h["extra"]["wheels_moving"]
                                 and h["extra"]["wheel_stop_ns"] > t_cut and h, 30)
         assert stopped, "the wheels did not stop on the cut link"
-        # the motor's deadline stopped them (asked until it answers: one status query may miss a busy service)
-        motor = link.wait_for(lambda: (m := link.health(link.status(hosts, "robot", "--robot", "bot"), "motor"))
-                              and m["extra"]["deadline_stops"] >= 1 and m, 30)
-        assert motor, "the motor did not report a deadline stop"
+        # the motor's deadline stopped them: its count went up after the cut
+        stops = link.wait_for(lambda: (m := motor()) and m["extra"]["deadline_stops"] > before and m, 30)
+        assert stops, "the motor did not report a deadline stop"
         lost = link.wait_for(lambda: (lh := link.launcher(both(), "launch-laptop")) and lh["routers"] == 0, 30)
         assert lost, "the laptop's router did not notice the cut"
     finally:
         hosts.link(up=True)
     figures = link.wheel_stop(stopped["extra"], t_cut, t_cut_done)
     print(f"wheel stop on the cut link: {figures}")
-    # from the cut to the stop, bounded from above (the controller passes a set-point on to the
-    # world only when it changes, so the last moving one may be long before the cut on a straight)
-    assert figures["wheel_stop_after_cut_ms_at_most"] <= 350.0  # the motor's deadline (0.3 s) and a poll
+    # From the cut to the stop, bounded from above (the controller passes a set-point on to the
+    # world only when it changes, so the last moving one may be long before the cut on a straight).
+    # The motor's deadline is 0.3 s; a stop that waited for the link to be declared lost would take
+    # the 3 s lease. The bound here tells the two apart with room for a busy host; the deadline's
+    # own figure (<= 350 ms) is `antnav bench link --check`'s target.
+    assert figures["wheel_stop_after_cut_ms_at_most"] <= 1000.0
 
     back = link.wait_for(lambda: (lh := link.launcher(both(), "launch-laptop")) and lh["routers"] == 1, 60)
     assert back, "the laptop's router did not link again"
