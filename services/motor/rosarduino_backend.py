@@ -3,7 +3,9 @@
 Wheel speeds in rad/s become encoder ticks per PID frame:
 ``ticks_per_frame = round(rad_s * ticks_per_rev / (2 pi) / pid_rate_hz)``.
 Every exchange is request / one reply line; stale bytes waiting before a request
-(a reply that came after its timeout, boot noise) are dropped and counted. A reply
+(a reply that came after its timeout, boot noise) are dropped and counted, and so is a
+well-formed reply of another kind read in place of the answer (a late reply that came
+just after the request went out); reading goes on for the answer. A reply
 that does not parse raises :class:`MotorProtocolError`, no reply within
 ``reply_timeout_s`` raises :class:`MotorTimeout`, a lost port raises
 :class:`MotorDisconnected` and the next call reopens it.
@@ -66,6 +68,7 @@ class RosArduinoBackend(SerialDriver):
             "timeouts": 0,
             "protocol_errors": 0,
             "bytes_discarded": 0,
+            "late_replies": 0,
             "disconnects": 0,
             "reconnects": 0,
         }
@@ -100,10 +103,12 @@ class RosArduinoBackend(SerialDriver):
             self.health["reconnects"] += 1
 
     # -- one exchange ----------------------------------------------------------------
-    def _exchange(self, request: bytes) -> str:
-        """Send one command, return its reply line (without ``\\r\\n``)."""
+    def _exchange(self, request: bytes, deadline: int | None = None) -> str:
+        """Send one command, return its reply line (without ``\\r\\n``) read before ``deadline``
+        (monotonic ns; by default ``reply_timeout_s`` from now)."""
         ser = self._ser
-        deadline = self._clock() + int(self.params.reply_timeout_s * 1e9)
+        if deadline is None:
+            deadline = self._clock() + int(self.params.reply_timeout_s * 1e9)
         try:
             stale = ser.in_waiting
             if stale:
@@ -112,7 +117,14 @@ class RosArduinoBackend(SerialDriver):
             ser.write(request)
             ser.flush()
             self.health["commands"] += 1
-            line = bytearray()
+        except LINK_ERRORS as exc:
+            self._lost(exc)
+        return self._read_line(request, deadline)
+
+    def _read_line(self, request: bytes, deadline: int) -> str:
+        ser = self._ser
+        line = bytearray()
+        try:
             while not line.endswith(ra.REPLY_END):
                 if self._clock() >= deadline:
                     self.health["timeouts"] += 1
@@ -126,23 +138,36 @@ class RosArduinoBackend(SerialDriver):
                     self.health["bytes_discarded"] += len(line)
                     raise MotorProtocolError(f"reply to {request!r} too long: {bytes(line[:32])!r}...")
         except LINK_ERRORS as exc:
-            self._drop_port()
-            self.health["disconnects"] += 1
-            raise MotorDisconnected(f"lost {self.params.port}: {exc}") from exc
+            self._lost(exc)
         text = line[: -len(ra.REPLY_END)].decode("ascii", errors="replace")
         if text.strip() == ra.REPLY_INVALID:
             self.health["protocol_errors"] += 1
             raise MotorProtocolError(f"controller refused {request!r}: {text!r}")
         return text
 
+    def _lost(self, exc: Exception):
+        self._drop_port()
+        self.health["disconnects"] += 1
+        raise MotorDisconnected(f"lost {self.params.port}: {exc}") from exc
+
     def _checked(self, request: bytes, parse):
+        """One exchange, its reply parsed. A reply of another kind that comes first is the late
+        answer to an earlier request that timed out (it arrived after the stale bytes were dropped):
+        it is dropped and counted (``late_replies``), and the reply is read on within the same
+        deadline. Taking it for this request's answer would put every later reply one behind."""
         self._ensure()
-        text = self._exchange(request)
-        try:
-            return parse(text)
-        except MotorProtocolError:
-            self.health["protocol_errors"] += 1
-            raise
+        deadline = self._clock() + int(self.params.reply_timeout_s * 1e9)
+        text = self._exchange(request, deadline)
+        while True:
+            try:
+                return parse(text)
+            except MotorProtocolError:
+                if not _reply_of_another_kind(text, parse):
+                    self.health["protocol_errors"] += 1
+                    raise
+            self.health["late_replies"] += 1
+            self.health["bytes_discarded"] += len(text) + len(ra.REPLY_END)
+            text = self._read_line(request, deadline)
 
     # -- MotorBackend ------------------------------------------------------------------
     def set_wheel_speeds(self, left_rad_s: float, right_rad_s: float) -> None:
@@ -171,3 +196,19 @@ class RosArduinoBackend(SerialDriver):
 
     def baudrate(self) -> int:
         return self._checked(ra.encode_get_baudrate(), ra.parse_int)
+
+
+_REPLY_PARSERS = (ra.parse_ok, ra.parse_encoders, ra.parse_int)
+
+
+def _reply_of_another_kind(text: str, parse) -> bool:
+    """Whether ``text`` is a well-formed reply to a command other than the one ``parse`` reads."""
+    for other in _REPLY_PARSERS:
+        if other is parse:
+            continue
+        try:
+            other(text)
+        except MotorProtocolError:
+            continue
+        return True
+    return False

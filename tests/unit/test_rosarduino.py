@@ -105,3 +105,67 @@ def test_clamp_and_kinematics():
     # v = 0.2 m/s, omega = 1 rad/s, b = 0.35, r = 0.0625: rims 0.025 and 0.375 m/s.
     left, right = diff_drive_wheels(0.2, 1.0, 0.0625, 0.35)
     assert (left, right) == pytest.approx((0.4, 6.0))
+
+
+class ScriptedPort:
+    """A serial port whose controller answers each request with the lines the test scripts for it;
+    a line scripted as ``(None, text)`` arrives only after the next request has gone out (a reply
+    later than the backend's timeout)."""
+
+    def __init__(self, script):
+        self.script = list(script)  # one list of replies per request
+        self.pending = bytearray()  # bytes the controller has sent
+        self.late = b""  # a late reply, sent once the next request is written
+        self.in_waiting = 0
+
+    def write(self, data):
+        self.pending += self.late
+        self.late = b""
+        for line in self.script.pop(0):
+            if isinstance(line, tuple):
+                self.late += line[1].encode() + b"\r\n"
+            else:
+                self.pending += line.encode() + b"\r\n"
+
+    def read(self, n=1):
+        out, self.pending[:n] = bytes(self.pending[:n]), b""
+        return out
+
+    def flush(self):
+        pass
+
+    def close(self):
+        pass
+
+
+def _scripted_backend(script):
+    from antnav.services.motor.rosarduino_backend import RosArduinoBackend, RosArduinoParams
+
+    clock = iter(range(0, 10**12, 1_000_000))  # 1 ms per look: a reply never read is a timeout after 100 looks
+    port = ScriptedPort(script)
+    backend = RosArduinoBackend(RosArduinoParams("fake", ticks_per_rev=1920, pid_rate_hz=30, boot_wait_s=0.0),
+                                clock=lambda: next(clock), serial_factory=lambda *a, **k: port)
+    backend.open()
+    return backend
+
+
+def test_a_late_reply_is_dropped_and_the_answers_stay_in_step():
+    # 'm' times out, its OK comes just after the next request ('e'), then the encoders' answer
+    backend = _scripted_backend([[(None, "OK")], ["12 34"], ["OK"], [(None, "56 78")], ["OK"], ["90 12"]])
+    with pytest.raises(ra.MotorTimeout):
+        backend.set_wheel_speeds(1.0, 1.0)
+    assert backend.read_encoders() == (12, 34)
+    backend.set_wheel_speeds(0.5, 0.5)
+    with pytest.raises(ra.MotorTimeout):
+        backend.read_encoders()  # its answer comes late, after the next request
+    backend.set_wheel_speeds(0.0, 0.0)  # reads the late encoder line, drops it, then its own OK
+    assert backend.read_encoders() == (90, 12)
+    assert backend.health["late_replies"] == 2 and backend.health["protocol_errors"] == 0
+    assert backend.health["timeouts"] == 2
+
+
+def test_a_reply_of_no_kind_is_still_a_protocol_error():
+    backend = _scripted_backend([["1 2 3"]])
+    with pytest.raises(ra.MotorProtocolError):
+        backend.read_encoders()
+    assert backend.health["protocol_errors"] == 1 and backend.health["late_replies"] == 0
