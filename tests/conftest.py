@@ -25,3 +25,30 @@ def shared_data_dir() -> Path:
 def shared_data() -> Path:
     return shared_data_dir()
 
+
+
+# The files that take longest (minutes each, measured with --durations=0), started first: xdist
+# hands whole files to its workers in collection order (`--dist loadfile --no-loadscope-reorder`
+# in pyproject.toml), so the short files fill in at the end and the two workers finish together.
+LONGEST_FIRST = (
+    "tests/integration/test_sim_stack.py",
+    "tests/integration/test_install.py",
+    "tests/integration/test_two_hosts.py",
+    "tests/integration/test_devices_vs_sim.py",
+    "tests/integration/test_bench_run_modes.py",
+    "tests/faults/test_recover_flips.py",
+    "tests/integration/test_foxglove_live.py",
+    "tests/faults/test_every_command.py",
+    "tests/unit/test_architecture.py",
+    "tests/replay/test_offline_run.py",
+    "tests/unit/test_bench_run.py",
+    "tests/integration/test_planner_plugin.py",
+    "tests/integration/test_sim_planners.py",
+    "tests/integration/test_goal.py",
+    "tests/integration/test_sim_realtime.py",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {path: i for i, path in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split("::")[0], len(rank)))  # stable: the rest keep their order

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import signal
 import socket
@@ -114,3 +115,12 @@ def client_of_launcher(port: int, robot: str = "test", timeout: float = 30.0) ->
     net = wait_for(attempt, timeout=timeout, period=0.2)
     assert net is not None, f"no launcher router on port {port} within {timeout} s"
     return net
+
+
+def antnav_sim(tmp_path, *args, timeout=400):
+    """Run `antnav sim ... --json` as a user would; returns (exit code, summary)."""
+    cmd = [sys.executable, "-m", "antnav.cli", "sim", "--json", "--quiet", *args]
+    out = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=timeout)
+    lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
+    assert lines, f"no JSON summary; stdout={out.stdout!r} stderr={out.stderr[-3000:]!r}"
+    return out.returncode, json.loads(lines[-1])

@@ -20,7 +20,7 @@ from antnav.launch.network import router_settings, zenoh_conf
 from antnav.launch.profile import parse_profile
 from antnav.services.runtime.config import ServiceConfig
 from antnav.services.runtime.transport import ZenohTransport
-from tests.netutil import endpoint, free_port
+from tests.netutil import endpoint, free_port, wait_for
 
 KEY = "antnav/test/scan"
 MESSAGES = 1000
@@ -70,7 +70,7 @@ def test_a_stalled_remote_does_not_hold_back_a_service_on_the_host(router_port):
             listener.subscribe(KEY, lambda payload: got.append(len(payload)), with_key=False)
             assert talker.wait_matched(KEY, timeout_s=30)
             # both subscribers (the local peer and the remote behind the router) are matched
-            assert _wait(lambda: len(list(talker.session.info.peers_zid())) >= 1, 30)
+            assert wait_for(lambda: len(list(talker.session.info.peers_zid())) >= 1, 30)
 
             def publish():
                 for _ in range(MESSAGES):
@@ -79,19 +79,9 @@ def test_a_stalled_remote_does_not_hold_back_a_service_on_the_host(router_port):
 
             threading.Thread(target=publish, daemon=True).start()
             assert done.wait(timeout=180), "the publisher is held back by the stalled remote"
-            assert _wait(lambda: len(got) >= MESSAGES, 60), f"the local subscriber got {len(got)} of {MESSAGES}"
+            assert wait_for(lambda: len(got) >= MESSAGES, 60), f"the local subscriber got {len(got)} of {MESSAGES}"
             assert got == [len(PAYLOAD)] * MESSAGES  # the local subscriber lost nothing
     finally:
         release.set()
         remote.close()
 
-
-def _wait(predicate, timeout_s: float) -> bool:
-    import time
-
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() >= deadline:
-            return False
-        time.sleep(0.05)
-    return True

@@ -14,17 +14,9 @@ from antnav.services.sim.scenario import list_scenarios, load_scenario
 from antnav.stack.inprocess import run_inprocess
 from antnav.stack.summary import read_run
 from antnav.tools.stage_replay import TIMING_FIELDS, first_difference, run_stage
+from tests.netutil import antnav_sim
 
 ROBOT = "sim"
-
-
-def antnav_sim(tmp_path, *args, timeout=400):
-    """Run `antnav sim ... --json` as a user would; returns (exit code, summary)."""
-    cmd = [sys.executable, "-m", "antnav.cli", "sim", "--json", "--quiet", *args]
-    out = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=timeout)
-    lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
-    assert lines, f"no JSON summary; stdout={out.stdout!r} stderr={out.stderr[-3000:]!r}"
-    return out.returncode, json.loads(lines[-1])
 
 
 @pytest.fixture(scope="module")
@@ -151,22 +143,6 @@ def test_stage_replay_command_exit_codes(lockstep_runs):
     assert json.loads(bad.stdout)["mismatches"] > 0
 
 
-def test_readme_main_command_runs_the_default_scenario_in_real_time(tmp_path):
-    """`antnav sim` with no arguments: the default scenario, in real time, recording and plot here."""
-    cmd = [sys.executable, "-m", "antnav.cli", "sim", "--json"]
-    out = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=400)
-    s = json.loads([ln for ln in out.stdout.splitlines() if ln.startswith("{")][-1])
-    assert out.returncode == 0, out.stderr[-3000:]
-    assert s["reached"] and s["collisions"] == 0 and not s["lockstep"]
-    (mcap,) = tmp_path.glob("antnav-default-improved_aco-*.mcap")  # scenario, planner and time in the name
-    assert mcap.stat().st_size > 10_000 and s["recording"] == str(mcap)
-    png = mcap.with_suffix(".png")
-    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
-    # real time (how closely it keeps pace on a busy machine is `antnav bench sim`'s figure)
-    assert s["run_wall_s"] > 0 and s["sim_time_s"] > 0
-    assert s["scan_to_cmd_ms_p50"] is not None
-
-
 def test_plot_command_draws_any_recording(lockstep_runs, tmp_path):
     _code, s = lockstep_runs["moving"]
     out = tmp_path / "moving.png"
@@ -174,28 +150,3 @@ def test_plot_command_draws_any_recording(lockstep_runs, tmp_path):
                          capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
     assert out.read_bytes()[:4] == b"\x89PNG" and out.stat().st_size > 20_000
-
-
-PICKED = ["aco", "astar", "apf", "bfo"]
-
-
-@pytest.fixture(scope="module")
-def picked_runs(tmp_path_factory):
-    """A lockstep run of u_shape with each planner picked by name, two at a time."""
-    def one(planner):
-        folder = tmp_path_factory.mktemp(f"picked-{planner}")
-        return antnav_sim(folder, "--scenario", "u_shape", "--lockstep", "--no-plot", "--planner", planner,
-                          "--record", str(folder / "p.mcap"), timeout=900)
-
-    with concurrent.futures.ThreadPoolExecutor(max_workers=2) as pool:
-        return dict(zip(PICKED, pool.map(one, PICKED)))
-
-
-@pytest.mark.parametrize("planner", PICKED)
-def test_every_planner_can_be_picked_by_name(picked_runs, planner):
-    code, s = picked_runs[planner]
-    rec = read_run(s["recording"], ROBOT)
-    assert {p.planner for _t, p in rec["path"]} == {planner}
-    assert s["cycles"] > 10
-    if planner in ("aco", "astar"):
-        assert s["reached"] and code == 0

@@ -106,3 +106,10 @@ def test_every_package_is_installed():
             rel = init.parent.relative_to(REPO / base).parts
             found.add(".".join((name, *rel)))
     assert found <= listed, sorted(found - listed)
+
+
+def test_the_suites_longest_first_list_names_files_that_exist():
+    from tests.conftest import LONGEST_FIRST, REPO
+
+    missing = [path for path in LONGEST_FIRST if not (REPO / path).is_file()]
+    assert not missing, f"tests/conftest.py LONGEST_FIRST names files that are gone: {missing}"
