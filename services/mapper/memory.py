@@ -34,8 +34,8 @@ from numba import njit
 
 from antnav.services.common.expansion import expand_obstacles, radius_cells
 from antnav.services.common.grid import FREE, OCCUPIED, UNKNOWN
-from antnav.services.common.raytrace import nudge_returns, trace_beams
-from antnav.services.common.readings import INVALID, NO_RETURN, VALID, ReadingError, as_ranges, check_scan_limits, classify
+from antnav.services.common.raytrace import trace_beams
+from antnav.services.common.readings import INVALID, VALID, ReadingError, as_ranges, check_scan_limits, classify
 from antnav.services.mapper.errors import MapperError
 from antnav.services.mapper.params import MapperParams
 
@@ -55,38 +55,102 @@ class Update:
 def _apply(evidence, marks, touched, n_touched, hit_rc, n_hits, hit, miss, limit, box):
     """Add the scan's evidence; ``marks`` is 1 on the cells listed in ``touched`` and 0 elsewhere,
     and is all 0 again on return. ``box`` = [r0, r1, c0, c1] (ends exclusive) grows to hold every
-    changed cell. Returns (cells hit, cells missed)."""
+    changed cell. Returns (cells hit, cells missed).
+
+    The box is kept in locals and written back once (updated in the array, each cell's four
+    min/max went through memory: the compiler cannot tell ``box`` from ``touched``, both int64).
+    """
     n = evidence.shape[0]
+    ev = evidence.reshape(-1)
+    mk = marks.reshape(-1)
+    r0, r1, c0, c1 = box[0], box[1], box[2], box[3]
     for i in range(n_hits):
         r = hit_rc[i, 0]
         c = hit_rc[i, 1]
-        if 0 <= r < n and 0 <= c < n and marks[r, c] < 2:
-            marks[r, c] += 2  # 2: hit only, 3: passed and hit
+        if 0 <= r < n and 0 <= c < n and mk[r * n + c] < 2:
+            mk[r * n + c] += 2  # 2: hit only, 3: passed and hit
     hits = 0
     for i in range(n_hits):
         r = hit_rc[i, 0]
         c = hit_rc[i, 1]
-        if 0 <= r < n and 0 <= c < n and marks[r, c] >= 2:
-            marks[r, c] = 0
-            evidence[r, c] = min(evidence[r, c] + hit, limit)
+        if 0 <= r < n and 0 <= c < n and mk[r * n + c] >= 2:
+            f = r * n + c
+            mk[f] = 0
+            ev[f] = min(ev[f] + hit, limit)
             hits += 1
-            box[0] = min(box[0], r)
-            box[1] = max(box[1], r + 1)
-            box[2] = min(box[2], c)
-            box[3] = max(box[3], c + 1)
+            r0 = min(r0, r)
+            r1 = max(r1, r + 1)
+            c0 = min(c0, c)
+            c1 = max(c1, c + 1)
     misses = 0
     for i in range(n_touched):
-        r = touched[i] // n
-        c = touched[i] % n
-        if marks[r, c] == 1:
-            marks[r, c] = 0
-            evidence[r, c] = max(evidence[r, c] - miss, -limit)
+        f = touched[i]
+        if mk[f] == 1:
+            mk[f] = 0
+            ev[f] = max(ev[f] - miss, -limit)
             misses += 1
-            box[0] = min(box[0], r)
-            box[1] = max(box[1], r + 1)
-            box[2] = min(box[2], c)
-            box[3] = max(box[3], c + 1)
+    # Every listed cell is in the box: it was missed or, listed and hit, taken above. Its row is
+    # monotone in the flat index; its column is f - r * n with r = floor((f + 0.5) / n), exact
+    # as a product with 1 / n (the quotient stays 0.5 / n from an integer, far above rounding)
+    # and much cheaper than an integer division per cell.
+    if n_touched > 0:
+        lo, hi, cl, ch = n * n, -1, n, -1
+        inv_n = 1.0 / n
+        for i in range(n_touched):
+            f = touched[i]
+            c = f - int((f + 0.5) * inv_n) * n
+            cl = min(cl, c)
+            ch = max(ch, c)
+            lo = min(lo, f)
+            hi = max(hi, f)
+        r0 = min(r0, lo // n)
+        r1 = max(r1, hi // n + 1)
+        c0 = min(c0, cl)
+        c1 = max(c1, ch + 1)
+    box[0] = r0
+    box[1] = r1
+    box[2] = c0
+    box[3] = c1
     return hits, misses
+
+
+@njit(cache=True)
+def _integrate(evidence, marks, touched, box, d, codes, cos_b, sin_b, x, y, radius, nudge, origin_x, origin_y,
+               res, u0, v0, hit, miss, limit):
+    """One scan into the evidence, compiled in one piece (a scan is some 700 beams: as a chain of
+    numpy calls the Python-level work cost as much as the ray tracing).
+
+    ``d`` and ``codes`` are the ranges and their classes (``classify``); ``cos_b``, ``sin_b`` the
+    bearings of the beams that are not INVALID, in order. For each such beam: its end point (the
+    return, or the point at ``radius`` for a no-return), a return moved ``nudge`` metres further
+    along the beam (``nudge_returns``), in the cell coordinates of ``trace_beams``, then the walk
+    and ``_apply``. The arithmetic is ``nudge_returns``' and the numpy expressions' it replaces,
+    operation for operation (IEEE results do not depend on vectorising), so the memory is the same
+    bit for bit. Returns (cells hit, cells missed).
+    """
+    m = cos_b.shape[0]
+    ue = np.empty(m)
+    ve = np.empty(m)
+    is_return = np.empty(m, dtype=np.bool_)
+    j = 0
+    for i in range(d.shape[0]):
+        if codes[i] == INVALID:
+            continue
+        ret = codes[i] == VALID
+        length = d[i] if ret else radius
+        ex = x + length * cos_b[j]
+        ey = y + length * sin_b[j]
+        rx = ex - x
+        ry = ey - y
+        r = math.hypot(rx, ry)
+        scale = nudge / r if ret and r > 0.0 else 0.0
+        ue[j] = (ex + rx * scale - origin_x) / res + 0.5
+        ve[j] = (ey + ry * scale - origin_y) / res + 0.5
+        is_return[j] = ret
+        j += 1
+    hit_rc = np.empty((m, 2), dtype=np.int64)
+    n_hits, n_touched = trace_beams(u0, v0, ue, ve, is_return, evidence.shape[0], marks, hit_rc, touched)
+    return _apply(evidence, marks, touched, n_touched, hit_rc, n_hits, hit, miss, limit, box)
 
 
 class OccupancyMemory:
@@ -103,6 +167,8 @@ class OccupancyMemory:
         self.evidence = np.zeros((n, n), dtype=np.int8)
         self._marks = np.zeros((n, n), dtype=np.uint8)
         self._touched = np.empty(n * n, dtype=np.int64)
+        self._angles_key: tuple | None = None
+        self._angles = np.empty(0)
         self._margin = radius_cells(params.robot_radius, params.safety_distance, params.resolution)
         x, y = self._check_xy(pose)
         self.row_base = int(np.rint(y / params.resolution)) - n // 2
@@ -169,7 +235,8 @@ class OccupancyMemory:
         src_c = slice(max(0, dc), min(n, n + dc))
         dst_r = slice(max(0, -dr), min(n, n - dr))
         dst_c = slice(max(0, -dc), min(n, n - dc))
-        moved[dst_r, dst_c] = self.evidence[src_r, src_c]
+        if abs(dr) < n and abs(dc) < n:  # else the whole window falls off
+            moved[dst_r, dst_c] = self.evidence[src_r, src_c]
         self.evidence = moved
         self.row_base += dr
         self.col_base += dc
@@ -209,23 +276,25 @@ class OccupancyMemory:
         self.follow(x, y)
         codes = classify(d, rmin, radius)
         used = codes != INVALID  # invalid beams carry nothing
-        valid = codes == VALID
-        length = np.where(valid, d, np.where(codes == NO_RETURN, radius, 0.0))[used]
-        bearing = (yaw + (a0 + np.arange(d.size, dtype=np.float64) * da))[used]
-        ends = np.empty((length.size, 2), dtype=np.float64)
-        ends[:, 0] = x + length * np.cos(bearing)
-        ends[:, 1] = y + length * np.sin(bearing)
-        is_return = np.ascontiguousarray(valid[used])
+        bearing = yaw + self._beam_angles(a0, da, d.size)[used]
         res = self.resolution
-        ends = nudge_returns(ends, (x, y), is_return, self.params.return_nudge_cells * res)
-        u0 = (x - self.origin_x) / res + 0.5
-        v0 = (y - self.origin_y) / res + 0.5
-        ue = np.ascontiguousarray((ends[:, 0] - self.origin_x) / res + 0.5)
-        ve = np.ascontiguousarray((ends[:, 1] - self.origin_y) / res + 0.5)
-        hit_rc = np.empty((ue.shape[0], 2), dtype=np.int64)
-        n_hits, n_touched = trace_beams(u0, v0, ue, ve, is_return, self.size, self._marks, hit_rc, self._touched)
+        p = self.params
+        ox, oy = self.origin_x, self.origin_y
+        hits, misses = _integrate(
+            self.evidence, self._marks, self._touched, self._box, d, codes, np.cos(bearing), np.sin(bearing),
+            x, y, radius, p.return_nudge_cells * res, ox, oy, res, (x - ox) / res + 0.5, (y - oy) / res + 0.5,
+            p.hit, p.miss, p.evidence_limit)
         self.scans += 1
-        return self._apply(n_touched, hit_rc, n_hits)
+        return Update(hits=int(hits), misses=int(misses))
+
+    def _beam_angles(self, angle_min: float, increment: float, n: int) -> np.ndarray:
+        """``angle_min + i * increment`` for the n beams, kept while a scan's beams stay the same
+        (a driver's scans all have the same angles)."""
+        key = (angle_min, increment, n)
+        if self._angles_key != key:
+            self._angles = angle_min + np.arange(n, dtype=np.float64) * increment
+            self._angles_key = key
+        return self._angles
 
     def observe(self, free_cells: np.ndarray, occupied_cells: np.ndarray, pose) -> Update:
         """Add an observation given as lattice cells: ``free_cells`` seen free, ``occupied_cells``

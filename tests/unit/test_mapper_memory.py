@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from antnav.services.common.grid import EXPANDED, FREE, OCCUPIED, UNKNOWN
+from antnav.services.common.raytrace import nudge_returns, trace_beams
+from antnav.services.common.readings import INVALID, VALID, classify
 from antnav.services.mapper import MapperError, MapperParams, OccupancyMemory
 from antnav.services.sim.raycast import cast_rays
 
@@ -101,6 +103,18 @@ def test_the_window_follows_the_robot_and_forgets_what_falls_off():
     assert m.known_box() is None and not m.evidence.any()
 
 
+def test_a_jump_of_more_than_a_window_forgets_everything():
+    p = MapperParams(size_cells=60, recentre_margin_cells=10)  # a 6 m window
+    m = OccupancyMemory(p)
+    integrate(m, scan_of(ROOM, range_max=4.0), range_max=4.0)
+    later = scan_of(ROOM, 2.0, 0.0, range_max=4.0)
+    integrate(m, later, (9.0, 0.0, 0.0), range_max=4.0)  # 1.5 windows east (a window of 60 moves 90)
+    fresh = OccupancyMemory(p, (9.0, 0.0))
+    integrate(fresh, later, (9.0, 0.0, 0.0), range_max=4.0)
+    assert (m.row_base, m.col_base) == (fresh.row_base, fresh.col_base) == (-30, 60)
+    assert np.array_equal(m.evidence, fresh.evidence) and m.known_box() == fresh.known_box()
+
+
 def test_codes_add_the_robot_margin_over_free_and_unknown_cells():
     m = OccupancyMemory(MapperParams(size_cells=100, robot_radius=0.2, safety_distance=0.1))
     integrate(m, scan_of(np.array([[1.0, -2.0, 1.0, 2.0]]), range_max=3.0), range_max=3.0)
@@ -131,6 +145,64 @@ def test_same_scans_same_memory():
         integrate(a, r, (x, 0.3 * x, 0.2 * x))
         integrate(b, r, (x, 0.3 * x, 0.2 * x))
     assert np.array_equal(a.evidence, b.evidence) and np.array_equal(a.codes(), b.codes())
+
+
+def _reference_scan(memory, ranges, a0, da, rmin, rmax, pose):
+    """One scan into ``memory`` the long way: perception's shared pieces as numpy calls and the
+    evidence rule cell by cell (what ``integrate_scan`` computes in one compiled kernel)."""
+    p, res, n = memory.params, memory.resolution, memory.size
+    x, y, yaw = pose
+    memory.follow(x, y)
+    d = np.asarray(ranges, dtype=np.float64)
+    radius = rmax if p.max_range is None else min(rmax, p.max_range)
+    codes = classify(d, rmin, radius)
+    used = codes != INVALID
+    length = np.where(codes == VALID, d, radius)[used]
+    bearing = (yaw + (a0 + np.arange(d.size, dtype=np.float64) * da))[used]
+    ends = np.stack([x + length * np.cos(bearing), y + length * np.sin(bearing)], axis=1)
+    is_return = np.ascontiguousarray((codes == VALID)[used])
+    ends = nudge_returns(ends, (x, y), is_return, p.return_nudge_cells * res)
+    crossed = np.zeros((n, n), dtype=np.uint8)
+    hit_rc = np.empty((ends.shape[0], 2), dtype=np.int64)
+    touched = np.empty(n * n, dtype=np.int64)
+    ue = np.ascontiguousarray((ends[:, 0] - memory.origin_x) / res + 0.5)
+    ve = np.ascontiguousarray((ends[:, 1] - memory.origin_y) / res + 0.5)
+    n_hits, _ = trace_beams((x - memory.origin_x) / res + 0.5, (y - memory.origin_y) / res + 0.5, ue, ve,
+                            is_return, n, crossed, hit_rc, touched)
+    hit = np.zeros((n, n), dtype=bool)
+    for r, c in hit_rc[:n_hits]:
+        if 0 <= r < n and 0 <= c < n:
+            hit[r, c] = True
+    missed = (crossed == 1) & ~hit
+    ev = memory.evidence.astype(np.int64)
+    ev[hit] = np.minimum(ev[hit] + p.hit, p.evidence_limit)
+    ev[missed] = np.maximum(ev[missed] - p.miss, -p.evidence_limit)
+    memory.evidence[:] = ev
+    changed = np.argwhere(hit | missed)
+    if changed.size:
+        b = memory._box
+        b[:] = (min(b[0], changed[:, 0].min()), max(b[1], changed[:, 0].max() + 1),
+                min(b[2], changed[:, 1].min()), max(b[3], changed[:, 1].max() + 1))
+    return int(hit.sum()), int(missed.sum())
+
+
+@pytest.mark.parametrize("params", [MapperParams(size_cells=120, recentre_margin_cells=40), MapperParams(
+    resolution=0.05, size_cells=90, max_range=2.5, return_nudge_cells=0.3, recentre_margin_cells=20)])
+def test_the_compiled_scan_is_the_shared_pieces_bit_for_bit(params):
+    rng = np.random.default_rng(3)
+    fast, slow = OccupancyMemory(params), OccupancyMemory(params)
+    for _ in range(40):
+        pose = (float(rng.uniform(-2.5, 2.5)), float(rng.uniform(-2.5, 2.5)), float(rng.uniform(-4, 4)))
+        ranges = scan_of(np.vstack([ROOM, BOX]), *pose)
+        k = rng.integers(0, BEAMS, 40)  # odd readings: NaN, -inf, zero, below range_min, negative
+        ranges[k[:8]], ranges[k[8:16]], ranges[k[16:24]], ranges[k[24:32]], ranges[k[32:]] = \
+            np.nan, -np.inf, 0.0, 0.01, -1.0
+        a0, da = (-math.pi, INC) if rng.random() < 0.5 else (1.0, -INC)  # clockwise scans too
+        u = fast.integrate_scan(ranges, a0, da, 0.05, 8.0, pose)
+        assert (u.hits, u.misses) == _reference_scan(slow, ranges, a0, da, 0.05, 8.0, pose)
+        assert np.array_equal(fast.evidence, slow.evidence) and fast.known_box() == slow.known_box()
+        assert (fast.row_base, fast.col_base) == (slow.row_base, slow.col_base)
+    assert fast.recentres > 0 and (fast.evidence > 0).any() and (fast.evidence < 0).any()
 
 
 @pytest.mark.parametrize("kwargs", [
