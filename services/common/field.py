@@ -27,7 +27,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, uint64
 
 from antnav.services.common.grid import EXPANDED, MOVES, OCCUPIED
 
@@ -42,17 +42,16 @@ class FieldError(ValueError):
 
 _MOVES = np.ascontiguousarray(MOVES)
 
-# The kernel's marks of a cell (one byte a cell): final, or waiting in bucket k as _QUEUED + k % 3
-# (only three buckets are ever live). Blocked cells and the frame hold the distance _WALL.
+# The distance the kernel holds for blocked cells and its frame: below every distance, so that
+# the one comparison of a move (``nd < dist[nb]``) fails on a wall.
 _WALL = -math.inf
-_DONE = 1
-_QUEUED = 3
 
 
 @njit(cache=True)
 def _dial(passable, seed_flat, seed_value, scale):
     """Distances (cells) from the seed cells through passable cells, times ``scale``; inf where
-    unreachable.
+    unreachable. A view of the kernel's own array (rows and columns 1 to n of a frame one cell
+    wider), not a copy.
 
     ``seed_flat`` are the flat indices of the source cells and ``seed_value`` their initial
     distances, sorted by increasing distance, so that a source joins the queue when the sweep
@@ -62,22 +61,32 @@ def _dial(passable, seed_flat, seed_value, scale):
     reached yet) and -inf (blocked, and the frame), so that no move needs a bounds check and a
     single comparison ``nd < dist[nb]`` per move stands for every test: it fails on a wall, on a
     final cell (its distance is below nd) and on a cell already as near, and holds on a cell not
-    reached yet. Bucket k holds the cells whose distance lies in [k, k + 1); ``cur`` is bucket k,
-    ``nxt`` and ``nxt2`` buckets k + 1 and k + 2, where every move from bucket k lands (a move
-    costs 1 or sqrt 2). A cell is in a bucket at most once (``mark`` names the bucket); when it
-    gets a shorter distance in a lower bucket, the entry left in the higher one is skipped. Each
-    cell's distance is the smallest ``dist[u] + cost`` over its final neighbours u (or its source
-    value), whatever the order the cells of a bucket are taken in, so the result is the same
-    for every such order, bit for bit.
+    reached yet. Bucket k holds the cells whose distance lies in [k, k + 1); from bucket k a
+    straight move lands in bucket k + 1 (d + 1 in [k + 1, k + 2)), a diagonal one in k + 1 or
+    k + 2 (d + sqrt 2 in [k + 1.41, k + 2.42)), so three buckets are live, kept as three rows of
+    one array used in turn. A cell's distance only goes down, so it is queued when its bucket
+    changes (it was inf or in a higher bucket), never twice in one bucket, and the entry left in
+    the higher bucket is recognised when that bucket comes: the cell's distance is below it by
+    then (stale, skipped). No mark per cell is needed.
 
-    The working arrays are allocated here, not passed in from a cache: as arguments the compiled
-    loop ran about 15% slower (the compiler must assume they may overlap).
+    Each cell's distance is the smallest ``dist[u] + cost`` over its final neighbours u (or its
+    source value), whatever the order the cells of a bucket are taken in, so the result is the
+    same for every such order, bit for bit. Rounding cannot break the bucket rule: d + 1 could
+    round up to k + 2 only for a d within an ulp of k + 1, and such a cell, queued in bucket
+    k + 1, is final there all the same (every offer below k + 2 comes from a cell below k + 1,
+    done by then); taken once more from bucket k + 2, it only repeats the offers it made.
+
+    Indices are unsigned (uint32 queue, uint64 arithmetic): with signed ones the compiler adds a
+    wrap-around for negative indices to every access; the working arrays are allocated here, not
+    passed in (as arguments the loop ran about 15% slower: the compiler must assume they may
+    overlap). The straight and the diagonal moves are written out, not one loop over eight moves
+    nor a compiled helper: the straight moves need no corner test and each move's branches are
+    predicted on their own, and a helper taking the arrays pays reference counting per call.
     """
     n_rows, n_cols = passable.shape
     w2 = n_cols + 2
     size = (n_rows + 2) * w2
     dist = np.empty(size)
-    mark = np.zeros(size, dtype=np.uint8)
     dist[:w2] = _WALL
     dist[size - w2:] = _WALL
     for r in range(n_rows):
@@ -86,100 +95,123 @@ def _dial(passable, seed_flat, seed_value, scale):
         dist[base + w2 - 1] = _WALL
         for c in range(n_cols):
             dist[base + 1 + c] = math.inf if passable[r, c] else _WALL
-    # The moves as offsets in the frame: the straight ones (0, 1), (0, -1), (1, 0), (-1, 0), then the
-    # diagonals. The straight loop sets bit m of ``open_sides`` when the cell of move m is not a
-    # wall; ``sides[m]`` are the bits of the two straight moves diagonal m passes beside, and a
-    # diagonal whose sides are not both open is skipped (no corner cutting).
-    off = np.array([1, -1, w2, -w2, w2 + 1, w2 - 1, 1 - w2, -1 - w2])
-    sides = np.array([0, 0, 0, 0, 0b0101, 0b0110, 0b1001, 0b1010])
     n = n_rows * n_cols
-    cur = np.empty(n, dtype=np.int32)
-    nxt = np.empty(n, dtype=np.int32)
-    nxt2 = np.empty(n, dtype=np.int32)
-    n_cur = 0
-    n_nxt = 0
-    n_nxt2 = 0
+    queue = np.empty(3 * n, dtype=np.uint32)  # bucket k in row k % 3
+    lengths = np.zeros(3, dtype=np.int64)
+    one = uint64(1)
+    row = uint64(w2)
     n_seeds = seed_flat.shape[0]
     next_seed = 0
     k = 0
     if n_seeds > 0:
         k = int(math.floor(seed_value[0]))
     while True:
-        tag = _QUEUED + k % 3
-        tag1 = _QUEUED + (k + 1) % 3
-        tag2 = _QUEUED + (k + 2) % 3
+        b0 = uint64((k % 3) * n)
+        b1 = uint64(((k + 1) % 3) * n)
+        b2 = uint64(((k + 2) % 3) * n)
+        kf = float(k)
+        k1 = kf + 1.0
+        k2 = kf + 2.0
+        k3 = kf + 3.0
+        n_cur = uint64(lengths[k % 3])
         # Sources whose distance falls in this bucket join it now.
-        while next_seed < n_seeds and seed_value[next_seed] < k + 1:
+        while next_seed < n_seeds and seed_value[next_seed] < k1:
             s = seed_flat[next_seed]
             v = seed_value[next_seed]
             next_seed += 1
-            j = (s // n_cols + 1) * w2 + s % n_cols + 1
-            if v < dist[j]:
+            j = uint64((s // n_cols + 1) * w2 + s % n_cols + 1)
+            dj = dist[j]
+            if v < dj:
                 dist[j] = v
-                if mark[j] != tag:
-                    cur[n_cur] = j
-                    n_cur += 1
-                    mark[j] = tag
-        k2 = k + 2.0
-        for i in range(n_cur):
-            idx = cur[i]
-            if mark[idx] != tag:
-                continue  # left behind when the cell moved to a lower bucket
-            mark[idx] = _DONE
+                if dj >= k1:
+                    queue[b0 + n_cur] = j
+                    n_cur += one
+        n_nxt = uint64(lengths[(k + 1) % 3])  # bucket k + 1 has diagonal moves from bucket k - 1
+        n_nxt2 = uint64(0)
+        i = b0
+        end = b0 + n_cur
+        while i < end:
+            idx = uint64(queue[i])
+            i += one
             d = dist[idx]
-            # The straight and the diagonal moves are two loops with the same relaxation written
-            # out in each, not one loop over eight moves nor a compiled helper: the straight
-            # moves need no corner test and each loop's branches are predicted on their own
-            # (about 25% faster), and a helper taking the arrays pays reference counting on every
-            # call (several times slower).
-            open_sides = 0
+            if d < kf:
+                continue  # stale: the cell moved to a lower bucket and was done there
+            # Straight moves: into bucket k + 1, queued unless already there (dn >= k + 2 when
+            # dn is inf or in bucket k + 2). Each also says whether its side is open.
             nd = d + 1.0
+            nb = idx + one
+            dn = dist[nb]
+            east = dn != _WALL
+            if nd < dn:
+                dist[nb] = nd
+                if dn >= k2:
+                    queue[b1 + n_nxt] = nb
+                    n_nxt += one
+            nb = idx - one
+            dn = dist[nb]
+            west = dn != _WALL
+            if nd < dn:
+                dist[nb] = nd
+                if dn >= k2:
+                    queue[b1 + n_nxt] = nb
+                    n_nxt += one
+            nb = idx + row
+            dn = dist[nb]
+            south = dn != _WALL
+            if nd < dn:
+                dist[nb] = nd
+                if dn >= k2:
+                    queue[b1 + n_nxt] = nb
+                    n_nxt += one
+            nb = idx - row
+            dn = dist[nb]
+            north = dn != _WALL
+            if nd < dn:
+                dist[nb] = nd
+                if dn >= k2:
+                    queue[b1 + n_nxt] = nb
+                    n_nxt += one
+            # Diagonal moves, each only with both of its sides open (no corner cutting).
+            nd = d + SQRT2
             for m in range(4):
-                nb = idx + off[m]
+                if m == 0:
+                    sides_open = east and south
+                    nb = idx + row + one
+                elif m == 1:
+                    sides_open = west and south
+                    nb = idx + row - one
+                elif m == 2:
+                    sides_open = east and north
+                    nb = idx - row + one
+                else:
+                    sides_open = west and north
+                    nb = idx - row - one
+                if not sides_open:
+                    continue
                 dn = dist[nb]
-                open_sides |= (dn != _WALL) << m
                 if nd < dn:
                     dist[nb] = nd
-                    if nd >= k2:  # nd lies in [k + 1, k + 3)
-                        if mark[nb] != tag2:
-                            nxt2[n_nxt2] = nb
-                            n_nxt2 += 1
-                            mark[nb] = tag2
-                    elif mark[nb] != tag1:  # a cell already waiting in bucket k + 1 is read anew
-                        nxt[n_nxt] = nb
-                        n_nxt += 1
-                        mark[nb] = tag1
-            nd = d + SQRT2
-            for m in range(4, 8):
-                if (open_sides & sides[m]) != sides[m]:
-                    continue  # a corner cut
-                nb = idx + off[m]
-                if nd < dist[nb]:
-                    dist[nb] = nd
-                    if nd >= k2:
-                        if mark[nb] != tag2:
-                            nxt2[n_nxt2] = nb
-                            n_nxt2 += 1
-                            mark[nb] = tag2
-                    elif mark[nb] != tag1:
-                        nxt[n_nxt] = nb
-                        n_nxt += 1
-                        mark[nb] = tag1
-        cur, nxt, nxt2 = nxt, nxt2, cur
-        n_cur, n_nxt, n_nxt2 = n_nxt, n_nxt2, 0
-        if n_cur == 0 and n_nxt == 0:
+                    if nd < k2:
+                        if dn >= k2:
+                            queue[b1 + n_nxt] = nb
+                            n_nxt += one
+                    elif dn >= k3:
+                        queue[b2 + n_nxt2] = nb
+                        n_nxt2 += one
+        lengths[k % 3] = 0
+        lengths[(k + 1) % 3] = n_nxt
+        lengths[(k + 2) % 3] = n_nxt2
+        if n_nxt == 0 and n_nxt2 == 0:
             if next_seed >= n_seeds:
                 break
             k = max(k + 1, int(math.floor(seed_value[next_seed])))
         else:
             k += 1
-    out = np.empty((n_rows, n_cols))
-    for r in range(n_rows):
-        base = (r + 1) * w2 + 1
-        for c in range(n_cols):
-            x = dist[base + c]
-            out[r, c] = x * scale if x >= 0.0 else math.inf  # walls back to inf
-    return out
+    # In place: the distances scaled, walls and the frame back to inf (the unreached are inf).
+    for i in range(size):
+        x = dist[i]
+        dist[i] = x * scale if x >= 0.0 else math.inf
+    return dist.reshape((n_rows + 2, w2))[1:-1, 1:-1]
 
 
 def goal_distance(passable: np.ndarray, seeds: np.ndarray) -> np.ndarray:

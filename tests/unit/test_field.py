@@ -49,16 +49,20 @@ def dijkstra(passable: np.ndarray, seeds: np.ndarray) -> np.ndarray:
 
 
 def test_matches_dijkstra_on_random_maps_with_several_sources():
+    """Bit for bit: each cell's distance is the least ``dist[u] + cost`` over its neighbours, the
+    same number whichever exact algorithm finds it (the kernel's bucket order or a heap's).
+    Sources also sit just below a bucket's edge, where ``d + 1`` may round up onto the next."""
     rng = np.random.default_rng(7)
-    for _ in range(150):
-        h, w = rng.integers(1, 25, 2)
+    for t in range(200):
+        h, w = rng.integers(1, 40, 2)
         passable = rng.random((h, w)) > rng.uniform(0.0, 0.5)
         seeds = np.full((h, w), np.inf)
         for _ in range(rng.integers(1, 4)):
-            seeds[rng.integers(h), rng.integers(w)] = rng.choice([0.0, rng.uniform(0.0, 30.0)])
+            k = float(rng.integers(0, 20))
+            value = np.nextafter(k + 1.0, 0.0) if t % 2 else rng.choice([0.0, rng.uniform(0.0, 30.0)])
+            seeds[rng.integers(h), rng.integers(w)] = value
         got, want = goal_distance(passable, seeds), dijkstra(passable, seeds)
-        assert np.array_equal(np.isinf(got), np.isinf(want))
-        np.testing.assert_allclose(got[np.isfinite(want)], want[np.isfinite(want)], rtol=0, atol=1e-9)
+        assert np.array_equal(got, want)
 
 
 def test_no_corner_cutting_by_hand():
