@@ -8,13 +8,15 @@ included), and the goal-distance field on a 400 x 400 map (``field_on_map``: a 4
 in the field's region). Warmed up, pinned to one core where the platform allows, p50 / p99 / max
 per stage against the targets (update p50 <= 1 ms, field p50 <= 5 ms), in wall time and in the
 thread's CPU time (``time.thread_time_ns``): on a shared machine the wall time grows with the
-load, the CPU time is what the work costs one core.
+load, the CPU time is what the work costs one core. ``--runs N`` repeats the whole measurement N
+times in one process (the same scans and maps each time) and says for each run which targets it
+met: on a shared machine one run's figures move with the other work by tens of percent.
 
 ``--movingai``: the acceptance table of docs/mapper.md instead (``antnav.gridworld.movingai``):
 every Moving AI map of ``--data`` with antnav's ``map`` and ``euclidean`` sub-goal and the
 freespace reference.
 
-    antnav bench map [--scans N] [--fields N] [--seed S] [--no-pin] [--json]
+    antnav bench map [--scans N] [--fields N] [--runs N] [--seed S] [--no-pin] [--json]
     antnav bench map --movingai [--data DIR] [--maps NAME ...] [--count 20] [--json]
 """
 from __future__ import annotations
@@ -70,11 +72,21 @@ def field_map(rng: np.random.Generator, params: MapperParams) -> np.ndarray:
     return expand_obstacles(codes, margin, params.expansion_metric, into_unknown=True)
 
 
-def run(scans: int = 500, fields: int = 100, seed: int = 0, pin: bool = True) -> dict:
+def run(scans: int = 500, fields: int = 100, seed: int = 0, pin: bool = True, runs: int = 1) -> dict:
+    """The timing of ``runs`` runs; the figures of the first at the top level (as for one run),
+    every run's under ``runs``."""
     pinned = _pin_one_core() if pin else None
-    params = MapperParams(resolution=RESOLUTION, size_cells=WINDOW)
     mapper_warmup()
     field_warmup()
+    results = [_one_run(scans, fields, seed) for _ in range(runs)]
+    out = dict(results[0], cpu=pinned)
+    if runs > 1:
+        out["runs"] = results
+    return out
+
+
+def _one_run(scans: int, fields: int, seed: int) -> dict:
+    params = MapperParams(resolution=RESOLUTION, size_cells=WINDOW)
     samples = make_cycles(WARMUP + scans, seed)
     memory = OccupancyMemory(params, (0.0, 0.0))
     increment = 2 * math.pi / N_BEAMS
@@ -109,7 +121,7 @@ def run(scans: int = 500, fields: int = 100, seed: int = 0, pin: bool = True) ->
                for k, t in TARGETS_MS.items()}
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     return {"window": WINDOW, "resolution_m": RESOLUTION, "beams": N_BEAMS, "range_max_m": RANGE_MAX,
-            "scans": scans, "fields": fields, "seed": seed, "cpu": pinned, "stages": stages, "targets": targets,
+            "scans": scans, "fields": fields, "seed": seed, "stages": stages, "targets": targets,
             "known_cells": None if known is None else [known[1] - known[0], known[3] - known[2]],
             "field_region_cells": [int(field.dist.shape[0]), int(field.dist.shape[1])],
             "robots_with_a_way": reached, "load_average_1min": load}
@@ -130,6 +142,18 @@ def _report(r: dict) -> str:
     for key, t in r["targets"].items():
         lines.append(f"target {key} p50 <= {t['p50_ms']} ms: wall {'met' if t['met'] else 'not met'}, "
                      f"cpu {'met' if t['cpu_met'] else 'not met'}")
+    runs = r.get("runs")
+    if runs:
+        lines.append(f"{len(runs)} runs (cpu p50 / p99 ms, load average):")
+        for i, run_ in enumerate(runs, 1):
+            st, t = run_["stages"], run_["targets"]
+            cells = [f"{k} {st[k]['cpu_p50_ms']:.3f} / {st[k]['cpu_p99_ms']:.3f} "
+                     f"({'met' if t[k]['cpu_met'] else 'NOT met'})" for k in TARGETS_MS]
+            load = run_.get("load_average_1min")
+            lines.append(f"  run {i}: " + ", ".join(cells) + (f", load {load:.2f}" if load is not None else ""))
+        for k in TARGETS_MS:
+            met = sum(run_["targets"][k]["cpu_met"] for run_ in runs)
+            lines.append(f"target {k} cpu p50 <= {TARGETS_MS[k]} ms met in {met} of {len(runs)} runs")
     return "\n".join(lines)
 
 
@@ -172,16 +196,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--count", type=int, default=20, help="scenarios per map, with --movingai")
     ap.add_argument("--scans", type=int, default=500)
     ap.add_argument("--fields", type=int, default=100)
+    ap.add_argument("--runs", type=int, default=1, help="repeat the timing this many times in one process")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-pin", action="store_true", help="do not pin the process to one core")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args(argv)
-    if min(args.scans, args.fields, args.count) < 1:
-        print("antnav bench map: --scans, --fields and --count must be >= 1", file=sys.stderr)
+    if min(args.scans, args.fields, args.count, args.runs) < 1:
+        print("antnav bench map: --scans, --fields, --count and --runs must be >= 1", file=sys.stderr)
         return 2
     if args.movingai:
         return movingai_main(args)
-    result = run(args.scans, args.fields, args.seed, pin=not args.no_pin)
+    result = run(args.scans, args.fields, args.seed, pin=not args.no_pin, runs=args.runs)
     print(json.dumps(result) if args.json else _report(result))
     return 0
 
