@@ -4,7 +4,7 @@ Timing (the default): the memory update from one 720-beam scan into a 400 x 400 
 (``OccupancyMemory.integrate_scan``, the box world and scans of ``antnav bench cycle``: 80 boxes
 in a 20 m square, beams ray-cast to 8 m), the map the mapper publishes (``codes()``, the margin
 included), and the goal-distance field on a 400 x 400 map (``field_on_map``: a 40 m square of
-320 boxes with the 0.4 m margin, the goal and the robot at random free cells, the whole window
+120 boxes with the 0.4 m margin, the goal and the robot at random free cells, the whole window
 in the field's region). Warmed up, pinned to one core where the platform allows, p50 / p99 / max
 per stage against the targets (update p50 <= 1 ms, field p50 <= 5 ms), in wall time and in the
 thread's CPU time (``time.thread_time_ns``): on a shared machine the wall time grows with the

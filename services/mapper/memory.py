@@ -117,16 +117,17 @@ def _apply(evidence, marks, touched, n_touched, hit_rc, n_hits, hit, miss, limit
 @njit(cache=True)
 def _integrate(evidence, marks, touched, box, d, codes, cos_b, sin_b, x, y, radius, nudge, origin_x, origin_y,
                res, u0, v0, hit, miss, limit):
-    """One scan into the evidence, compiled in one piece (a scan is some 700 beams: as a chain of
-    numpy calls the Python-level work cost as much as the ray tracing).
+    """One scan into the evidence, compiled in one piece (a scan is some 700 beams: written as a
+    chain of numpy calls, the Python-level work costs as much as the ray tracing).
 
     ``d`` and ``codes`` are the ranges and their classes (``classify``); ``cos_b``, ``sin_b`` the
-    bearings of the beams that are not INVALID, in order. For each such beam: its end point (the
-    return, or the point at ``radius`` for a no-return), a return moved ``nudge`` metres further
-    along the beam (``nudge_returns``), in the cell coordinates of ``trace_beams``, then the walk
-    and ``_apply``. The arithmetic is ``nudge_returns``' and the numpy expressions' it replaces,
-    operation for operation (IEEE results do not depend on vectorising), so the memory is the same
-    bit for bit. Returns (cells hit, cells missed).
+    cosines and sines of the bearings of the beams that are not INVALID, in order. For each such
+    beam: its end point (the return, or the point at ``radius`` for a no-return), a return moved
+    ``nudge`` metres further along the beam, in the cell coordinates of ``trace_beams``; then the
+    walk and ``_apply``. Each value goes through the same IEEE operations in the same order as in
+    the vectorised form with ``nudge_returns`` (whose results do not depend on vectorising), so
+    the memory is that form's bit for bit (tests/unit/test_mapper_memory.py compares the two).
+    Returns (cells hit, cells missed).
     """
     m = cos_b.shape[0]
     ue = np.empty(m)
