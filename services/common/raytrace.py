@@ -43,8 +43,9 @@ def trace_beams(u0, v0, ue, ve, is_return, n, crossed, hit_rc, touched):
     """Walk every beam from the sensor (u0, v0) to its end (ue[i], ve[i]) in cell coordinates.
 
     Cell coordinates put cell (row, col) at ``[col, col + 1) x [row, row + 1)`` of an n x n
-    square (``crossed``, C-contiguous). Cells touched before the end get ``crossed = 1``; the end cell too for a no-return
-    beam. The end cell of each return goes into ``hit_rc`` (possibly outside the square). Each
+    square (``crossed``, C-contiguous). Cells touched before the end get ``crossed = 1``; the
+    end cell too for a no-return beam. The end cell of each return goes into ``hit_rc``
+    (possibly outside the square). Each
     cell whose ``crossed`` goes from 0 to 1 is listed once in ``touched`` (flat index
     ``row * n + col``), so a caller can visit the crossed cells without scanning the square.
     Returns ``(number of returns, number of cells listed in touched)``.
