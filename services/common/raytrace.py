@@ -21,10 +21,25 @@ def nudge_returns(ends: np.ndarray, origin, is_return: np.ndarray, nudge: float)
     free cell in front of it. The nudge puts it in the cell behind the surface, where the
     obstacle is. ``origin`` = (x, y) is the sensor.
     """
-    rel = ends - np.array([float(origin[0]), float(origin[1])])
-    dist = np.hypot(rel[:, 0], rel[:, 1])
-    scale = np.where(is_return & (dist > 0), nudge / np.where(dist > 0, dist, 1.0), 0.0)
-    return ends + rel * scale[:, None]
+    e = np.ascontiguousarray(ends, dtype=np.float64).reshape(-1, 2)
+    flags = np.ascontiguousarray(is_return, dtype=np.bool_).reshape(-1)
+    if flags.shape[0] != e.shape[0]:
+        raise ValueError(f"is_return has {flags.shape[0]} entries for {e.shape[0]} end points")
+    return _nudge(e, float(origin[0]), float(origin[1]), flags, float(nudge), np.empty_like(e))
+
+
+@njit(cache=True)
+def _nudge(ends, ox, oy, is_return, nudge, out):
+    """``nudge_returns`` per beam: ``end + rel * nudge / |rel|`` for a return, ``end + rel * 0``
+    otherwise (the operations of the array form, in its order)."""
+    for i in range(ends.shape[0]):
+        rx = ends[i, 0] - ox
+        ry = ends[i, 1] - oy
+        dist = math.hypot(rx, ry)
+        scale = nudge / dist if is_return[i] and dist > 0 else 0.0
+        out[i, 0] = ends[i, 0] + rx * scale
+        out[i, 1] = ends[i, 1] + ry * scale
+    return out
 
 
 @njit(cache=True)

@@ -24,8 +24,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-
+from numba import njit
 
 
 class ReadingError(ValueError):
@@ -83,8 +82,17 @@ def classify(ranges, range_min: float, radius: float) -> np.ndarray:
     """
     d = as_ranges(ranges)
     rmin, rad = check_scan_limits(range_min, radius)
-    codes = np.full(d.shape, INVALID, dtype=np.int8)
-    positive = d > 0.0  # NaN, -inf, negatives and zero are False here
-    codes[positive & (d > rad)] = NO_RETURN  # includes +inf
-    codes[positive & (d >= rmin) & (d <= rad)] = VALID
+    return _classify(d, rmin, rad, np.empty(d.shape, dtype=np.int8))
+
+
+@njit(cache=True)
+def _classify(d, rmin, rad, codes):
+    for i in range(d.shape[0]):
+        v = d[i]
+        if v > 0.0 and v > rad:  # NaN, -inf, negatives and zero fail ``v > 0``; +inf is here
+            codes[i] = NO_RETURN
+        elif v > 0.0 and v >= rmin and v <= rad:
+            codes[i] = VALID
+        else:
+            codes[i] = INVALID
     return codes

@@ -117,6 +117,37 @@ def _fill_between_beams(cells, u0, v0, free_cells, yaw, sign, angle_min, increme
                 cells[r, c] = FREE
 
 
+@njit(cache=True)
+def _cell_coords(ends, origin_x, origin_y, resolution):
+    """The end points in cell coordinates, ``(e - origin) / resolution + 0.5`` per axis."""
+    k = ends.shape[0]
+    ue = np.empty(k)
+    ve = np.empty(k)
+    for i in range(k):
+        ue[i] = (ends[i, 0] - origin_x) / resolution + 0.5
+        ve[i] = (ends[i, 1] - origin_y) / resolution + 0.5
+    return ue, ve
+
+
+@njit(cache=True)
+def _states(crossed, hit_rc, centre):
+    """Cell states from one traversal: crossed cells FREE, the robot's cell FREE, the cells of
+    returns inside the square OCCUPIED, the rest UNKNOWN."""
+    n = crossed.shape[0]
+    cells = np.full((n, n), UNKNOWN, dtype=np.int8)
+    for r in range(n):
+        for c in range(n):
+            if crossed[r, c] != 0:
+                cells[r, c] = FREE
+    cells[centre, centre] = FREE
+    for k in range(hit_rc.shape[0]):
+        r = hit_rc[k, 0]
+        c = hit_rc[k, 1]
+        if 0 <= r < n and 0 <= c < n:
+            cells[r, c] = OCCUPIED
+    return cells
+
+
 def rasterise(
     n: int,
     resolution: float,
@@ -144,22 +175,16 @@ def rasterise(
     centre = n // 2
     # Sensor in cell coordinates, kept inside the robot's cell: the lattice snap uses rint,
     # whose tie rule can put a robot exactly on a cell wall on the far side of it.
-    u0 = min(max((x - origin_x) / resolution + 0.5, centre), np.nextafter(centre + 1.0, 0.0))
-    v0 = min(max((y - origin_y) / resolution + 0.5, centre), np.nextafter(centre + 1.0, 0.0))
+    u0 = min(max((x - origin_x) / resolution + 0.5, centre), math.nextafter(centre + 1.0, 0.0))
+    v0 = min(max((y - origin_y) / resolution + 0.5, centre), math.nextafter(centre + 1.0, 0.0))
     ends = nudge_returns(ends, (x, y), is_return, nudge_cells * resolution)
-    ue = np.ascontiguousarray((ends[:, 0] - origin_x) / resolution + 0.5)
-    ve = np.ascontiguousarray((ends[:, 1] - origin_y) / resolution + 0.5)
+    ue, ve = _cell_coords(ends, origin_x, origin_y, resolution)
     crossed = np.zeros((n, n), dtype=np.uint8)
     hit_rc = np.empty((ue.shape[0], 2), dtype=np.int64)
     touched = np.empty(n * n, dtype=np.int64)
     n_hits, _ = trace_beams(u0, v0, ue, ve, np.ascontiguousarray(is_return), n, crossed, hit_rc, touched)
     hit_rc = hit_rc[:n_hits]
-
-    cells = np.full((n, n), UNKNOWN, dtype=np.int8)
-    cells[crossed.view(np.bool_)] = FREE
-    cells[centre, centre] = FREE
-    inside = (hit_rc[:, 0] >= 0) & (hit_rc[:, 0] < n) & (hit_rc[:, 1] >= 0) & (hit_rc[:, 1] < n)
-    cells[hit_rc[inside, 0], hit_rc[inside, 1]] = OCCUPIED
+    cells = _states(crossed, hit_rc, centre)
 
     n_beams = free_range.shape[0]
     if gap_fill_cells > 0.0 and n_beams >= 2:

@@ -16,13 +16,14 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from antnav.services.common.grid import LocalGrid
 from antnav.services.perception.errors import GridTooLarge, PerceptionError
 from antnav.services.perception.expansion import expand_obstacles, radius_cells
 from antnav.services.perception.local_grid import grid_frame, grid_radius, grid_size, rasterise
 from antnav.services.perception.params import PerceptionParams
-from antnav.services.perception.points import beam_angles, check_angles, check_convention, check_pose, to_world
+from antnav.services.perception.points import check_angles, check_convention, check_pose, to_world
 from antnav.services.perception.readings import INVALID, NO_RETURN, VALID, as_ranges, check_scan_limits, classify
 from antnav.services.perception.sectors import SectorStats, sector_stats
 
@@ -85,19 +86,13 @@ def build_grid(
         raise PerceptionError("the scan's last beam angle is not finite")
 
     codes = classify(d, rmin, radius)
-    valid = codes == VALID
-    no_return = codes == NO_RETURN
-    theta = beam_angles(d.size, a0, da)
-
     # Free length of every beam: up to its return, up to R without one, none if invalid; the end
     # of each used beam in the world frame by Eq. 1.
-    free_range = np.where(valid, d, np.where(no_return, radius, -1.0))
-    used = codes != INVALID
-    ends = to_world(free_range[used], theta[used], (x, y, yaw), params.angle_convention)
-    is_return = valid[used]
+    free_range, used_range, used_theta, is_return, valid_d, valid_theta = _split_beams(d, codes, a0, da, radius)
+    ends = to_world(used_range, used_theta, (x, y, yaw), params.angle_convention)
     points = np.ascontiguousarray(ends[is_return])
 
-    sectors = sector_stats(d[valid], theta[valid], params.n_sectors, params.angle_convention)
+    sectors = sector_stats(valid_d, valid_theta, params.n_sectors, params.angle_convention)
 
     n = grid_size(radius, params.resolution, params.grid_cells)
     if n > params.max_grid_cells:
@@ -119,8 +114,8 @@ def build_grid(
         robot_row=centre,
         robot_col=centre,
     )
-    n_valid = int(np.count_nonzero(valid))
-    n_no_return = int(np.count_nonzero(no_return))
+    n_valid = int(valid_d.shape[0])
+    n_no_return = int(is_return.shape[0]) - n_valid
     return PerceptionResult(
         grid=grid,
         points=points,
@@ -130,6 +125,48 @@ def build_grid(
         n_no_return=n_no_return,
         n_invalid=int(d.size) - n_valid - n_no_return,
     )
+
+
+@njit(cache=True)
+def _split_beams(d, codes, a0, da, radius):
+    """The beams sorted by class in one pass: the free range of every beam (the return, R for a
+    no-return beam, -1 for an invalid one), the used beams' free ranges, scan angles
+    ``a0 + i da`` (``points.beam_angles``) and which are returns, and the valid returns' ranges
+    and angles, each in beam order."""
+    n = d.shape[0]
+    n_used = 0
+    n_valid = 0
+    for i in range(n):
+        if codes[i] != INVALID:
+            n_used += 1
+            if codes[i] == VALID:
+                n_valid += 1
+    free_range = np.empty(n)
+    used_range = np.empty(n_used)
+    used_theta = np.empty(n_used)
+    is_return = np.empty(n_used, dtype=np.bool_)
+    valid_d = np.empty(n_valid)
+    valid_theta = np.empty(n_valid)
+    u = 0
+    v = 0
+    for i in range(n):
+        theta = a0 + i * da
+        code = codes[i]
+        if code == VALID:
+            free_range[i] = d[i]
+            valid_d[v] = d[i]
+            valid_theta[v] = theta
+            v += 1
+        elif code == NO_RETURN:
+            free_range[i] = radius
+        else:
+            free_range[i] = -1.0
+            continue
+        used_range[u] = free_range[i]
+        used_theta[u] = theta
+        is_return[u] = code == VALID
+        u += 1
+    return free_range, used_range, used_theta, is_return, valid_d, valid_theta
 
 
 def warmup() -> None:

@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from antnav.services.perception.errors import PerceptionError
 from antnav.services.perception.points import check_convention
@@ -89,6 +90,14 @@ def sector_stats(ranges, theta, n_sectors: int, angle_convention: str = "ccw") -
         )
     idx = sector_ids(th, n, angle_convention) - 1
     counts = np.bincount(idx, minlength=n).astype(np.int64)
-    nearest = np.full(n, np.inf, dtype=np.float64)
-    np.minimum.at(nearest, idx, d)
-    return SectorStats(counts=counts, nearest=nearest)
+    return SectorStats(counts=counts, nearest=_nearest(idx, d, np.full(n, np.inf, dtype=np.float64)))
+
+
+@njit(cache=True)
+def _nearest(idx, d, nearest):
+    """``np.minimum.at(nearest, idx, d)`` in one pass (a NaN range wins its sector, as there)."""
+    for k in range(idx.shape[0]):
+        v = d[k]
+        if v < nearest[idx[k]] or v != v:
+            nearest[idx[k]] = v
+    return nearest

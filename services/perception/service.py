@@ -54,6 +54,7 @@ class PerceptionStage:
         self.odoms: collections.deque[Odometry] = collections.deque(maxlen=256)
         self.pending: collections.deque[Scan] = collections.deque(maxlen=8)
         self.unpaired = 0
+        self.odoms_in_order = True  # every odometry sample so far came in stamp order
         self.refused: dict[str, int] = {}  # scans that decode but cannot be used, by reason
 
     def warmup(self) -> None:
@@ -61,6 +62,8 @@ class PerceptionStage:
         compile_kernels()
 
     def on_odom(self, odom: Odometry, stamp: int) -> list[Grid]:
+        if self.odoms and odom.stamp < self.odoms[-1].stamp:
+            self.odoms_in_order = False  # from now on "wait" looks through them all
         self.odoms.append(odom)
         return self._flush(stamp)
 
@@ -77,11 +80,15 @@ class PerceptionStage:
     def _pair(self, scan: Scan) -> Odometry | None:
         if not self.odoms:
             return None
-        if self.stage.pairing == "wait":
-            for odom in self.odoms:
-                if odom.stamp >= scan.stamp:
-                    return odom
-            return None
+        if self.stage.pairing == "wait":  # the oldest sample at or after the scan
+            if not self.odoms_in_order:
+                return next((odom for odom in self.odoms if odom.stamp >= scan.stamp), None)
+            if self.odoms[-1].stamp < scan.stamp:
+                return None
+            i = len(self.odoms) - 1  # in order: step back from the newest (the scan's is usually last)
+            while i > 0 and self.odoms[i - 1].stamp >= scan.stamp:
+                i -= 1
+            return self.odoms[i]
         latest = self.odoms[-1]
         if (scan.stamp - latest.stamp) / 1e9 > self.stage.max_odom_lag_s:
             return None

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from antnav.services.sim.raycast import (
     Geometry,
@@ -53,6 +54,58 @@ def integrate_arc(x: float, y: float, yaw: float, v: float, omega: float, dt: fl
     yaw2 = yaw + omega * dt
     r = v / omega
     return x + r * (math.sin(yaw2) - math.sin(yaw)), y - r * (math.cos(yaw2) - math.cos(yaw)), yaw2
+
+
+@njit(cache=True)
+def _arc(x, y, yaw, v, omega, dt):
+    """``integrate_arc`` in a kernel: the same operations in the same order."""
+    if abs(omega) < 1e-9:
+        return x + v * dt * math.cos(yaw), y + v * dt * math.sin(yaw), yaw
+    yaw2 = yaw + omega * dt
+    r = v / omega
+    return x + r * (math.sin(yaw2) - math.sin(yaw)), y - r * (math.cos(yaw2) - math.cos(yaw)), yaw2
+
+
+@njit(cache=True)
+def _gap(f, x0, y0, yaw0, v, omega, dt, radius, segments, seg_poly, n_polys, circles):
+    """Gap between the robot's disc and the nearest obstacle after the fraction ``f`` of the step."""
+    x, y, _ = _arc(x0, y0, yaw0, v, omega, f * dt)
+    return signed_distance(x, y, segments, seg_poly, n_polys, circles) - radius
+
+
+@njit(cache=True)
+def _motion(x0, y0, yaw0, v, omega, dt, radius, substep_fraction, bisections, segments, seg_poly, n_polys,
+            circles):
+    """The fraction of one step's motion the robot can make before touching an obstacle, and
+    whether it touched one: sub-steps of at most ``substep_fraction`` of the radius, the first
+    contact located by ``bisections`` halvings (``World.step``)."""
+    frac = 1.0
+    blocked = False
+    gap0 = _gap(0.0, x0, y0, yaw0, v, omega, dt, radius, segments, seg_poly, n_polys, circles)
+    if gap0 < 0.0:
+        # Already overlapping (a moving obstacle ran into the robot, or the start is
+        # inside an obstacle): allow only motion that does not deepen the overlap.
+        blocked = True
+        if _gap(1.0, x0, y0, yaw0, v, omega, dt, radius, segments, seg_poly, n_polys, circles) < gap0:
+            frac = 0.0
+        return frac, blocked
+    n_sub = max(1, math.ceil(abs(v) * dt / (substep_fraction * radius)))
+    lo = 0.0
+    for k in range(1, n_sub + 1):
+        f = k / n_sub
+        if _gap(f, x0, y0, yaw0, v, omega, dt, radius, segments, seg_poly, n_polys, circles) < 0.0:
+            blocked = True
+            hi = f
+            for _ in range(bisections):
+                mid = 0.5 * (lo + hi)
+                if _gap(mid, x0, y0, yaw0, v, omega, dt, radius, segments, seg_poly, n_polys, circles) < 0.0:
+                    hi = mid
+                else:
+                    lo = mid
+            frac = lo
+            break
+        lo = f
+    return frac, blocked
 
 
 class World:
@@ -160,20 +213,24 @@ class World:
         return signed_distance(x, y, g.segments, g.seg_poly, g.n_polys, g.circles) - self.robot.radius
 
     # ------------------------------------------------------------------ motion
-    def _limit(self, dt: float, wheel_left: float, wheel_right: float) -> np.ndarray:
+    def _limit(self, dt: float, wheel_left: float, wheel_right: float) -> tuple[float, float]:
         """Commanded wheel speeds -> actual ones: body speed limits, then wheel acceleration limit."""
-        r, b = self.robot.wheel_radius, self.robot.wheel_base
+        rb = self.robot
+        r, b = rb.wheel_radius, rb.wheel_base
         v = r * (wheel_left + wheel_right) / 2.0
         omega = r * (wheel_right - wheel_left) / b
-        v = min(max(v, -self.robot.v_max), self.robot.v_max)
-        omega = min(max(omega, -self.robot.omega_max), self.robot.omega_max)
-        target = np.array([v - omega * b / 2.0, v + omega * b / 2.0]) / r
+        v = min(max(v, -rb.v_max), rb.v_max)
+        omega = min(max(omega, -rb.omega_max), rb.omega_max)
         # a_max bounds each wheel's rim acceleration, which bounds dv by a_max dt
-        # and d(omega) by 2 a_max dt / b.
-        dw = self.robot.a_max * dt / r
-        return self._w + np.clip(target - self._w, -dw, dw)
+        # and d(omega) by 2 a_max dt / b. (Scalars: the same operations, in the same order, as
+        # the former two-element arrays; np.clip is min(max(x, lo), hi) and lo < 0 < hi here.)
+        dw = rb.a_max * dt / r
+        w0, w1 = self._w
+        t0 = (v - omega * b / 2.0) / r
+        t1 = (v + omega * b / 2.0) / r
+        return w0 + min(max(t0 - w0, -dw), dw), w1 + min(max(t1 - w1, -dw), dw)
 
-    def _slip_factors(self) -> np.ndarray:
+    def _slip_factors(self) -> tuple[float, float]:
         """Per-wheel fraction of rim speed that reaches the ground, for this step.
 
         Slip is uniform on an interval symmetric about the configured mean (so its
@@ -181,9 +238,10 @@ class World:
         """
         m = self.robot.slip
         if m <= 0.0:
-            return np.ones(2)
+            return 1.0, 1.0
         lo, hi = max(0.0, 2.0 * m - 1.0), min(1.0, 2.0 * m)
-        return 1.0 - self._rng.uniform(lo, hi, size=2)
+        u = self._rng.uniform(lo, hi, size=2)
+        return 1.0 - float(u[0]), 1.0 - float(u[1])
 
     def step(self, dt: float, wheel_left: float, wheel_right: float) -> bool:
         """Advance ``dt`` seconds with commanded wheel angular speeds (rad/s).
@@ -196,60 +254,37 @@ class World:
             raise ValueError(f"dt must be a positive finite number of seconds, got {dt!r}")
         if not (math.isfinite(wheel_left) and math.isfinite(wheel_right)):
             raise ValueError(f"wheel speeds must be finite, got {wheel_left!r}, {wheel_right!r}")
-        w = self._limit(dt, wheel_left, wheel_right)
-        ground = w * self.robot.wheel_radius * self._slip_factors()
-        v = float(ground[0] + ground[1]) / 2.0
-        omega = float(ground[1] - ground[0]) / self.robot.wheel_base
+        rb = self.robot
+        w0, w1 = self._limit(dt, wheel_left, wheel_right)
+        s0, s1 = self._slip_factors()
+        g0, g1 = w0 * rb.wheel_radius * s0, w1 * rb.wheel_radius * s1
+        v = (g0 + g1) / 2.0
+        omega = (g1 - g0) / rb.wheel_base
         t1 = self.time_s + dt
 
         x0, y0, yaw0 = self._x, self._y, self._yaw
         g = self.geometry_at(t1)
-
-        def gap(f: float) -> float:
-            x, y, _ = integrate_arc(x0, y0, yaw0, v, omega, f * dt)
-            return signed_distance(x, y, g.segments, g.seg_poly, g.n_polys, g.circles) - self.robot.radius
-
-        frac = 1.0
-        blocked = False
-        gap0 = gap(0.0)
-        if gap0 < 0.0:
-            # Already overlapping (a moving obstacle ran into the robot, or the start is
-            # inside an obstacle): allow only motion that does not deepen the overlap.
-            blocked = True
-            if gap(1.0) < gap0:
-                frac = 0.0
-        else:
-            n_sub = max(1, math.ceil(abs(v) * dt / (_SUBSTEP_FRACTION * self.robot.radius)))
-            lo = 0.0
-            for k in range(1, n_sub + 1):
-                f = k / n_sub
-                if gap(f) < 0.0:
-                    blocked = True
-                    hi = f
-                    for _ in range(_BISECTIONS):
-                        mid = 0.5 * (lo + hi)
-                        if gap(mid) < 0.0:
-                            hi = mid
-                        else:
-                            lo = mid
-                    frac = lo
-                    break
-                lo = f
+        frac, blocked = _motion(x0, y0, yaw0, v, omega, dt, rb.radius, _SUBSTEP_FRACTION, _BISECTIONS,
+                                g.segments, g.seg_poly, g.n_polys, g.circles)
 
         x, y, yaw = integrate_arc(x0, y0, yaw0, v, omega, frac * dt)
         self.distance_travelled += math.hypot(x - x0, y - y0) if frac > 0 else 0.0
         self._x, self._y, self._yaw = x, y, wrap_angle(yaw)
         # Encoders count wheel rotation (not ground motion): slip fools odometry, as on the robot.
-        inc = w * (frac * dt) * self.robot.ticks_per_rev / (2.0 * math.pi)
-        if self.robot.encoder_noise > 0.0:
-            inc = inc + self._rng.normal(0.0, self.robot.encoder_noise, size=2)
-        self._ticks += inc
+        step_s = frac * dt
+        inc0 = w0 * step_s * rb.ticks_per_rev / (2.0 * math.pi)
+        inc1 = w1 * step_s * rb.ticks_per_rev / (2.0 * math.pi)
+        if rb.encoder_noise > 0.0:
+            noise = self._rng.normal(0.0, rb.encoder_noise, size=2)
+            inc0, inc1 = inc0 + float(noise[0]), inc1 + float(noise[1])
+        self._ticks[0] += inc0
+        self._ticks[1] += inc1
         self.time_s = t1
         if frac < 1.0:
-            self._w[:] = 0.0  # stalled against the obstacle
+            self._w = np.zeros(2)  # stalled against the obstacle
             self._v, self._omega = 0.0, 0.0
         else:
-            self._w = w
+            self._w = np.array([w0, w1])
             self._v, self._omega = v, omega
         if blocked:
             if not self._in_contact:
@@ -259,7 +294,8 @@ class World:
         elif self._in_contact:
             # Turning in place or sliding along the obstacle is still the same contact;
             # it ends once the robot has moved clear of it.
-            self._in_contact = gap(frac) < _CONTACT_RELEASE_M
+            self._in_contact = _gap(frac, x0, y0, yaw0, v, omega, dt, rb.radius, g.segments, g.seg_poly,
+                                    g.n_polys, g.circles) < _CONTACT_RELEASE_M
         return blocked
 
     def _collision_event(self, x: float, y: float, t: float) -> dict:

@@ -268,9 +268,10 @@ def select_subgoal(
         cand = frontier(cells, reach, (r0, c0))
     rows, cols = np.nonzero(cand)
     xs, ys = grid.cell_center(rows, cols)
-    ds, theta1, theta2 = cost_terms(xs, ys, pose_t, goal_t, params.theta2)
-    local = np.zeros(rows.size)
-    if by_map:
+    if not by_map:
+        ds, theta1, theta2 = cost_terms(xs, ys, pose_t, goal_t, params.theta2)
+        local = np.zeros(rows.size)
+    else:
         # Bearings from the centre of the robot's cell: the candidates and ds live on the lattice,
         # and cells in line from the robot then share one bearing however near they are.
         cx0, cy0 = grid.cell_center(r0, c0)
