@@ -29,7 +29,7 @@ not reachable at all (checked with the flood fill of
 ``antnav.services.common.reach.reachable``, no corner cutting).
 
 APF is deterministic: ``rng`` is accepted for the Planner interface and unused.
-Pure numpy; no transport imports.
+Pure numpy and numba; no transport imports.
 """
 from __future__ import annotations
 
@@ -37,6 +37,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from antnav.services.common.grid import EXPANDED, MOVES, OCCUPIED
 from antnav.services.planner.base import (
@@ -104,15 +105,34 @@ def obstacle_distance(cells: np.ndarray) -> np.ndarray:
     obstacle = (cells == OCCUPIED) | (cells == EXPANDED)
     if not obstacle.any():
         return np.full(cells.shape, np.inf)
-    n_rows, n_cols = cells.shape
+    return _obstacle_distance(np.ascontiguousarray(obstacle))
+
+
+@njit(cache=True)
+def _obstacle_distance(obstacle):
+    """The two passes of ``obstacle_distance`` (integers throughout; one square root per cell)."""
+    n_rows, n_cols = obstacle.shape
     far = (n_rows + n_cols) ** 2  # more than any squared distance inside the grid
-    r = np.arange(n_rows)
-    dr2 = (r[:, None] - r[None, :]) ** 2  # (row, obstacle row)
-    column = np.where(obstacle[None, :, :], dr2[:, :, None], far).min(axis=1)  # (row, col)
-    c = np.arange(n_cols)
-    dc2 = (c[:, None] - c[None, :]) ** 2  # (col, obstacle col)
-    d2 = (column[:, None, :] + dc2[None, :, :]).min(axis=-1)
-    return np.sqrt(d2.astype(float))
+    column = np.empty((n_rows, n_cols), dtype=np.int64)
+    for r in range(n_rows):
+        for c in range(n_cols):
+            best = far
+            for ro in range(n_rows):
+                if obstacle[ro, c]:
+                    d = (r - ro) * (r - ro)
+                    if d < best:
+                        best = d
+            column[r, c] = best
+    out = np.empty((n_rows, n_cols))
+    for r in range(n_rows):
+        for c in range(n_cols):
+            best = column[r, 0] + c * c
+            for co in range(1, n_cols):
+                d = column[r, co] + (c - co) * (c - co)
+                if d < best:
+                    best = d
+            out[r, c] = math.sqrt(float(best))
+    return out
 
 
 def potential_field(cells: np.ndarray, goal: tuple[int, int], params: APFParams) -> np.ndarray:
@@ -132,6 +152,51 @@ def potential_field(cells: np.ndarray, goal: tuple[int, int], params: APFParams)
     return u_att + u_rep
 
 
+_REACHED, _LOCAL_MINIMUM, _OUT_OF_STEPS = 0, 1, 2
+
+
+@njit(cache=True)
+def _descend(mask, field, sr, sc, gr, gc, max_steps, moves):
+    """The greedy descent of ``APF.plan``; returns (path buffer, its length, code, steps)."""
+    n_rows, n_cols = mask.shape
+    path = np.empty((max_steps + 1, 2), dtype=np.int64)
+    visited = np.zeros((n_rows, n_cols), dtype=np.bool_)
+    path[0, 0] = sr
+    path[0, 1] = sc
+    k = 1
+    visited[sr, sc] = True
+    hr, hc = sr, sc
+    for step in range(max_steps):
+        if hr == gr and hc == gc:
+            return path, k, _REACHED, step
+        br, bc = -1, -1
+        best_u = math.inf
+        for m in range(moves.shape[0]):
+            dr = moves[m, 0]
+            dc = moves[m, 1]
+            r = hr + dr
+            c = hc + dc
+            if not (0 <= r < n_rows and 0 <= c < n_cols) or not mask[r, c] or visited[r, c]:
+                continue
+            if dr != 0 and dc != 0 and not (mask[hr + dr, hc] and mask[hr, hc + dc]):
+                continue  # no corner cutting
+            if r == gr and c == gc:
+                br, bc, best_u = r, c, -math.inf
+                break
+            if field[r, c] < best_u:
+                br, bc, best_u = r, c, field[r, c]
+        if br < 0 or best_u >= field[hr, hc]:
+            return path, k, _LOCAL_MINIMUM, step
+        path[k, 0] = br
+        path[k, 1] = bc
+        k += 1
+        visited[br, bc] = True
+        hr, hc = br, bc
+    if hr == gr and hc == gc:
+        return path, k, _REACHED, max_steps
+    return path, k, _OUT_OF_STEPS, max_steps
+
+
 class APF:
     """Greedy descent of a discrete artificial potential field, in the Planner interface."""
 
@@ -148,43 +213,24 @@ class APF:
         cells = np.asarray(cells)
         start = (int(start[0]), int(start[1]))
         goal = (int(goal[0]), int(goal[1]))
-        mask = traversable(cells, start)
-        field = potential_field(cells, goal, self.params)
-        n_rows, n_cols = cells.shape
-        visited = np.zeros(cells.shape, dtype=bool)
-        path = [start]
-        visited[start] = True
-        here = start
-        for step in range(self.params.max_steps):
-            if here == goal:
-                return PlanResult.success(np.array(path), iterations=step)
-            best, best_u = None, math.inf
-            for dr, dc in MOVES:
-                r, c = here[0] + int(dr), here[1] + int(dc)
-                if not (0 <= r < n_rows and 0 <= c < n_cols) or not mask[r, c] or visited[r, c]:
-                    continue
-                if dr != 0 and dc != 0 and not (mask[here[0] + dr, here[1]] and mask[here[0], here[1] + dc]):
-                    continue  # no corner cutting
-                if (r, c) == goal:
-                    best, best_u = (r, c), -math.inf
-                    break
-                if field[r, c] < best_u:
-                    best, best_u = (r, c), float(field[r, c])
-            if best is None or best_u >= field[here]:
-                return PlanResult.failure(
-                    failure_status(mask, start, goal),
-                    f"local minimum at {here}: no unvisited neighbour has a lower potential",
-                    iterations=step,
-                    info={"partial": np.array(path, dtype=np.int64)},
-                )
-            path.append(best)
-            visited[best] = True
-            here = best
-        if here == goal:
-            return PlanResult.success(np.array(path), iterations=self.params.max_steps)
+        mask = np.ascontiguousarray(traversable(cells, start))
+        field = np.ascontiguousarray(potential_field(cells, goal, self.params), dtype=np.float64)
+        buf, k, code, steps = _descend(mask, field, start[0], start[1], goal[0], goal[1], self.params.max_steps,
+                                       MOVES)
+        path = buf[:k].copy()
+        if code == _REACHED:
+            return PlanResult.success(path, iterations=steps)
+        if code == _LOCAL_MINIMUM:
+            here = (int(path[-1, 0]), int(path[-1, 1]))
+            return PlanResult.failure(
+                failure_status(mask, start, goal),
+                f"local minimum at {here}: no unvisited neighbour has a lower potential",
+                iterations=steps,
+                info={"partial": path},
+            )
         return PlanResult.failure(
             PlanStatus.BUDGET_EXCEEDED,
             f"goal not reached within max_steps={self.params.max_steps}",
             iterations=self.params.max_steps,
-            info={"partial": np.array(path, dtype=np.int64)},
+            info={"partial": path},
         )

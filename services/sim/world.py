@@ -108,6 +108,25 @@ def _motion(x0, y0, yaw0, v, omega, dt, radius, substep_fraction, bisections, se
     return frac, blocked
 
 
+@njit(cache=True)
+def _too_near(r, range_min):
+    """Returns closer than ``range_min`` become NaN (in place)."""
+    for i in range(r.shape[0]):
+        if math.isfinite(r[i]) and r[i] < range_min:
+            r[i] = np.nan
+    return r
+
+
+@njit(cache=True)
+def _too_near_f32(r, range_min):
+    """``_too_near`` and the float32 of the message in one pass."""
+    out = np.empty(r.shape[0], np.float32)
+    for i in range(r.shape[0]):
+        v = r[i]
+        out[i] = np.nan if math.isfinite(v) and v < range_min else v
+    return out
+
+
 class World:
     """One run of a scenario. Not thread-safe; one owner steps it (the sim service)."""
 
@@ -125,8 +144,8 @@ class World:
         self.goal = scenario.goal  # the goal in force: the scenario's, until the sim adopts another
         self.time_s = 0.0
         # Actual wheel angular speeds (rad/s) after the limits: the motor's state.
-        self._w = np.zeros(2)
-        self._ticks = np.zeros(2)  # float accumulators; ticks() rounds
+        self._w = (0.0, 0.0)  # floats, not arrays: the same IEEE operations at a fraction of the cost
+        self._ticks = [0.0, 0.0]  # float accumulators; ticks() rounds
         self._v = 0.0
         self._omega = 0.0
         self.collisions = 0
@@ -150,8 +169,11 @@ class World:
         """Continue from a `snapshot` of a world of the same scenario."""
         self._x, self._y, self._yaw = float(state["x"]), float(state["y"]), float(state["yaw"])
         self.time_s = float(state["time_s"])
-        self._w = np.asarray(state["w"], dtype=float).reshape(2)
-        self._ticks = np.asarray(state["ticks"], dtype=float).reshape(2)
+        w0, w1 = (float(v) for v in state["w"])
+        self._w = (w0, w1)
+        self._ticks = [float(v) for v in state["ticks"]]
+        if len(self._ticks) != 2:
+            raise ValueError(f"ticks must hold two counts, got {state['ticks']!r}")
         self._v, self._omega = float(state["v"]), float(state["omega"])
         self.collisions = int(state["collisions"])
         self.events = list(state["events"])
@@ -172,7 +194,7 @@ class World:
     @property
     def wheel_speeds(self) -> tuple[float, float]:
         """Actual wheel angular speeds (rad/s) after the speed and acceleration limits."""
-        return (float(self._w[0]), float(self._w[1]))
+        return self._w
 
     def ticks(self) -> tuple[int, int]:
         """Cumulative encoder ticks (left, right) as int64 counts; forward is positive."""
@@ -281,10 +303,10 @@ class World:
         self._ticks[1] += inc1
         self.time_s = t1
         if frac < 1.0:
-            self._w = np.zeros(2)  # stalled against the obstacle
+            self._w = (0.0, 0.0)  # stalled against the obstacle
             self._v, self._omega = 0.0, 0.0
         else:
-            self._w = np.array([w0, w1])
+            self._w = (w0, w1)
             self._v, self._omega = v, omega
         if blocked:
             if not self._in_contact:
@@ -326,14 +348,14 @@ class World:
         g = self.geometry_at()
         lidar = self.lidar
         r = cast_rays(self._x, self._y, self._beam_angles + self._yaw, g.segments, g.circles, lidar.range_max)
-        hit = np.isfinite(r)
         if lidar.noise_std > 0.0:
-            r = np.where(hit, r + self._rng.normal(0.0, lidar.noise_std, size=r.shape), r)
+            r = np.where(np.isfinite(r), r + self._rng.normal(0.0, lidar.noise_std, size=r.shape), r)
             r = np.where(r > lidar.range_max, np.inf, r)
-        r = np.where(np.isfinite(r) & (r < lidar.range_min), np.nan, r)
         if lidar.dropout > 0.0:
+            r = _too_near(r, lidar.range_min)
             r = np.where(self._rng.random(r.shape) < lidar.dropout, np.nan, r)
-        return r.astype(np.float32)
+            return r.astype(np.float32)
+        return _too_near_f32(r, lidar.range_min)
 
 
 def check_placement(scenario: Scenario) -> None:

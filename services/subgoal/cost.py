@@ -275,10 +275,14 @@ def select_subgoal(
         # Bearings from the centre of the robot's cell: the candidates and ds live on the lattice,
         # and cells in line from the robot then share one bearing however near they are.
         cx0, cy0 = grid.cell_center(r0, c0)
-        ds, theta1, theta2 = cost_terms(xs, ys, (float(cx0), float(cy0), pose_t[2]), goal_t, params.theta2)
         ds, local = map_distance(grid, reach, rows, cols, xs, ys, goal_t, field)
         if params.theta2 == "field" and field is not None:
-            theta2 = field.descent_turn(xs, ys, np.arctan2(ys - cy0, xs - cx0))
+            # theta1 as cost_terms has it; its Euclidean ds and theta2 would be replaced here
+            to_cell = np.arctan2(ys - cy0, xs - cx0)
+            theta1 = np.abs(wrap(to_cell - pose_t[2]))
+            theta2 = field.descent_turn(xs, ys, to_cell)
+        else:
+            _ds, theta1, theta2 = cost_terms(xs, ys, (float(cx0), float(cy0), pose_t[2]), goal_t, params.theta2)
         keep = np.isfinite(ds)  # a cell with no way on to the goal is no candidate
         rows, cols, xs, ys = rows[keep], cols[keep], xs[keep], ys[keep]
         ds, theta1, theta2, local = ds[keep], theta1[keep], theta2[keep], local[keep]
