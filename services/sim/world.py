@@ -56,14 +56,7 @@ def integrate_arc(x: float, y: float, yaw: float, v: float, omega: float, dt: fl
     return x + r * (math.sin(yaw2) - math.sin(yaw)), y - r * (math.cos(yaw2) - math.cos(yaw)), yaw2
 
 
-@njit(cache=True)
-def _arc(x, y, yaw, v, omega, dt):
-    """``integrate_arc`` in a kernel: the same operations in the same order."""
-    if abs(omega) < 1e-9:
-        return x + v * dt * math.cos(yaw), y + v * dt * math.sin(yaw), yaw
-    yaw2 = yaw + omega * dt
-    r = v / omega
-    return x + r * (math.sin(yaw2) - math.sin(yaw)), y - r * (math.cos(yaw2) - math.cos(yaw)), yaw2
+_arc = njit(cache=True)(integrate_arc)  # the same function compiled, for the kernels below
 
 
 @njit(cache=True)
