@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, NoReturn
 
 import serial
 
@@ -108,7 +108,7 @@ class RosArduinoBackend(SerialDriver):
         (monotonic ns; by default ``reply_timeout_s`` from now)."""
         ser = self._ser
         if deadline is None:
-            deadline = self._clock() + int(self.params.reply_timeout_s * 1e9)
+            deadline = self._deadline()
         try:
             stale = ser.in_waiting
             if stale:
@@ -145,7 +145,11 @@ class RosArduinoBackend(SerialDriver):
             raise MotorProtocolError(f"controller refused {request!r}: {text!r}")
         return text
 
-    def _lost(self, exc: Exception):
+    def _deadline(self) -> int:
+        """When a reply asked for now is overdue (monotonic ns)."""
+        return self._clock() + int(self.params.reply_timeout_s * 1e9)
+
+    def _lost(self, exc: Exception) -> NoReturn:
         self._drop_port()
         self.health["disconnects"] += 1
         raise MotorDisconnected(f"lost {self.params.port}: {exc}") from exc
@@ -156,7 +160,7 @@ class RosArduinoBackend(SerialDriver):
         it is dropped and counted (``late_replies``), and the reply is read on within the same
         deadline. Taking it for this request's answer would put every later reply one behind."""
         self._ensure()
-        deadline = self._clock() + int(self.params.reply_timeout_s * 1e9)
+        deadline = self._deadline()
         text = self._exchange(request, deadline)
         while True:
             try:
