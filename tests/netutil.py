@@ -1,4 +1,5 @@
-"""Helpers for tests that run services as separate processes over Zenoh on 127.0.0.1."""
+"""Helpers for tests that run services as separate processes over Zenoh on 127.0.0.1, and that
+install packages into temporary environments."""
 from __future__ import annotations
 
 import contextlib
@@ -118,9 +119,33 @@ def client_of_launcher(port: int, robot: str = "test", timeout: float = 30.0) ->
 
 
 def antnav_sim(tmp_path, *args, timeout=400):
-    """Run `antnav sim ... --json` as a user would; returns (exit code, summary)."""
+    """Run `antnav sim ... --json` as a user would; returns (exit code, summary). Its working folder
+    (profile and logs, kept for the user after a run) goes under tmp_path, not the system's /tmp."""
     cmd = [sys.executable, "-m", "antnav.cli", "sim", "--json", "--quiet", *args]
-    out = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=timeout)
+    out = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=timeout,
+                         env=dict(os.environ, TMPDIR=str(tmp_path)))
     lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
     assert lines, f"no JSON summary; stdout={out.stdout!r} stderr={out.stderr[-3000:]!r}"
     return out.returncode, json.loads(lines[-1])
+
+
+def build_backend_here() -> bool:
+    """setuptools >= 68 and wheel importable (the test extras install them): a package builds
+    without an isolated build environment, so nothing is fetched from the package index."""
+    try:
+        import setuptools
+        import wheel  # noqa: F401
+    except ImportError:
+        return False
+    return int(setuptools.__version__.split(".")[0]) >= 68
+
+
+def pip_install(*args: str, into=None) -> list[str]:
+    """The command that installs with this interpreter's pip (into the environment of the
+    interpreter ``into`` when given: a venv made without pip of its own), quietly, with no
+    dependencies and, where the build backend is here, without build isolation."""
+    cmd = [sys.executable, "-m", "pip"] + (["--python", str(into)] if into else [])
+    cmd += ["install", "--no-deps", "--no-input", "--quiet"]
+    if build_backend_here():
+        cmd.append("--no-build-isolation")
+    return cmd + list(args)

@@ -1,5 +1,6 @@
 """A non-editable install outside the clone: `pip install` of a copy of the repository into a fresh virtual
-environment, then `antnav launch sim` (the shipped profile, by name) from an empty folder reaches its goal.
+environment (made without pip of its own: this interpreter's pip installs into it), then `antnav launch sim`
+(the shipped profile, by name) from an empty folder reaches its goal.
 
 The new environment reuses this one's dependencies (a .pth file listing this interpreter's site-packages
 folders, whose own .pth hooks, such as an editable install of the clone, are not run from there),
@@ -17,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from antnav.messages import Event, MessageError
-from tests.netutil import client_of_launcher, endpoint, free_port, stop, wait_for
+from tests.netutil import client_of_launcher, endpoint, free_port, pip_install, stop, wait_for
 
 REPO = Path(__file__).resolve().parents[2]
 IGNORE = shutil.ignore_patterns(".git", "build", "dist", "*.egg-info", "__pycache__", ".pytest_cache", "*.mcap",
@@ -36,30 +37,17 @@ def dependency_paths() -> list[str]:
     return list(dict.fromkeys(out))
 
 
-def build_backend_here() -> bool:
-    """setuptools >= 68 and wheel importable: the build can run without an isolated environment."""
-    try:
-        import setuptools
-        import wheel  # noqa: F401
-    except ImportError:
-        return False
-    return int(setuptools.__version__.split(".")[0]) >= 68
-
-
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory):
     root = tmp_path_factory.mktemp("install")
     src, venv = root / "src", root / "venv"
     shutil.copytree(REPO, src, ignore=IGNORE)
-    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=120)
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=120)
     python = venv / "bin" / "python"
     site = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
                           capture_output=True, text=True, check=True, timeout=60).stdout.strip()
     Path(site, "antnav-test-dependencies.pth").write_text("\n".join(dependency_paths()) + "\n")
-    pip = [str(python), "-m", "pip", "install", "--no-deps", "--no-input", "--quiet"]
-    if build_backend_here():
-        pip.append("--no-build-isolation")
-    out = subprocess.run(pip + [str(src)], capture_output=True, text=True, timeout=600)
+    out = subprocess.run(pip_install(str(src), into=python), capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
     shutil.rmtree(src)  # nothing of the sources is left to import from
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}

@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.netutil import pip_install
+
 EXAMPLE = Path(__file__).resolve().parents[1] / "plugin_example"
 
 
@@ -17,8 +19,8 @@ EXAMPLE = Path(__file__).resolve().parents[1] / "plugin_example"
 def plugin_env(tmp_path_factory):
     """The environment of a process that sees the example package as installed (pip --target)."""
     target = tmp_path_factory.mktemp("plugin")
-    out = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--target", str(target),
-                          str(EXAMPLE)], capture_output=True, text=True, timeout=300)
+    out = subprocess.run(pip_install("--target", str(target), str(EXAMPLE)),
+                         capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(p for p in (str(target), env.get("PYTHONPATH", "")) if p)

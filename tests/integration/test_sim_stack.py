@@ -90,24 +90,20 @@ def test_summary_has_the_documented_fields(lockstep_runs):
 
 @pytest.mark.parametrize("name", ["corridor", "moving"])
 def test_lockstep_run_matches_the_in_process_runner(lockstep_runs, name):
+    """Over Zenoh, one process per stage, and in one process, the same run: the same poses and
+    every algorithm output the same (so the process stack's run is also the same every time)."""
     _code, s = lockstep_runs[name]
     rec = read_run(s["recording"], ROBOT)
+    run = run_inprocess(name, seed=0)
     over_zenoh = np.array([(m.stamp, m.x, m.y, m.yaw) for _t, m in rec["sim/state"]])
-    in_process = np.array([(m.stamp, m.x, m.y, m.yaw) for m in run_inprocess(name, seed=0).states])
+    in_process = np.array([(m.stamp, m.x, m.y, m.yaw) for m in run.states])
     assert over_zenoh.shape == in_process.shape
     np.testing.assert_array_equal(over_zenoh, in_process)
-
-
-def test_the_same_lockstep_run_twice_gives_identical_algorithm_outputs(lockstep_runs, tmp_path):
-    _code, first = lockstep_runs["corridor"]
-    code, second = antnav_sim(tmp_path, "--scenario", "corridor", "--lockstep", "--no-plot",
-                              "--record", str(tmp_path / "again.mcap"))
-    assert code == 0
-    a, b = read_run(first["recording"], ROBOT), read_run(second["recording"], ROBOT)
     for topic in ("grid", "map", "subgoal", "path", "cmd_vel"):
-        assert len(a[topic]) == len(b[topic]) > 10
-        for (_ta, ma), (_tb, mb) in zip(a[topic], b[topic]):
-            assert first_difference(ma, mb, TIMING_FIELDS) is None, topic
+        recorded = [m for _t, m in rec[topic]]
+        assert len(recorded) == len(run.outputs[topic]) > 10, topic
+        for i, (a, b) in enumerate(zip(recorded, run.outputs[topic])):
+            assert first_difference(a, b, TIMING_FIELDS) is None, (topic, i)
 
 
 @pytest.mark.parametrize("stage", ["perception", "mapper", "subgoal", "planner"])
