@@ -65,7 +65,8 @@ def open_client(args, service: str) -> tuple[ZenohTransport, Profile | None, str
                 "check the address, that the robot's launcher runs and that its zenoh.network listens there")
         raise LinkError(f"{exc}: {hint}") from None
     conf = zenoh_conf(client_settings(endpoint, tls, name), args.config)
-    zenoh.try_init_log_from_env()
+    if not getattr(args, "json", False):  # Zenoh writes its RUST_LOG lines to stdout, where the JSON goes
+        zenoh.try_init_log_from_env()
     try:
         session = zenoh.open(conf)
     except Exception:

@@ -212,8 +212,10 @@ class ZenohTransport:
         import zenoh
 
         self._zenoh = zenoh
-        zenoh.try_init_log_from_env()
-        self.session = session if session is not None else zenoh.open(zenoh_config(cfg))
+        if session is None:  # (a session handed in was opened by a caller who chose about Zenoh's log)
+            zenoh.try_init_log_from_env()
+            session = zenoh.open(zenoh_config(cfg))
+        self.session = session
         self._publishers: dict[str, object] = {}
         self._entities: list[object] = []
         self._lock = threading.Lock()

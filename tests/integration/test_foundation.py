@@ -1,6 +1,7 @@
 """Services as separate processes over Zenoh on 127.0.0.1 (multicast scouting off)."""
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -70,6 +71,28 @@ def test_status_command_lists_a_running_service(tmp_path):
 
             out = wait_for(listed, timeout=120, period=0.2)
             assert out and str(proc.pid) in out
+        finally:
+            stop(proc)
+
+
+def test_status_json_is_only_json_even_with_zenohs_log_on(tmp_path):
+    """Zenoh writes its log (RUST_LOG) to standard output; with --json that would break the JSON a
+    script reads, so `antnav status --json` leaves Zenoh's log off."""
+    port = free_port()
+    with router(port, ROBOT):
+        proc = spawn(service_cmd("talker", port, ROBOT), str(tmp_path / "t.log"))
+        try:
+            def listed():
+                out = subprocess.run([sys.executable, "-m", "antnav.cli", "status", "--robot", ROBOT, "--json",
+                                      "--connect", endpoint(port), "--multicast", "off"],
+                                     capture_output=True, text=True, timeout=120,
+                                     env=dict(os.environ, RUST_LOG="zenoh=debug"))
+                return out.stdout if "talker" in out.stdout else None
+
+            out = wait_for(listed, timeout=120, period=0.2)
+            assert out is not None
+            rows = json.loads(out)["services"]
+            assert any(row["service"] == "talker" for row in rows), rows
         finally:
             stop(proc)
 
