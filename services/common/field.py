@@ -58,7 +58,9 @@ def _dial(passable, seed_flat, seed_value, scale):
     reaches its bucket.
 
     The map is copied into ``dist``, a frame one cell wider on every side, as inf (passable, not
-    reached yet) and -inf (blocked, and the frame), so that no move needs a bounds check and a
+    reached yet) and -inf (blocked, and the frame): a fill with -inf, then the passable cells
+    opened (a vectorised fill and one store per passable cell cost less than a chosen value per
+    cell, about 5% of the whole), so that no move needs a bounds check and a
     single comparison ``nd < dist[nb]`` per move stands for every test: it fails on a wall, on a
     final cell (its distance is below nd) and on a cell already as near, and holds on a cell not
     reached yet. Bucket k holds the cells whose distance lies in [k, k + 1); from bucket k a
@@ -76,8 +78,8 @@ def _dial(passable, seed_flat, seed_value, scale):
     k + 1, is final there all the same (every offer below k + 2 comes from a cell below k + 1,
     done by then); taken once more from bucket k + 2, it only repeats the offers it made.
 
-    Indices are unsigned (uint32 queue, uint64 arithmetic): with signed ones the compiler adds a
-    wrap-around for negative indices to every access; the working arrays are allocated here, not
+    Indices are unsigned (uint32 queue, uint64 arithmetic, in the copy-in and the scaling loops
+    too): with signed ones the compiler adds a wrap-around for negative indices to every access; the working arrays are allocated here, not
     passed in (as arguments the loop ran about 15% slower: the compiler must assume they may
     overlap). The straight and the diagonal moves are written out, not one loop over eight moves
     nor a compiled helper: the straight moves need no corner test and each move's branches are
@@ -86,15 +88,14 @@ def _dial(passable, seed_flat, seed_value, scale):
     n_rows, n_cols = passable.shape
     w2 = n_cols + 2
     size = (n_rows + 2) * w2
-    dist = np.empty(size)
-    dist[:w2] = _WALL
-    dist[size - w2:] = _WALL
+    dist = np.full(size, _WALL)
+    cells = passable.ravel()
     for r in range(n_rows):
-        base = (r + 1) * w2
-        dist[base] = _WALL
-        dist[base + w2 - 1] = _WALL
+        base = uint64((r + 1) * w2 + 1)
+        src = uint64(r * n_cols)
         for c in range(n_cols):
-            dist[base + 1 + c] = math.inf if passable[r, c] else _WALL
+            if cells[src + uint64(c)]:
+                dist[base + uint64(c)] = math.inf
     n = n_rows * n_cols
     queue = np.empty(3 * n, dtype=np.uint32)  # bucket k in row k % 3
     lengths = np.zeros(3, dtype=np.int64)
@@ -208,7 +209,7 @@ def _dial(passable, seed_flat, seed_value, scale):
         else:
             k += 1
     # In place: the distances scaled, walls and the frame back to inf (the unreached are inf).
-    for i in range(size):
+    for i in range(uint64(size)):
         x = dist[i]
         dist[i] = x * scale if x >= 0.0 else math.inf
     return dist.reshape((n_rows + 2, w2))[1:-1, 1:-1]
@@ -379,6 +380,50 @@ def _descent_turns(dist, passable, ii, jj, inside, headings, gx, gy, moves):
     return out
 
 
+@njit(cache=True)
+def _blocked_box(mask):
+    """(first row, last row, first column, last column) holding a True cell of ``mask``;
+    (n_rows, -1, n_cols, -1) when there is none. Each bound is searched from its own side and
+    the search stops at the first True cell, so a map walled at its border costs four short
+    scans instead of two reductions over every cell."""
+    n_rows, n_cols = mask.shape
+    lo_r = n_rows
+    for r in range(n_rows):
+        for c in range(n_cols):
+            if mask[r, c]:
+                lo_r = r
+                break
+        if lo_r == r:
+            break
+    if lo_r == n_rows:
+        return n_rows, -1, n_cols, -1
+    hi_r = lo_r
+    for r in range(n_rows - 1, lo_r, -1):
+        for c in range(n_cols):
+            if mask[r, c]:
+                hi_r = r
+                break
+        if hi_r == r:
+            break
+    lo_c = n_cols - 1
+    for c in range(n_cols):
+        for r in range(lo_r, hi_r + 1):
+            if mask[r, c]:
+                lo_c = c
+                break
+        if lo_c == c:
+            break
+    hi_c = lo_c
+    for c in range(n_cols - 1, lo_c, -1):
+        for r in range(lo_r, hi_r + 1):
+            if mask[r, c]:
+                hi_c = c
+                break
+        if hi_c == c:
+            break
+    return lo_r, hi_r, lo_c, hi_c
+
+
 def field_on_map(
     blocked: np.ndarray,
     origin_x: float,
@@ -410,11 +455,7 @@ def field_on_map(
     g_col_f = round((gx - origin_x) / resolution)
     g_row_f = round((gy - origin_y) / resolution)
     goal_inside = 0 <= g_row_f < n_rows and 0 <= g_col_f < n_cols
-    rows_any = np.flatnonzero(mask.any(axis=1))
-    cols_any = np.flatnonzero(mask.any(axis=0))
-    lo_r, hi_r, lo_c, hi_c = n_rows, -1, n_cols, -1
-    if rows_any.size:
-        lo_r, hi_r, lo_c, hi_c = int(rows_any[0]), int(rows_any[-1]), int(cols_any[0]), int(cols_any[-1])
+    lo_r, hi_r, lo_c, hi_c = _blocked_box(mask)
     if goal_inside:
         gr, gc = int(g_row_f), int(g_col_f)
     else:  # the map cell nearest to the goal: the region reaches the map's edge towards it

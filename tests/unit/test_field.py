@@ -19,6 +19,7 @@ from antnav.services.common.field import (
     window_blocked,
 )
 from antnav.services.common.grid import EXPANDED, FREE, OCCUPIED, UNKNOWN
+from antnav.services.sim.movingai import read_map
 
 
 def dijkstra(passable: np.ndarray, seeds: np.ndarray) -> np.ndarray:
@@ -63,6 +64,46 @@ def test_matches_dijkstra_on_random_maps_with_several_sources():
             seeds[rng.integers(h), rng.integers(w)] = value
         got, want = goal_distance(passable, seeds), dijkstra(passable, seeds)
         assert np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("name", ["maze-32-32-2", "room-32-32-4"])
+def test_matches_dijkstra_on_maze_and_room_maps(shared_data, name):
+    """The winding waves of a maze and of rooms joined by doors (the memory's hard cases), each
+    cell of the Moving AI map 2 x 2 cells here, goals spread over the free cells and one off the
+    map: bit for bit the heap Dijkstra's distances."""
+    m = read_map(shared_data / "movingai" / f"{name}.map")
+    blocked = np.kron(~m.passable, np.ones((2, 2), dtype=bool))
+    free = np.argwhere(~blocked)
+    rng = np.random.default_rng(5)
+    for gr, gc in free[rng.choice(len(free), size=6, replace=False)]:
+        seeds = np.full(blocked.shape, np.inf)
+        seeds[gr, gc] = 0.0
+        assert np.array_equal(goal_distance(~blocked, seeds), dijkstra(~blocked, seeds))
+        f = field_on_map(blocked, 0.0, 0.0, 0.5, (gc * 0.5, gr * 0.5))
+        assert f.box == (0, blocked.shape[0], 0, blocked.shape[1])
+        assert np.array_equal(f.dist, dijkstra(~blocked, seeds) * 0.5)
+    # goal off the map: the border cells start with their octile distance
+    h, w = blocked.shape
+    f = field_on_map(blocked, 0.0, 0.0, 1.0, (w + 30.0, h / 2))
+    border = np.zeros((h, w), dtype=bool)
+    border[0, :] = border[-1, :] = border[:, 0] = border[:, -1] = True
+    rr, cc = np.nonzero(border)
+    seeds = np.full((h, w), np.inf)
+    seeds[rr, cc] = octile(round(h / 2) - rr, w + 30 - cc)
+    assert np.array_equal(f.dist, dijkstra(~blocked, seeds))
+
+
+def test_region_is_the_box_of_the_blocked_cells_goal_and_keep():
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        h, w = rng.integers(5, 40, 2)
+        blocked = rng.random((h, w)) < rng.choice([0.0, 0.003, 0.03, 0.3])
+        rows, cols = np.nonzero(blocked)
+        gr, gc = int(rng.integers(h)), int(rng.integers(w))
+        f = field_on_map(blocked, 0.0, 0.0, 1.0, (float(gc), float(gr)))
+        lo_r, hi_r = min([gr, *rows]), max([gr, *rows])
+        lo_c, hi_c = min([gc, *cols]), max([gc, *cols])
+        assert f.box == (max(0, lo_r - 2), min(h, hi_r + 3), max(0, lo_c - 2), min(w, hi_c + 3))
 
 
 def test_no_corner_cutting_by_hand():
