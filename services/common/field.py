@@ -59,8 +59,8 @@ def _dial(passable, seed_flat, seed_value, scale):
 
     The map is copied into ``dist``, a frame one cell wider on every side, as inf (passable, not
     reached yet) and -inf (blocked, and the frame): a fill with -inf, then the passable cells
-    opened (a vectorised fill and one store per passable cell cost less than a chosen value per
-    cell, about 5% of the whole), so that no move needs a bounds check and a
+    opened (a vectorised fill and one store per passable cell cost less than choosing a value for
+    every cell: 5 to 9% of the whole field's time). So no move needs a bounds check and a
     single comparison ``nd < dist[nb]`` per move stands for every test: it fails on a wall, on a
     final cell (its distance is below nd) and on a cell already as near, and holds on a cell not
     reached yet. Bucket k holds the cells whose distance lies in [k, k + 1); from bucket k a
@@ -79,11 +79,13 @@ def _dial(passable, seed_flat, seed_value, scale):
     done by then); taken once more from bucket k + 2, it only repeats the offers it made.
 
     Indices are unsigned (uint32 queue, uint64 arithmetic, in the copy-in and the scaling loops
-    too): with signed ones the compiler adds a wrap-around for negative indices to every access; the working arrays are allocated here, not
-    passed in (as arguments the loop ran about 15% slower: the compiler must assume they may
-    overlap). The straight and the diagonal moves are written out, not one loop over eight moves
-    nor a compiled helper: the straight moves need no corner test and each move's branches are
-    predicted on their own, and a helper taking the arrays pays reference counting per call.
+    too): with signed ones the compiler adds a wrap-around for negative indices to every access;
+    the working arrays are allocated here, not passed in (as arguments the loop ran about 15%
+    slower: the compiler must assume they may overlap). The straight and the diagonal moves are
+    written out, not one loop over eight moves nor a compiled helper: the straight moves need no
+    corner test and each move's branches are predicted on their own, and a helper taking the
+    arrays pays reference counting per call (inlined or not). Offering fewer moves by the way a
+    cell was reached, and branch-free offers, were measured and not taken (docs/mapper.md).
     """
     n_rows, n_cols = passable.shape
     w2 = n_cols + 2
@@ -381,46 +383,36 @@ def _descent_turns(dist, passable, ii, jj, inside, headings, gx, gy, moves):
 
 
 @njit(cache=True)
+def _any_between(a, i, lo, hi):
+    """Whether ``a[i, lo:hi + 1]`` holds a True cell (stopping at the first)."""
+    for j in range(lo, hi + 1):
+        if a[i, j]:
+            return True
+    return False
+
+
+@njit(cache=True)
 def _blocked_box(mask):
     """(first row, last row, first column, last column) holding a True cell of ``mask``;
     (n_rows, -1, n_cols, -1) when there is none. Each bound is searched from its own side and
-    the search stops at the first True cell, so a map walled at its border costs four short
+    each search stops at the first True cell, so a map walled at its border costs four short
     scans instead of two reductions over every cell."""
     n_rows, n_cols = mask.shape
-    lo_r = n_rows
-    for r in range(n_rows):
-        for c in range(n_cols):
-            if mask[r, c]:
-                lo_r = r
-                break
-        if lo_r == r:
-            break
+    lo_r = 0
+    while lo_r < n_rows and not _any_between(mask, lo_r, 0, n_cols - 1):
+        lo_r += 1
     if lo_r == n_rows:
         return n_rows, -1, n_cols, -1
-    hi_r = lo_r
-    for r in range(n_rows - 1, lo_r, -1):
-        for c in range(n_cols):
-            if mask[r, c]:
-                hi_r = r
-                break
-        if hi_r == r:
-            break
-    lo_c = n_cols - 1
-    for c in range(n_cols):
-        for r in range(lo_r, hi_r + 1):
-            if mask[r, c]:
-                lo_c = c
-                break
-        if lo_c == c:
-            break
-    hi_c = lo_c
-    for c in range(n_cols - 1, lo_c, -1):
-        for r in range(lo_r, hi_r + 1):
-            if mask[r, c]:
-                hi_c = c
-                break
-        if hi_c == c:
-            break
+    hi_r = n_rows - 1
+    while not _any_between(mask, hi_r, 0, n_cols - 1):
+        hi_r -= 1
+    columns = mask.T
+    lo_c = 0
+    while not _any_between(columns, lo_c, lo_r, hi_r):
+        lo_c += 1
+    hi_c = n_cols - 1
+    while not _any_between(columns, hi_c, lo_r, hi_r):
+        hi_c -= 1
     return lo_r, hi_r, lo_c, hi_c
 
 
