@@ -14,7 +14,20 @@ result is mapped to the 8-connected grid:
   over the OCCUPIED and EXPANDED cells ``o`` (a Gaussian repellent per obstacle
   cell, as in ref. [11]; the goal term is the distance itself so that the pull
   does not fade far from the goal), plus ``1e6`` when ``p`` falls in a cell that
-  is not traversable (outside the grid, an obstacle, its margin or unknown);
+  is not traversable (outside the grid, an obstacle, its margin or unknown).
+  The sum keeps the cells where ``t = |p - o|^2 / (2 sigma^2) < -ln(1e-17)``
+  (about 39.14: within 5.3 cells of ``p`` at the default sigma 0.6) and drops
+  the others, whose ``exp(-t)`` is below 1e-17; the kept cells are found in a
+  window of rows and columns around ``p`` (the obstacle cells of each row, in
+  column order) rather than by a loop over every obstacle cell of the grid, and
+  are summed in the same row-major order as before. Why it cannot matter beyond
+  the last bits: the nearest dropped term is below 1e-17 and the terms fall off
+  as ``exp(-t)`` with the distance, so the dropped part of ``k_obstacle * sum`` is
+  about 1e-17 (at most ``k_obstacle`` x the cells beyond the radius x 1e-17 in
+  theory), while ``J`` is at least the goal distance plus the kept terms: the
+  change is about one unit in the last place of ``J`` (2.2e-16 at ``J`` = 1), and
+  a path differs only where two candidate points' costs agree to that. (Before,
+  only the terms with ``t > 745``, which are exactly 0.0, were left out.);
 * one path step: ``n_bacteria`` bacteria start uniformly in the disc of radius
   ``sample_radius`` around the current cell's centre; ``elimination_steps`` x
   ``reproduction_steps`` x ``chemotactic_steps`` loops of Passino's BFO
@@ -32,6 +45,12 @@ result is mapped to the 8-connected grid:
   is not reachable at all and ``BUDGET_EXCEEDED`` when it was (the walk trapped
   itself); ``max_steps`` path steps without reaching the goal is
   ``BUDGET_EXCEEDED`` too. The reason string says which.
+
+A bacterium's cost at its position is kept between the chemotactic steps (its
+last evaluation was at that very point; reproduction copies it with the
+position; elimination drops it), so it is not computed again; the result is the
+same and ``info["evaluations"]`` still counts every evaluation the algorithm
+makes, kept ones included.
 
 Random numbers: the passed ``numpy.random.Generator`` draws one 32-bit seed per
 call, which seeds numba's generator inside the kernel, so the same rng seed
@@ -57,7 +76,8 @@ from antnav.services.planner.base import (
 )
 
 _BLOCKED_PENALTY = 1e6
-_EXP_ZERO = 746.0  # exp(-t) underflows to exactly 0.0 for t > 745.14 (IEEE double)
+# The repellent sum keeps the terms with t < _T_KEEP: beyond it exp(-t) < 1e-17 (module docstring).
+_T_KEEP = -math.log(1e-17)  # 39.1439...
 
 # Kernel return codes.
 _REACHED, _DEAD_END, _OUT_OF_STEPS = 0, 1, 2
@@ -118,22 +138,52 @@ class BFOParams:
 
 
 @njit(cache=True)
-def _cost(y, x, passable, obst_r, obst_c, gr, gc, k_goal, k_obst, inv_two_sigma2):
-    """J(p) of the module docstring for the point (row y, column x)."""
+def _cost(y, x, passable, row_start, obst_c, gr, gc, k_goal, k_obst, inv_two_sigma2, t_keep, reach):
+    """J(p) of the module docstring for the point (row y, column x).
+
+    The obstacle cells are those of ``np.nonzero`` (row-major): row r's columns are
+    ``obst_c[row_start[r]:row_start[r + 1]]``, ascending. A term is kept when t < ``t_keep``
+    (the planner passes ``_T_KEEP``); ``reach`` = ``cost_reach(sigma, t_keep)`` (cells) bounds the
+    distance of a kept term in rows and in columns, the test of each term being t itself.
+    """
     n_rows, n_cols = passable.shape
     j = k_goal * math.sqrt((y - gr) ** 2 + (x - gc) ** 2)
     rep = 0.0
-    for i in range(obst_r.shape[0]):
-        d2 = (y - obst_r[i]) ** 2 + (x - obst_c[i]) ** 2
-        t = d2 * inv_two_sigma2
-        if t < _EXP_ZERO:  # beyond it exp(-t) is exactly 0.0 and adds nothing: skipped, the sum is the same
-            rep += math.exp(-t)
+    r_lo = max(0, int(math.ceil(y - reach)))
+    r_hi = min(n_rows - 1, int(math.floor(y + reach)))
+    c_lo = x - reach
+    c_hi = x + reach
+    for r in range(r_lo, r_hi + 1):
+        dy2 = (y - float(r)) ** 2
+        for i in range(row_start[r], row_start[r + 1]):
+            c = obst_c[i]
+            if c < c_lo:
+                continue
+            if c > c_hi:
+                break
+            t = (dy2 + (x - c) ** 2) * inv_two_sigma2
+            if t < t_keep:  # beyond it exp(-t) is below 1e-17 (t_keep = _T_KEEP): dropped
+                rep += math.exp(-t)
     j += k_obst * rep
     r = int(math.floor(y + 0.5))
     c = int(math.floor(x + 0.5))
     if r < 0 or r >= n_rows or c < 0 or c >= n_cols or not passable[r, c]:
         j += _BLOCKED_PENALTY
     return j
+
+
+def obstacle_rows(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The OCCUPIED and EXPANDED cells of ``cells`` as ``(row_start, cols)`` for ``_cost``: row r's
+    obstacle columns (float64, ascending) are ``cols[row_start[r]:row_start[r + 1]]``."""
+    obst_r, obst_c = np.nonzero((cells == OCCUPIED) | (cells == EXPANDED))
+    row_start = np.searchsorted(obst_r, np.arange(cells.shape[0] + 1)).astype(np.int64)
+    return row_start, obst_c.astype(np.float64)
+
+
+def cost_reach(sigma: float, t_keep: float = _T_KEEP) -> float:
+    """Cells from a point beyond which (in rows or in columns) no kept term lies: the distance of
+    t = ``t_keep``, with a margin for rounding."""
+    return math.sqrt(t_keep * 2.0 * sigma * sigma) * (1.0 + 1e-9) + 1e-9
 
 
 @njit(cache=True)
@@ -155,24 +205,29 @@ def _random_in_disc(cy, cx, radius):
 
 
 @njit(cache=True)
-def _forage(cy, cx, passable, obst_r, obst_c, gr, gc, k_goal, k_obst, inv_two_sigma2,
+def _forage(cy, cx, passable, row_start, obst_c, gr, gc, k_goal, k_obst, inv_two_sigma2, t_keep, reach,
             n_bact, n_chem, n_swim, step, radius, n_repro, n_elim, p_elim):
     """One path step: the colony's best point around (cy, cx); returns (y, x, evaluations)."""
     by = np.empty(n_bact)
     bx = np.empty(n_bact)
     health = np.zeros(n_bact)
+    jb = np.empty(n_bact)  # each bacterium's cost at its position, where known (have)
+    have = np.zeros(n_bact, dtype=np.bool_)
     for i in range(n_bact):
         by[i], bx[i] = _random_in_disc(cy, cx, radius)
     best_y, best_x = cy, cx
-    best_j = _cost(cy, cx, passable, obst_r, obst_c, gr, gc, k_goal, k_obst, inv_two_sigma2)
+    best_j = _cost(cy, cx, passable, row_start, obst_c, gr, gc, k_goal, k_obst, inv_two_sigma2, t_keep, reach)
     evals = 1
     for _elim in range(n_elim):
         for _repro in range(n_repro):
             health[:] = 0.0
             for _chem in range(n_chem):
                 for i in range(n_bact):
-                    j_last = _cost(by[i], bx[i], passable, obst_r, obst_c, gr, gc, k_goal, k_obst,
-                                   inv_two_sigma2)
+                    if have[i]:  # its last evaluation was at this very point
+                        j_last = jb[i]
+                    else:
+                        j_last = _cost(by[i], bx[i], passable, row_start, obst_c, gr, gc, k_goal, k_obst,
+                                       inv_two_sigma2, t_keep, reach)
                     evals += 1
                     if j_last < best_j:
                         best_j, best_y, best_x = j_last, by[i], bx[i]
@@ -181,8 +236,8 @@ def _forage(cy, cx, passable, obst_r, obst_c, gr, gc, k_goal, k_obst, inv_two_si
                     uy = math.sin(a)
                     ux = math.cos(a)
                     by[i], bx[i] = _clamp_to_disc(by[i] + step * uy, bx[i] + step * ux, cy, cx, radius)
-                    j_new = _cost(by[i], bx[i], passable, obst_r, obst_c, gr, gc, k_goal, k_obst,
-                                  inv_two_sigma2)
+                    j_new = _cost(by[i], bx[i], passable, row_start, obst_c, gr, gc, k_goal, k_obst,
+                                  inv_two_sigma2, t_keep, reach)
                     evals += 1
                     # Swim: keep the direction while the cost falls.
                     m = 0
@@ -192,12 +247,14 @@ def _forage(cy, cx, passable, obst_r, obst_c, gr, gc, k_goal, k_obst, inv_two_si
                         if j_last < best_j:
                             best_j, best_y, best_x = j_last, by[i], bx[i]
                         by[i], bx[i] = _clamp_to_disc(by[i] + step * uy, bx[i] + step * ux, cy, cx, radius)
-                        j_new = _cost(by[i], bx[i], passable, obst_r, obst_c, gr, gc, k_goal, k_obst,
-                                      inv_two_sigma2)
+                        j_new = _cost(by[i], bx[i], passable, row_start, obst_c, gr, gc, k_goal, k_obst,
+                                      inv_two_sigma2, t_keep, reach)
                         evals += 1
                     if j_new < best_j:
                         best_j, best_y, best_x = j_new, by[i], bx[i]
                     health[i] += j_new
+                    jb[i] = j_new
+                    have[i] = True
             # Reproduction: the healthier half (lower accumulated cost) splits and
             # replaces the other half; stable order so equal health is deterministic.
             order = np.argsort(health, kind="mergesort")
@@ -207,15 +264,18 @@ def _forage(cy, cx, passable, obst_r, obst_c, gr, gc, k_goal, k_obst, inv_two_si
                 dst = order[n_bact - 1 - k]
                 by[dst] = by[src]
                 bx[dst] = bx[src]
+                jb[dst] = jb[src]
+                have[dst] = have[src]
         # Elimination and dispersal.
         for i in range(n_bact):
             if np.random.random() < p_elim:
                 by[i], bx[i] = _random_in_disc(cy, cx, radius)
+                have[i] = False
     return best_y, best_x, evals
 
 
 @njit(cache=True)
-def _bfo_path(passable, obst_r, obst_c, sr, sc, gr, gc, k_goal, k_obst, sigma,
+def _bfo_path(passable, row_start, obst_c, sr, sc, gr, gc, k_goal, k_obst, sigma, t_keep, reach,
               n_bact, n_chem, n_swim, step, radius, n_repro, n_elim, p_elim, max_steps, seed):
     """The whole BFO walk; returns (path buffer, length, code, evaluations)."""
     np.random.seed(seed)
@@ -255,8 +315,8 @@ def _bfo_path(passable, obst_r, obst_c, sr, sc, gr, gc, k_goal, k_obst, sigma,
         if goal_next:
             nr, nc = gr, gc
         else:
-            y, x, e = _forage(float(r), float(c), passable, obst_r, obst_c, float(gr), float(gc),
-                              k_goal, k_obst, inv_two_sigma2, n_bact, n_chem, n_swim, step, radius,
+            y, x, e = _forage(float(r), float(c), passable, row_start, obst_c, float(gr), float(gc),
+                              k_goal, k_obst, inv_two_sigma2, t_keep, reach, n_bact, n_chem, n_swim, step, radius,
                               n_repro, n_elim, p_elim)
             evals += e
             best_d = np.inf
@@ -296,14 +356,15 @@ class BFO:
         start = (int(start[0]), int(start[1]))
         goal = (int(goal[0]), int(goal[1]))
         mask = np.ascontiguousarray(traversable(cells, start))
-        obst_r, obst_c = np.nonzero((cells == OCCUPIED) | (cells == EXPANDED))
+        row_start, obst_c = obstacle_rows(cells)
         p = self.params
         if not isinstance(rng, np.random.Generator):
             raise PlanInputError(f"BFO needs a numpy.random.Generator, got {type(rng).__name__}")
         seed = int(rng.integers(0, 2**32))
         buf, k, code, evals = _bfo_path(
-            mask, obst_r.astype(np.float64), obst_c.astype(np.float64), start[0], start[1],
+            mask, row_start, obst_c, start[0], start[1],
             goal[0], goal[1], float(p.k_goal), float(p.k_obstacle), float(p.obstacle_sigma),
+            _T_KEEP, cost_reach(float(p.obstacle_sigma)),
             p.n_bacteria, p.chemotactic_steps, p.swim_length, float(p.step_size),
             float(p.sample_radius), p.reproduction_steps, p.elimination_steps,
             float(p.elimination_prob), p.max_steps, seed,

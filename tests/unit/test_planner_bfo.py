@@ -9,7 +9,7 @@ import pytest
 from antnav.services.common.grid import EXPANDED, FREE, OCCUPIED, count_corners, path_length
 from antnav.services.planner.astar import astar
 from antnav.services.planner.base import PlanInputError, PlannerParamsError, PlanStatus
-from antnav.services.planner.bfo import BFO, BFOParams, _cost
+from antnav.services.planner.bfo import _T_KEEP, BFO, BFOParams, _cost, cost_reach, obstacle_rows
 
 
 def assert_valid_path(cells, path, start, goal):
@@ -36,16 +36,21 @@ def _wall_grid():
 def test_cost_by_hand():
     passable = np.ones((5, 5), dtype=np.bool_)
     passable[0, 1] = False
-    obst_r = np.array([0.0])
-    obst_c = np.array([1.0])
+    cells = np.zeros((5, 5), dtype=np.int8)
+    cells[0, 1] = OCCUPIED
+    row_start, obst_c = obstacle_rows(cells)
     sigma = 0.6
     inv = 1.0 / (2 * sigma * sigma)
+    far = (_T_KEEP, cost_reach(sigma))
+
+    def cost(y, x):
+        return _cost(y, x, passable, row_start, obst_c, 3.0, 4.0, 1.0, 2.0, inv, *far)
+
     # Point (row 0, col 0), goal (row 3, col 4): distance 5; one obstacle at distance 1.
-    j = _cost(0.0, 0.0, passable, obst_r, obst_c, 3.0, 4.0, 1.0, 2.0, inv)
-    assert j == pytest.approx(5.0 + 2.0 * math.exp(-1.0 / 0.72))
+    assert cost(0.0, 0.0) == pytest.approx(5.0 + 2.0 * math.exp(-1.0 / 0.72))
     # A point inside the blocked cell carries the penalty; so does a point outside the grid.
-    assert _cost(0.1, 1.2, passable, obst_r, obst_c, 3.0, 4.0, 1.0, 2.0, inv) > 1e5
-    assert _cost(-0.6, 0.0, passable, obst_r, obst_c, 3.0, 4.0, 1.0, 2.0, inv) > 1e5
+    assert cost(0.1, 1.2) > 1e5
+    assert cost(-0.6, 0.0) > 1e5
 
 
 def test_same_seed_same_path():
