@@ -201,6 +201,7 @@ class APF:
     """Greedy descent of a discrete artificial potential field, in the Planner interface."""
 
     name = "apf"
+    deterministic = True  # never draws from rng: the planner stage passes None (base.Planner)
     Params = APFParams
 
     def __init__(self, params: APFParams | None = None):

@@ -291,6 +291,7 @@ class AStar:
     """A* on the local grid, in the Planner interface (deterministic; ``rng`` is unused)."""
 
     name = "astar"
+    deterministic = True  # never draws from rng: the planner stage passes None (base.Planner)
     Params = AStarParams
 
     def __init__(self, params: AStarParams | None = None) -> None:

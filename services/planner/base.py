@@ -119,7 +119,9 @@ class Planner(Protocol):
     (``antnav.services.planner.registry``).
 
     ``rng`` is required and is the only source of randomness (deterministic planners ignore it),
-    so the same inputs and the same seed give the same path in any process. A planner with
+    so the same inputs and the same seed give the same path in any process. A planner that never
+    draws from it says so with the class attribute ``deterministic = True``: the planner stage then
+    passes ``None`` rather than seed a generator for each plan (some 80 us a plan). A planner with
     compiled kernels may also offer ``warmup()``, which the planner service calls before the
     first grid arrives.
     """

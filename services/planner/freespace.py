@@ -41,6 +41,7 @@ class FreespacePlanner:
     """Shortest path with unknown cells assumed free (name ``freespace``, scope ``map``)."""
 
     name = "freespace"
+    deterministic = True  # never draws from rng: the planner stage passes None (base.Planner)
     scope = "map"
     Params = FreespaceParams
 

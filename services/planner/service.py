@@ -84,9 +84,10 @@ class PlannerStage:
             self.prev_cmd = (0.0, 0.0)
             return path, CmdVel(stamp=stamp, source_stamp=sg.stamp, scan_stamp=sg.scan_stamp, v=0.0, omega=0.0,
                                 reason=reason)
-        t0 = time.perf_counter_ns()
-        result = self.planner.plan(grid.cells, (grid.robot_row, grid.robot_col), (sg.row, sg.col),
-                                   plan_rng(self.seed, sg.scan_stamp))
+        t0 = time.perf_counter_ns()  # the plan time includes the seeding of the plan's generator, as before
+        # a deterministic planner gets no generator (base.Planner); seeding one costs more than A*'s plan
+        rng = None if getattr(self.planner, "deterministic", False) else plan_rng(self.seed, sg.scan_stamp)
+        result = self.planner.plan(grid.cells, (grid.robot_row, grid.robot_col), (sg.row, sg.col), rng)
         plan_us = (time.perf_counter_ns() - t0) // 1000
         if self.plan_infos is not None:
             self.plan_infos.append(result.info)

@@ -158,3 +158,41 @@ def test_registry_parameters():
         make_planner("improved_aco", rho=2.0)
     planner_cls = planner_class("aco")
     assert planner_cls.__name__ == "ConventionalACO" and planner_cls.Params.__name__ == "ACOParams"
+
+
+def test_deterministic_planners_get_no_generator_and_plan_the_same():
+    """``deterministic = True`` (A*, APF, freespace): the planner stage passes None instead of the
+    plan's seeded generator, and the path is the one a generator gives; the others get one."""
+    from antnav.messages import Grid, SubGoal
+    from antnav.services.planner.follower import FollowerParams
+    from antnav.services.planner.service import PlannerStage
+
+    assert {n for n in BUILT_IN if getattr(planner_class(n), "deterministic", False)} == {"astar", "apf",
+                                                                                         "freespace"}
+    cells = np.zeros((9, 9), dtype=np.int8)
+    cells[2:7, 4] = OCCUPIED
+    for name in BUILT_IN:
+        seen = []
+
+        class Spy:
+            def __init__(self, inner):
+                self.inner, self.deterministic = inner, getattr(inner, "deterministic", False)
+
+            def plan(self, c, s, g, rng):
+                seen.append(rng)
+                return self.inner.plan(c, s, g, rng)
+
+        inner = make_planner(name)
+        stage = PlannerStage(name, Spy(inner), FollowerParams())
+        grid = Grid(stamp=5, source_stamp=5, odom_stamp=5, resolution=0.1, origin_x=0.0, origin_y=0.0,
+                    robot_row=4, robot_col=1, x=0.1, y=0.4, yaw=0.0, cells=cells,
+                    points=np.zeros((0, 2), np.float32))
+        sg = SubGoal(stamp=5, source_stamp=5, scan_stamp=5, map_stamp=0, status="ok", row=4, col=7, x=0.7, y=0.4,
+                     is_goal=True)
+        path, _cmd = stage.compute(grid, sg, 5)
+        if getattr(inner, "deterministic", False):
+            assert seen == [None]
+            again = inner.plan(cells, (4, 1), (4, 7), np.random.default_rng(1))
+            assert np.array_equal(np.asarray(path.cells), np.asarray(again.cells, np.int32).reshape(-1, 2))
+        else:
+            assert len(seen) == 1 and isinstance(seen[0], np.random.Generator)
