@@ -22,7 +22,7 @@ from antnav.services.sim.raycast import (
     geometry_from_shapes,
     signed_distance,
 )
-from antnav.services.sim.scenario import Scenario, ScenarioError
+from antnav.services.sim.scenario import Circle, Scenario, ScenarioError
 
 # The motion of one step is checked for collisions at sub-steps of at most this
 # fraction of the robot radius, so that a fast robot cannot tunnel through a thin wall.
@@ -147,6 +147,7 @@ class World:
         self.distance_travelled = 0.0
         rel = self.lidar.angle_min + np.arange(self.lidar.beams) * self.lidar.angle_increment
         self._beam_angles = rel.astype(np.float64)
+        self._moving_at: tuple[float, Geometry] | None = None  # the last geometry_at with movers, by time
 
     # ------------------------------------------------------------------ state
     def snapshot(self) -> dict:
@@ -217,10 +218,38 @@ class World:
         return [m.shape_at(t) for m in self.scenario.moving_obstacles]
 
     def geometry_at(self, t: float | None = None) -> Geometry:
-        """Static plus moving obstacles at time ``t`` (default: now), as ray-cast arrays."""
+        """Static plus moving obstacles at time ``t`` (default: now), as ray-cast arrays.
+
+        The arrays are those of ``static.concat(geometry_from_shapes(moving_shapes(t)))``, built
+        directly (the movers' rings and circles in their order after the static ones); the last
+        time's are kept, since a step's end is the next scan's time."""
         if not self.scenario.moving_obstacles:
             return self.static
-        return self.static.concat(geometry_from_shapes(self.moving_shapes(t)))
+        t = self.time_s if t is None else t
+        if self._moving_at is not None and self._moving_at[0] == t:
+            return self._moving_at[1]
+        rows, circles, seg_poly = [], [], []
+        n_polys = self.static.n_polys
+        for m in self.scenario.moving_obstacles:
+            shape = m.shape_at(t)
+            if isinstance(shape, Circle):
+                circles.append((shape.center[0], shape.center[1], shape.radius))
+                continue
+            pts = shape.corners()  # a Box (a mover is a circle or a box): its closed ring of edges
+            for i in range(len(pts)):
+                a, b = pts[i], pts[(i + 1) % len(pts)]
+                rows.append((a[0], a[1], b[0], b[1]))
+                seg_poly.append(n_polys)
+            n_polys += 1
+        st = self.static
+        g = Geometry(
+            np.concatenate([st.segments, np.array(rows, dtype=float).reshape(-1, 4)]),
+            np.concatenate([st.seg_poly, np.array(seg_poly, dtype=np.int64)]),
+            n_polys,
+            np.concatenate([st.circles, np.array(circles, dtype=float).reshape(-1, 3)]),
+        )
+        self._moving_at = (t, g)
+        return g
 
     def clearance(self, x: float, y: float, t: float | None = None) -> float:
         """Gap between the robot disc centred at ``(x, y)`` and the nearest obstacle (negative: overlap)."""

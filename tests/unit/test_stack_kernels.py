@@ -197,3 +197,21 @@ def test_apf_descent_and_distance_match_the_array_and_loop_forms():
         got = result.cells if result.ok else result.info["partial"]
         assert same_bits(got, np.array(path, dtype=np.int64))
         assert result.ok == (here == goal)
+
+
+def test_moving_geometry_is_the_concatenated_shapes():
+    """World.geometry_at builds the movers' arrays directly (and keeps the last time's): the same
+    bits as the static geometry concatenated with geometry_from_shapes of the movers."""
+    from antnav.services.sim.raycast import geometry_from_shapes
+
+    scn = load_scenario("moving")
+    assert {m.shape for m in scn.moving_obstacles} == {"circle", "box"}
+    world = World(scn, seed=0)
+    for t in np.concatenate([RNG.uniform(0.0, 400.0, 300), [0.0, 0.0, 17.25, 17.25]]):
+        g = world.geometry_at(float(t))
+        ref = world.static.concat(geometry_from_shapes(world.moving_shapes(float(t))))
+        assert g.n_polys == ref.n_polys
+        for a, b in ((g.segments, ref.segments), (g.seg_poly, ref.seg_poly), (g.circles, ref.circles)):
+            assert same_bits(a, b)
+    world.time_s = 3.5
+    assert same_bits(world.geometry_at().segments, world.geometry_at(3.5).segments)
