@@ -32,8 +32,10 @@ def lockstep_runs(tmp_path_factory):
         return antnav_sim(folder, "--scenario", name, "--lockstep", "--no-plot", "--record",
                           str(folder / f"{name}.mcap"), timeout=900)
 
+    # paper_sim (about 1,070 cycles, two to five times any other) first, so that both lanes end together
+    order = sorted(names, key=lambda name: name != "paper_sim")
     with concurrent.futures.ThreadPoolExecutor(max_workers=2) as pool:
-        return dict(zip(names, pool.map(one, names)))
+        return dict(zip(order, pool.map(one, order)))
 
 
 @pytest.mark.parametrize("name", list_scenarios())
