@@ -226,6 +226,8 @@ def execute(task: Task) -> dict:
     try:
         body = RUNNERS[task.mode](task)
     except Exception as exc:  # noqa: BLE001 - any failure of one run is that run's result
+        if _interrupted:  # the stop surfaced as another error (inside a compiled kernel): no result
+            raise KeyboardInterrupt from exc
         body = {"reached": False, "reason": "error", "detail": f"{type(exc).__name__}: {exc}", "collisions": 0,
                 "path_length_m": None, "corners": None, "steps": 0, "time_s": None, "plan_ms": [],
                 "min_clearance_m": None, "trajectory": [], "convergence": None}
@@ -243,8 +245,16 @@ def execute(task: Task) -> dict:
 # --------------------------------------------------------------------------- workers
 
 
+_interrupted = False  # set by _stop_once in the process that runs the tasks
+
+
 def _stop_once(_signum, _frame):
-    """SIGINT in a worker: stop the run in flight (its context managers clean up), ignore any repeat."""
+    """SIGINT where runs execute: stop the run in flight (its context managers clean up), ignore
+    any repeat. Raised while a numba kernel runs, the KeyboardInterrupt comes out of the kernel
+    as a SystemError ("returned a result with an exception set"); the flag tells execute() that
+    the run was stopped, so that it is neither recorded as an error nor followed by the next."""
+    global _interrupted
+    _interrupted = True
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     raise KeyboardInterrupt
 
@@ -268,10 +278,16 @@ def _worker(tasks, results, parent: int) -> None:
 
 def run_tasks(tasks: list[Task], jobs: int, on_record) -> None:
     """Execute ``tasks`` (in this process for one job, else in ``jobs`` spawned workers)."""
+    global _interrupted
     jobs = min(jobs, len(tasks))
     if jobs <= 1:
-        for task in tasks:
-            on_record(execute(task))
+        _interrupted = False
+        previous = signal.signal(signal.SIGINT, _stop_once)
+        try:
+            for task in tasks:
+                on_record(execute(task))
+        finally:
+            signal.signal(signal.SIGINT, previous)
         return
     ctx = mp.get_context("spawn")  # never fork: a distributed run's parent may hold a Zenoh session
     todo, done = ctx.Queue(), ctx.Queue()

@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import re
 import shlex
+import signal
 
 import pytest
 
@@ -162,3 +163,31 @@ def test_a_scen_file_of_trivial_rows_is_skipped_and_said(tmp_path, shared_data, 
     assert [r["map"] for r in doc["runs"]] == ["room-32-32-4.map"]
     assert doc["skipped"] == ["empty-16-16-random-1.scen: every row is trivial"]
     assert "skipped: empty-16-16-random-1.scen" in (tmp_path / "b" / "report.md").read_text()
+
+
+def _interrupted_inside_a_kernel(_task):
+    """What Ctrl-C in a numba kernel looks like to the caller: the SIGINT handler has run (and
+    raised), and the kernel's dispatcher reports the pending exception as a SystemError."""
+    try:
+        run._stop_once(None, None)
+    except KeyboardInterrupt:
+        pass
+    raise SystemError("CPUDispatcher(<function _search>) returned a result with an exception set")
+
+
+def test_an_interrupt_inside_a_kernel_stops_the_runs_and_is_no_error_record(tmp_path, shared_data, monkeypatch):
+    map_path, scen = _room(shared_data)
+    tasks, _header, _planners = run.build_tasks(run.build_parser().parse_args(
+        ["--movingai", map_path, scen, "--rows", "5", "40", "--planners", "astar", "--out", str(tmp_path)]))
+    assert len(tasks) == 2
+    monkeypatch.setitem(run.RUNNERS, tasks[0].mode, _interrupted_inside_a_kernel)
+    records, handler = [], signal.getsignal(signal.SIGINT)
+    with pytest.raises(KeyboardInterrupt):
+        run.run_tasks(tasks, 1, records.append)
+    assert records == []  # neither an "error" record for the stopped run nor a start of the next one
+    assert signal.getsignal(signal.SIGINT) is handler  # the caller's handler is back
+    # a failure that is not an interrupt stays one run's error record, and the runs go on
+    monkeypatch.setitem(run.RUNNERS, tasks[0].mode, lambda _task: 1 / 0)
+    run.run_tasks(tasks, 1, records.append)
+    assert [r["reason"] for r in records] == ["error", "error"]
+    assert records[0]["detail"].startswith("ZeroDivisionError")
