@@ -77,14 +77,16 @@ def test_goals_change_mid_run_a_cancel_stops_the_robot_and_a_goal_is_reached(tmp
     try:
         with client_of_launcher(port, ROBOT, timeout=60) as net:
             watch = Watch(net)
-            first = goal("1.0", "1.3", "--ack-timeout", "180")
+            # The first goal is 3.6 m away (9 s at 0.4 m/s): the next one, a new `antnav goal` process that
+            # takes seconds to start and connect on a busy host, still arrives while the robot is on its way.
+            first = goal("1.0", "3.5", "--ack-timeout", "180")
             assert first.returncode == 0 and "taken by robot sim" in first.stdout, first.stderr
-            assert wait_for(lambda: (p := watch.pose()) and p[1] > 0.3, timeout=120), "not on its way to (1, 1.3)"
+            assert wait_for(lambda: (p := watch.pose()) and p[1] > 0.3, timeout=120), "not on its way to (1, 3.5)"
             second = goal("7.5", "0")  # while it drives to the first one
             assert second.returncode == 0, second.stderr
             assert wait_for(lambda: (s := watch.last_subgoal()) and s.goal_x == 7.5 and s.status == "ok", timeout=30)
             mid = watch.pose()
-            assert math.hypot(mid[0] - 1.0, mid[1] - 1.3) > 0.3  # it changed its mind before the first goal
+            assert math.hypot(mid[0] - 1.0, mid[1] - 3.5) > 0.3, mid  # it changed its mind before the first goal
 
             rates = json.loads(antnav("status", "--connect", ep, "--json").stdout)
             motor = next(r for r in rates["services"] if r["service"] == "motor")
