@@ -17,7 +17,8 @@ The launcher shows a live table (service, host, pid, alive, message rates), rest
 that dies (exponential backoff, reset after a stable run), answers `antnav status` for itself
 (`antnav/<robot>/status/launch-<host>`: host, link, restarts), says when a topic it sends to the
 other host is not received there (e.g. a cmd_vel the robot's access control denies), and on
-Ctrl-C or SIGTERM stops everything: SIGTERM, then SIGKILL after a grace period. Services also stop
+Ctrl-C or SIGTERM stops everything: SIGTERM, then SIGKILL after a grace period, the recorders once
+the others have stopped (so the recording ends with what they sent while stopping). Services also stop
 by themselves if the launcher disappears (ANTNAV_PARENT_PID), so none is orphaned.
 """
 from __future__ import annotations
@@ -44,6 +45,7 @@ from .forkserver import PROGRAM, ServiceProcess, warm_up
 from .network import LinkError, check_reachable, check_secure, diagnose_tls, plaintext, router_settings, zenoh_conf
 from .profile import Profile, ServiceEntry, dump_profile, parse_profile
 from .status import delivery_problems
+from .registry import SERVICES
 
 SERIAL_BACKENDS = ("rplidar", "ydlidar", "serial")
 HEALTH_PERIOD_S = 2.0  # how often the services' health is read when no table is shown
@@ -69,6 +71,11 @@ def service_argv(profile: Profile, entry: ServiceEntry, profile_path: str | None
     argv = PROGRAM + [target, "--robot", profile.robot, "--mode", "peer", "--connect", profile.router,
                       "--listen", profile.listen, "--multicast", "off", "--profile", profile_path or profile.path]
     return argv + list(entry.args)
+
+
+def is_recorder(entry: ServiceEntry) -> bool:
+    target = entry.cls or entry.name
+    return SERVICES.get(target, target) == SERVICES["recorder"]
 
 
 def missing_ports(profile: Profile, host: str) -> list[str]:
@@ -185,11 +192,19 @@ class Launcher:
                 self._spawn(child)
 
     def stop_all(self, grace_s: float = 3.0) -> None:
-        for child in self.children:
+        """SIGTERM to every child, the recorders last: what the others send while they stop (the
+        motor's last zero above all) is still recorded."""
+        recorders = [c for c in self.children if is_recorder(c.entry)]
+        self._stop_children([c for c in self.children if c not in recorders], grace_s)
+        self._stop_children(recorders, grace_s)
+
+    @staticmethod
+    def _stop_children(children: list[Child], grace_s: float) -> None:
+        for child in children:
             if child.proc is not None and child.proc.poll() is None:
                 child.proc.send_signal(signal.SIGTERM)
         deadline = time.monotonic() + grace_s
-        for child in self.children:
+        for child in children:
             if child.proc is None:
                 continue
             try:

@@ -89,13 +89,20 @@ class RunWatch:
             self.progress(f"{ev.source}: {ev.kind}: {ev.text}")
 
 
-def slowest_service(transport: ZenohTransport, robot: str) -> dict | None:
-    worst = None
-    for _key, payload in transport.query(f"antnav/{robot}/status/*", timeout_s=1.0):
+def healths(transport: ZenohTransport, robot: str, service: str = "*", timeout_s: float = 1.0) -> list[Health]:
+    """The status reports of the robot's services (one service's, or all)."""
+    out = []
+    for _key, payload in transport.query(f"antnav/{robot}/status/{service}", timeout_s=timeout_s):
         try:
-            h = Health.decode(payload)
+            out.append(Health.decode(payload))
         except MessageError:
             continue
+    return out
+
+
+def slowest_service(transport: ZenohTransport, robot: str) -> dict | None:
+    worst = None
+    for h in healths(transport, robot):
         if h.service in ("recorder", "sim"):
             continue
         p99 = float(h.extra.get("proc_p99_ms", h.max_proc_ms))
@@ -103,6 +110,27 @@ def slowest_service(transport: ZenohTransport, robot: str) -> dict | None:
             worst = {"service": h.service, "proc_p50_ms": float(h.extra.get("proc_p50_ms", 0.0)),
                      "proc_p99_ms": p99, "max_proc_ms": h.max_proc_ms}
     return worst
+
+
+def wait_recorded(transport: ZenohTransport, robot: str, timeout_s: float = 5.0) -> dict[str, int]:
+    """Wait until the recorder has written, topic by topic, as many messages as the simulator says
+    it has sent by now; what is still missing at the deadline (empty: all of it).
+
+    The stack is stopped only then: the run's last messages (the final state above all, from which
+    the summary is made) may still be on their way to the recorder when the run's end reaches this
+    session, and a recorder stopped at that moment would not have them. The simulator's data
+    topics are counted because it sends them only once the run has started, that is once the
+    recorder is alive and subscribed (`wait_for`), so every one of them must arrive; its events
+    are not (its parameter report goes out when it starts, perhaps before the recorder does)."""
+    sent = {topic: n for h in healths(transport, robot, "sim") for topic, n in h.msgs_out.items() if topic != "event"}
+    deadline = time.monotonic() + timeout_s
+    while True:
+        reports = healths(transport, robot, "recorder", timeout_s=0.5)
+        written = reports[0].msgs_in if reports else {}
+        missing = {t: n - written.get(t, 0) for t, n in sent.items() if written.get(t, 0) < n}
+        if not missing or time.monotonic() > deadline:
+            return missing
+        time.sleep(0.05)
 
 
 class Stack:
@@ -159,6 +187,7 @@ def run(args) -> dict:
     say = (lambda text: print(f"[sim] {text}", file=sys.stderr, flush=True)) if not args.quiet else None
     result: dict = {}
     slowest = None
+    missing: dict[str, int] = {}
     emulate = bool(getattr(args, "emulate_devices", False))
     with Stack(scenario, args.planner, args.lockstep, args.seed, args.record, robot, args.port, args.log_dir,
                emulate_devices=emulate, edit_profile=lambda profile: _extras(profile, args)) as stack:
@@ -178,6 +207,7 @@ def run(args) -> dict:
                 say(f"no end of run within {wall_limit:.0f} s of wall time: stopping")
             result = watch.result
             slowest = slowest_service(transport, robot)
+            missing = wait_recorded(transport, robot)
     record = stack.record
     summary = {"scenario": scenario.name, "planner": args.planner, "lockstep": bool(args.lockstep), "seed": args.seed,
                "emulate_devices": emulate}
@@ -186,6 +216,8 @@ def run(args) -> dict:
     except Exception as exc:  # a recording that cannot be read is reported, not hidden
         summary.update({"reached": bool(result.get("reached")), "collisions": int(result.get("collisions", 0)),
                         "recording_error": repr(exc)})
+    if missing:  # sent by the simulator and never written: lost on the way, or a recorder that died
+        summary["recording_missing"] = missing
     if result.get("reason") == "goal_unreachable":  # the run was stopped, the simulator never finished it
         summary.update({"reached": False, "reason": "goal_unreachable", "unreachable": result["unreachable"]})
     summary["wall_time_s"] = stack.wall
@@ -226,6 +258,8 @@ def render(s: dict) -> str:
         lines.append(f"plot          {s['plot']}")
     if s.get("unreachable"):
         lines.insert(2, f"unreachable   {s['unreachable']}")
+    if s.get("recording_missing"):
+        lines.append(f"recording     lacks {', '.join(f'{n} {t}' for t, n in sorted(s['recording_missing'].items()))}")
     for key in ("recording_error", "plot_error"):
         if s.get(key):
             lines.append(f"{key:13s} {s[key]}")

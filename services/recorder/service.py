@@ -6,7 +6,8 @@ only stamps the receive time and appends to a bounded queue; a writer thread of 
 the queue, writes, closes a chunk and flushes the file every `flush_period_s`, and rolls split
 files. When the queue is full a sample is dropped and counted, never silently: the counts
 (received, written, dropped, unknown) are in the Health report's extra, logged when drops
-happen, and printed at exit.
+happen, and printed at exit; the messages written per topic are the report's `msgs_in`, so that
+`antnav sim` can tell when everything the services sent is in the file (antnav/stack/sim.py).
 
 Parameters (profile ``services.recorder.params``, or flags, the flags winning):
   path            output file (the positional OUT of `antnav record`)
@@ -384,10 +385,12 @@ class Recorder(Service):
                     depth = len(queue) + 1
                     if depth > self.peak_queue:
                         self.peak_queue = depth
-                    if self._is_shell(key):
+                    topic = self._data_topic(key)
+                    if topic is None:
                         self.skipped += 1
                     else:
                         writer.write(key, payload, recv)
+                        self.msgs_in[topic] = self.msgs_in.get(topic, 0) + 1
                 now = time.monotonic()
                 if now >= next_flush:
                     writer.flush()
@@ -411,12 +414,14 @@ class Recorder(Service):
                 self.state = "error"
 
     @staticmethod
-    def _is_shell(key: str) -> bool:
+    def _data_topic(key: str) -> str | None:
+        """The topic a key carries, None for the shell's keys (liveliness, status, parameters); a key
+        that is no antnav key is recorded as it is, under its own name."""
         try:
             _robot, topic = split_key(key)
         except ValueError:
-            return False
-        return topic.split("/", 1)[0] in _SHELL_KEYS
+            return key
+        return None if topic.split("/", 1)[0] in _SHELL_KEYS else topic
 
     def run(self, duration_s: float | None = None) -> None:
         super().run(duration_s=duration_s if duration_s is not None else self.params.duration_s)

@@ -47,6 +47,8 @@ def test_records_the_robot_prefix_only_and_skips_shell_keys(tmp_path, capsys):
     # besides the 52 payloads: the recorder's own parameters, asked for when it came alive
     assert extra["params_written"] == 1
     assert extra["received"] == 53 and extra["written"] == 53 and extra["unknown"] == 1 and extra["dropped"] == 0
+    # the report's msgs_in: what was written, per topic (the garbage event and its own parameters)
+    assert rec.health().msgs_in == {"scan": 50, "sim/lidar": 1, "event": 2}
     assert "received 53, written 53, dropped 0, unknown 1" in capsys.readouterr().out
     info = describe(path)
     counts = {(c["topic"], c["schema"]): c["count"] for c in info["channels"]}
