@@ -11,8 +11,8 @@ import pytest
 
 from antnav.messages import CmdVel, Health, Odometry
 from antnav.messages.keys import alive_key, param_key, status_key
-from antnav.services.runtime import (ConfigError, MemoryBus, RateLimitedLog, Service, ServiceConfig, add_common_args,
-                              config_from_args, keyexpr_matches, memory_service)
+from antnav.services.runtime import (ConfigError, MemoryBus, MemoryTransport, RateLimitedLog, Service, ServiceConfig,
+                              add_common_args, config_from_args, keyexpr_matches, memory_service)
 
 
 class Echo(Service):
@@ -368,3 +368,39 @@ def test_a_backlog_does_not_hold_back_a_due_timer():
     assert len(svc.seen) == 11
     during = [n for n in svc.timer_saw if 1 < n < 11]  # fired while queued items were still waiting
     assert len(during) >= 3, svc.timer_saw
+
+
+class Linking(MemoryTransport):
+    """An in-memory transport that writes down the waits of a fresh session's start."""
+
+    def __init__(self, bus):
+        super().__init__(bus)
+        self.waits: list = []
+
+    def wait_connected(self, alive_expr, timeout_s=1.0):
+        self.waits.append(("connected", alive_expr))
+        return True
+
+    def wait_matched(self, key, timeout_s=1.0):
+        self.waits.append(("matched", key, timeout_s))
+        return True
+
+
+@pytest.mark.parametrize("name,recorder_alive,probe", [
+    ("echo", True, True), ("echo", False, False), ("recorder", True, False)])
+def test_a_fresh_session_waits_for_the_recorders_subscription_while_one_runs(name, recorder_alive, probe):
+    """Linked to the others is not enough: what it sends first must also reach a running recorder,
+    whose subscription of every key alone matches `link/probe` (services/runtime/service.py)."""
+    bus = MemoryBus()
+    if recorder_alive:
+        bus.transport().liveliness_token(alive_key("r1", "recorder"))
+    net = Linking(bus)
+    svc = Echo(ServiceConfig(service=name, robot="r1"), net)
+    svc.name = name
+    svc.run(duration_s=0.0)
+    matched = [w for w in net.waits if w[0] == "matched"]
+    assert net.waits[0] == ("connected", "antnav/r1/alive/*")
+    if probe:
+        assert len(matched) == 1 and matched[0][1] == "antnav/r1/link/probe" and 0 < matched[0][2] <= 1.5
+    else:
+        assert not matched
