@@ -220,10 +220,12 @@ class EmulatedLidar(PtyDevice):
                 return
             pkt = self._packets[self._next_packet]
             self._next_packet += 1
+            # one fault per packet: a corrupt packet cut in half would never reach its check (the
+            # reader resyncs on the cut first), so a corruption asked for with a cut would be lost
             if self._corrupt > 0:
                 self._corrupt -= 1
                 pkt = self._corrupt_packet(pkt)
-            if self._partial > 0:
+            elif self._partial > 0:
                 self._partial -= 1
                 pkt = pkt[: len(pkt) // 2]
             self.port.write(pkt)
