@@ -330,7 +330,7 @@ class GoalField:
         heads = np.ascontiguousarray(np.broadcast_to(np.asarray(headings, dtype=np.float64), np.shape(i)))
         gx = (self.goal[0] - self.origin_x) / self.resolution - self.col0
         gy = (self.goal[1] - self.origin_y) / self.resolution - self.row0
-        return _descent_turns(self.dist / self.resolution, self.passable, np.ascontiguousarray(i.ravel()),
+        return _descent_turns(self.dist, self.resolution, self.passable, np.ascontiguousarray(i.ravel()),
                               np.ascontiguousarray(j.ravel()), np.ascontiguousarray(inside.ravel()),
                               heads.ravel(), gx, gy, _MOVES).reshape(np.shape(i))
 
@@ -343,16 +343,20 @@ def _wrap_abs(a):
 
 
 @njit(cache=True)
-def _descent_turns(dist, passable, ii, jj, inside, headings, gx, gy, moves):
-    """The kernel of ``GoalField.descent_turn``; ``dist`` in cells, goal at (gx, gy) in region cells."""
-    h, w = dist.shape
+def _descent_turns(dist_m, resolution, passable, ii, jj, inside, headings, gx, gy, moves):
+    """The kernel of ``GoalField.descent_turn``: ``dist_m`` in metres, read in cells (each value over
+    ``resolution``, as it is needed); goal at (gx, gy) in region cells."""
+    h, w = dist_m.shape
     out = np.zeros(ii.shape[0])
+    bearings = np.empty(8)  # each move's heading, the same for every cell
+    for m in range(8):
+        bearings[m] = math.atan2(moves[m, 0], moves[m, 1])
     for k in range(ii.shape[0]):
         if not inside[k]:
             continue
         r = ii[k]
         c = jj[k]
-        d = dist[r, c]
+        d = dist_m[r, c] / resolution
         if not math.isfinite(d) or d == 0.0:
             continue
         best = math.inf
@@ -368,8 +372,8 @@ def _descent_turns(dist, passable, ii, jj, inside, headings, gx, gy, moves):
             diagonal = dr != 0 and dc != 0
             if diagonal and not (passable[r + dr, c] and passable[r, c + dc]):
                 continue
-            cost = dist[rr, cc] + (1.4142135623730951 if diagonal else 1.0)
-            t = _wrap_abs(math.atan2(dr, dc) - headings[k])
+            cost = dist_m[rr, cc] / resolution + (1.4142135623730951 if diagonal else 1.0)
+            t = _wrap_abs(bearings[m] - headings[k])
             if cost < best - tol:
                 best = cost
                 turn = t
