@@ -21,8 +21,8 @@ the recorder's restart and read as one), not from wall-clock windows in the test
   true pose and the odometry agree within 5 cm;
 - the recorder's kill loses at most 1 s of what it had received, the recording goes on in a new
   part, and `antnav info` over the parts counts every message a reference subscriber saw, except
-  those and the ones sent while no recorder ran; the `antnav sim` summary of the split recording
-  is correct.
+  those and the ones sent while no recorder ran (and a killed stage's last outputs, which die in
+  its links' queues, below); the `antnav sim` summary of the split recording is correct.
 """
 from __future__ import annotations
 
@@ -42,6 +42,7 @@ from antnav.services.runtime.mcapfile import iter_decoded, iter_messages, parts_
 from antnav.stack.sim import Stack, connect
 from antnav.stack.summary import run_summary
 from antnav.services.sim.scenario import load_scenario
+from antnav.stages import STAGES
 
 from ..netutil import wait_for
 from .stackutil import SERVICES, Watch, scenario_path
@@ -52,6 +53,7 @@ ZERO_WITHIN_S = 0.35
 BACK_WITHIN_S = 2.0
 AGREE_M = 0.05
 LOST_AT_MOST_S = 1.0
+DYING_S = 0.25  # a killed stage's last messages, in its links' queues, may miss one subscriber
 
 
 class Reference:
@@ -211,7 +213,18 @@ def test_every_service_killed_in_turn(tmp_path):
                if key.endswith("/event") and any(0 <= t - r <= 6e9 for r in restarts)]
     if linking:
         print(f"events missed while a restarted service was linking: {len(linking)}")
-    outside = [(round((t - kill["kill_ns"]) / 1e9, 3), key) for t, key in away if (t, key) not in linking]
+    # Nor the recorder's: a service killed outright takes with it what it had not yet written to
+    # each of its links, so what it sent in its last moments may reach one subscriber (the
+    # reference) and not another (the recorder). Only a stage's own outputs, received in the
+    # DYING_S before its kill, are let through; printed.
+    dying_kills = [(k["kill_ns"], set(STAGES[k["service"]].output_topics)) for k in kills if k["service"] in STAGES]
+    dying = [(t, key) for t, key in away if (t, key) not in linking
+             and any(key.split("/", 2)[2] in topics and kill_ns - DYING_S * 1e9 <= t <= kill_ns + skew
+                     for kill_ns, topics in dying_kills)]
+    if dying:
+        print(f"messages of a stage sent just before its kill and missed by the recorder: {dying}")
+    outside = [(round((t - kill["kill_ns"]) / 1e9, 3), key) for t, key in away
+               if (t, key) not in linking and (t, key) not in dying]
     assert not outside, f"missing away from the recorder's kill (s from it, key): {outside[:10]}"
     lost_s = (kill["kill_ns"] - last_in_first) / 1e9
     gap_s = (first_in_second - kill["kill_ns"]) / 1e9
