@@ -45,8 +45,7 @@ from antnav.services.planner.base import (
     PlanResult,
     PlanStatus,
     failure_status,
-    traversable,
-    validate_endpoints,
+    walk_task,
 )
 
 ATTRACTIVE_FORMS = ("quadratic", "conic")
@@ -208,13 +207,10 @@ class APF:
         self.params = params if params is not None else APFParams()
 
     def plan(self, cells, start, goal, rng: np.random.Generator) -> PlanResult:
-        failure = validate_endpoints(cells, start, goal)
+        failure, task = walk_task(cells, start, goal)
         if failure is not None:
             return failure
-        cells = np.asarray(cells)
-        start = (int(start[0]), int(start[1]))
-        goal = (int(goal[0]), int(goal[1]))
-        mask = np.ascontiguousarray(traversable(cells, start))
+        cells, start, goal, mask = task
         field = np.ascontiguousarray(potential_field(cells, goal, self.params), dtype=np.float64)
         buf, k, code, steps = _descend(mask, field, start[0], start[1], goal[0], goal[1], self.params.max_steps,
                                        MOVES)

@@ -208,6 +208,19 @@ def traversable(cells: np.ndarray, start: tuple[int, int]) -> np.ndarray:
     return mask
 
 
+def walk_task(cells, start, goal) -> tuple[PlanResult | None, tuple | None]:
+    """The first step of a planner that walks the grid (APF, BFO): ``(failure, None)`` for endpoints
+    ``validate_endpoints`` refuses, else ``(None, (cells, start, goal, mask))`` with the cells as an
+    array, start and goal as int pairs and the contiguous ``traversable`` mask."""
+    failure = validate_endpoints(cells, start, goal)
+    if failure is not None:
+        return failure, None
+    cells = np.asarray(cells)
+    start = (int(start[0]), int(start[1]))
+    goal = (int(goal[0]), int(goal[1]))
+    return None, (cells, start, goal, np.ascontiguousarray(traversable(cells, start)))
+
+
 def failure_status(mask: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> PlanStatus:
     """The status of a walk that stopped short of the goal (the PlanStatus contract above).
 

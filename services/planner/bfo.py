@@ -71,8 +71,7 @@ from antnav.services.planner.base import (
     PlanResult,
     PlanStatus,
     failure_status,
-    traversable,
-    validate_endpoints,
+    walk_task,
 )
 
 _BLOCKED_PENALTY = 1e6
@@ -349,13 +348,10 @@ class BFO:
         self.params = params if params is not None else BFOParams()
 
     def plan(self, cells, start, goal, rng) -> PlanResult:
-        failure = validate_endpoints(cells, start, goal)
+        failure, task = walk_task(cells, start, goal)
         if failure is not None:
             return failure
-        cells = np.asarray(cells)
-        start = (int(start[0]), int(start[1]))
-        goal = (int(goal[0]), int(goal[1]))
-        mask = np.ascontiguousarray(traversable(cells, start))
+        cells, start, goal, mask = task
         row_start, obst_c = obstacle_rows(cells)
         p = self.params
         if not isinstance(rng, np.random.Generator):
