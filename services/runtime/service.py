@@ -479,7 +479,7 @@ class Service:
             wait = min(wait, max(0.0, timer[1] - now))
         return wait
 
-    def _wait_linked(self, wait_connected) -> None:
+    def _wait_linked(self) -> None:
         """At most 1.5 s: linked to every service alive, and, when a recorder runs, reached by its
         subscription. Linked is not enough for the recorder: its subscription may reach a new
         session a few milliseconds after the link and after the simulator's (a restarted motor's
@@ -488,7 +488,7 @@ class Service:
         the recorder's."""
         robot = self.config.robot
         deadline = time.monotonic() + 1.5
-        wait_connected(f"antnav/{robot}/alive/*", 1.5)
+        self.transport.wait_connected(f"antnav/{robot}/alive/*", 1.5)
         if self.name != "recorder" and self.transport.alive(f"antnav/{robot}/alive/recorder", 0.3):
             self.transport.wait_matched(f"antnav/{robot}/link/probe", max(0.0, deadline - time.monotonic()))
 
@@ -496,9 +496,8 @@ class Service:
         """Set up, then process inputs until stop() (or for `duration_s`), then tear down."""
         # a new session reaches the other services one by one: what it publishes before that (the
         # motor's first zero, the simulator's "resumed") would be lost for some of them
-        wait = getattr(self.transport, "wait_connected", None)
-        if wait is not None:
-            self._wait_linked(wait)
+        if hasattr(self.transport, "wait_connected"):
+            self._wait_linked()
         self.startup_mark("linked")
         self.setup()
         self.startup_mark("setup")
